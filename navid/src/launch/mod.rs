@@ -1,0 +1,9 @@
+//! `navid launch FILE`: start a set of nodes described by a YAML launch config.
+
+pub mod config;
+pub mod supervisor;
+
+pub use config::{load, LaunchConfig, LaunchNode};
+pub use supervisor::{run, Outcome};
+
+pub(crate) use navid_ros::signals::shutdown_signal;

@@ -1,0 +1,5 @@
+//! The `navid` command's logic: launching nodes, benchmarks and tools.
+
+pub mod bench;
+pub mod executables;
+pub mod launch;
