@@ -6,6 +6,7 @@
 pub mod args;
 pub mod clock;
 pub mod context;
+pub mod image_input;
 pub mod logging;
 pub mod names;
 pub mod node;
@@ -14,8 +15,10 @@ pub mod qos;
 pub mod signals;
 
 pub use clock::Clock;
+pub use image_input::{ImageInput, ImageTransport, ReceivedImage};
 pub use node::{run_node, RosNode, Shutdown, StartError, StartOptions, TopicError, EXIT_CONFIG};
 pub use params::{require, NoParameters, NodeParameters, ParamError};
 
 /// Re-exported so node crates need not depend on ros2-client directly.
+pub use ros2_client;
 pub use ros2_client::{Publisher, QosProfile, Subscription};

@@ -68,9 +68,15 @@ fn is_dds_stack(target: &str) -> bool {
     target.starts_with("rustdds") || target.starts_with("ros2_client")
 }
 
+/// ros2-client repeats every message it writes to /rosout as a tracing event of this target.
+const ROSOUT_ECHO_TARGET: &str = "ros2_client::rosout";
+
 impl<S: Subscriber> Layer<S> for NodeLogLayer {
     fn enabled(&self, meta: &Metadata<'_>, _ctx: Context<'_, S>) -> bool {
         let Some(sink) = SINK.get() else { return false };
+        if meta.target() == ROSOUT_ECHO_TARGET {
+            return false;
+        }
         if is_dds_stack(meta.target()) {
             return *meta.level() <= Level::WARN;
         }
@@ -82,6 +88,8 @@ impl<S: Subscriber> Layer<S> for NodeLogLayer {
         let meta = event.metadata();
         let mut visitor = MessageVisitor(String::new());
         event.record(&mut visitor);
+        // One event, one line: multi-line error texts are joined.
+        let message = visitor.0.trim_end().replace('\n', " | ");
         let node = sink.node_name.lock().map(|n| n.clone()).unwrap_or_default();
         let stamp = wall_now();
         if sink.stdout_logs {
@@ -93,7 +101,7 @@ impl<S: Subscriber> Layer<S> for NodeLogLayer {
                 Level::TRACE => "TRACE",
             };
             let origin = if is_dds_stack(meta.target()) { format!("{node}.{}", meta.target()) } else { node.clone() };
-            let line = format!("[{label}] [{}.{:09}] [{origin}]: {}\n", stamp.sec, stamp.nanosec, visitor.0);
+            let line = format!("[{label}] [{}.{:09}] [{origin}]: {message}\n", stamp.sec, stamp.nanosec);
             let _ = std::io::stderr().lock().write_all(line.as_bytes());
         }
         if sink.rosout_logs && !is_dds_stack(meta.target()) {
@@ -110,7 +118,7 @@ impl<S: Subscriber> Layer<S> for NodeLogLayer {
                         time,
                         level,
                         &node,
-                        &visitor.0,
+                        &message,
                         meta.file().unwrap_or(""),
                         meta.module_path().unwrap_or(""),
                         meta.line().unwrap_or(0),

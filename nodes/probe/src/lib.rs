@@ -32,6 +32,9 @@ pub struct ProbeParams {
     pub expected_count: i64,
     /// `reliable` (lossless) or `sensor_data` (best effort, what cameras publish).
     pub qos: navid_ros::qos::SubscriptionQos,
+    /// `raw` (sensor_msgs/Image on `topic`) or `compressed` (lossless PNG
+    /// sensor_msgs/CompressedImage on `topic/compressed`).
+    pub transport: navid_ros::ImageTransport,
     pub qos_depth: i64,
     pub frame_id: String,
     pub seed: i64,
@@ -53,6 +56,7 @@ impl Default for ProbeParams {
             duration_s: 10.0,
             expected_count: 0,
             qos: navid_ros::qos::SubscriptionQos::Reliable,
+            transport: navid_ros::ImageTransport::Raw,
             qos_depth: 30,
             frame_id: "camera_link".into(),
             seed: 1,
@@ -73,6 +77,12 @@ impl NodeParameters for ProbeParams {
             "width",
             self.width,
             "a frame must hold at least 8 bytes (its sequence number)",
+        )?;
+        require(
+            self.transport == navid_ros::ImageTransport::Raw || matches!(self.encoding.as_str(), "rgb8" | "mono8"),
+            "encoding",
+            &self.encoding,
+            "compressed transport carries rgb8 or mono8",
         )?;
         require(self.rate_hz > 0.0 && self.rate_hz <= 1000.0, "rate_hz", self.rate_hz, "must be in (0, 1000]")?;
         require(self.duration_s > 0.0, "duration_s", self.duration_s, "must be > 0")?;

@@ -5,12 +5,12 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
-use futures::StreamExt;
-use navid_msgs::sensor_msgs::Image;
+use navid_msgs::image::{compress, PixelBuffer, PixelEncoding};
+use navid_msgs::sensor_msgs::{CompressedImage, Image};
 use navid_msgs::std_msgs::Header;
 use navid_probe::{frame_payload, FrameChecker, Mode, ProbeParams};
 use navid_ros::clock::wall_now;
-use navid_ros::RosNode;
+use navid_ros::{ImageInput, ImageTransport, RosNode};
 
 fn main() -> ExitCode {
     navid_ros::run_node::<ProbeParams, _, _, _>("image_probe", run)
@@ -26,11 +26,15 @@ async fn run(node: RosNode<ProbeParams>) -> anyhow::Result<()> {
 
 async fn publish(mut node: RosNode<ProbeParams>) -> anyhow::Result<()> {
     let p = node.params().clone();
-    let topic = node.resolve(&p.topic)?;
-    let publisher = node.publisher::<Image>(&topic, &p.qos.profile(p.qos_depth as usize))?;
+    let topic = node.resolve(&p.transport.topic(&p.topic))?;
+    let qos = p.qos.profile(p.qos_depth as usize);
+    let output = match p.transport {
+        ImageTransport::Raw => Output::Raw(node.publisher::<Image>(&topic, &qos)?),
+        ImageTransport::Compressed => Output::Png(node.publisher::<CompressedImage>(&topic, &qos)?),
+    };
     let mut shutdown = node.shutdown();
     tokio::select! {
-        _ = publisher.wait_for_subscription(node.inner()) => {}
+        _ = output.wait_for_subscription(node.inner()) => {}
         _ = tokio::time::sleep(Duration::from_secs_f64(p.wait_for_subscriber_s)) => {
             tracing::warn!("no subscriber on {topic} after {} s, publishing anyway", p.wait_for_subscriber_s);
         }
@@ -50,16 +54,28 @@ async fn publish(mut node: RosNode<ProbeParams>) -> anyhow::Result<()> {
             _ = ticker.tick() => {}
             _ = shutdown.wait() => break,
         }
-        let image = Image {
-            header: Header::new(wall_now(), p.frame_id.clone()),
-            height: p.height as u32,
-            width: p.width as u32,
-            encoding: p.encoding.clone(),
-            is_bigendian: 0,
-            step: (p.width as usize * bytes_per_pixel) as u32,
-            data: frame_payload(p.seed as u64, seq, p.frame_bytes()),
-        };
-        publisher.async_publish(image).await.map_err(|e| anyhow::anyhow!("publishing frame {seq}: {e:?}"))?;
+        let header = Header::new(wall_now(), p.frame_id.clone());
+        let data = frame_payload(p.seed as u64, seq, p.frame_bytes());
+        match &output {
+            Output::Raw(publisher) => {
+                let image = Image {
+                    header,
+                    height: p.height as u32,
+                    width: p.width as u32,
+                    encoding: p.encoding.clone(),
+                    is_bigendian: 0,
+                    step: (p.width as usize * bytes_per_pixel) as u32,
+                    data,
+                };
+                publisher.async_publish(image).await.map_err(|e| anyhow::anyhow!("publishing frame {seq}: {e:?}"))?;
+            }
+            Output::Png(publisher) => {
+                let encoding = PixelEncoding::parse(&p.encoding)?;
+                let buffer = PixelBuffer::new(p.width as u32, p.height as u32, encoding, data)?;
+                let image = compress(&buffer, header, "png", 100)?;
+                publisher.async_publish(image).await.map_err(|e| anyhow::anyhow!("publishing frame {seq}: {e:?}"))?;
+            }
+        }
         sent += 1;
     }
     // Stay a moment so a reliable reader can get repairs of the last frames.
@@ -71,36 +87,46 @@ async fn publish(mut node: RosNode<ProbeParams>) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// The publisher of either transport.
+enum Output {
+    Raw(navid_ros::Publisher<Image>),
+    Png(navid_ros::Publisher<CompressedImage>),
+}
+
+impl Output {
+    async fn wait_for_subscription(&self, node: &navid_ros::ros2_client::Node) {
+        match self {
+            Output::Raw(p) => p.wait_for_subscription(node).await,
+            Output::Png(p) => p.wait_for_subscription(node).await,
+        }
+    }
+}
+
 async fn receive(mut node: RosNode<ProbeParams>) -> anyhow::Result<()> {
     let p = node.params().clone();
-    let topic = node.resolve(&p.topic)?;
-    let subscription = node.subscription::<Image>(&topic, &p.qos.profile(p.qos_depth as usize))?;
+    let input = ImageInput::subscribe(&mut node, &p.topic, p.transport, &p.qos.profile(p.qos_depth as usize))?;
+    let topic = input.topic().to_string();
     let mut checker = FrameChecker::new(&p, topic.clone());
     // With an expected count, allow time for discovery and a slow start before giving up.
     let limit = if p.expected_count > 0 { p.duration_s + p.wait_for_subscriber_s + 10.0 } else { p.duration_s };
     let deadline = tokio::time::sleep(Duration::from_secs_f64(limit));
     let mut shutdown = node.shutdown();
     tokio::pin!(deadline);
-    let stream = subscription.async_stream();
-    tokio::pin!(stream);
     tracing::info!("receiving on {topic} for up to {limit} s");
     let mut malformed_reported = false;
     loop {
         tokio::select! {
-            item = stream.next() => {
-                let Some(item) = item else { break };
+            item = input.next() => {
                 let arrival = wall_now().to_secs_f64();
                 match item {
-                    Ok((image, _info)) => match image.to_pixel_buffer() {
-                        Ok(buffer) => checker.on_frame(&buffer.data, image.header.stamp.to_secs_f64(), arrival),
-                        Err(e) => {
-                            if !std::mem::replace(&mut malformed_reported, true) {
-                                tracing::warn!("malformed image on {topic}: {e}");
-                            }
-                            checker.on_frame(&[], image.header.stamp.to_secs_f64(), arrival);
+                    Ok(image) => checker.on_frame(&image.pixels.data, image.header.stamp.to_secs_f64(), arrival),
+                    Err(e) => {
+                        // A malformed frame counts as corrupt; say so once, not per frame.
+                        if !std::mem::replace(&mut malformed_reported, true) {
+                            tracing::warn!("{e}");
                         }
-                    },
-                    Err(e) => tracing::warn!("undecodable sample on {topic}: {e}"),
+                        checker.on_frame(&[], arrival, arrival);
+                    }
                 }
                 if p.expected_count > 0 && checker.received() >= p.expected_count as u64 {
                     break;
