@@ -88,3 +88,18 @@ fn bad_domain_id_is_a_configuration_error() {
     assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
     assert!(stderr(&out).contains("ROS_DOMAIN_ID='999'"));
 }
+
+#[test]
+fn sigterm_stops_a_node_cleanly() {
+    let mut child = ros_command(&bin("image_probe"), 12)
+        .args(["--ros-args", "-r", "__node:=terminated", "-p", "mode:=receive", "-p", "duration_s:=120.0"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(800));
+    navid_e2e::signal(&child, libc::SIGTERM);
+    let status = navid_e2e::wait_with_timeout(&mut child, std::time::Duration::from_secs(15), "node after SIGTERM");
+    let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap();
+    assert!(status.success(), "{log}");
+    assert!(log.contains("[terminated]: SIGTERM received, shutting down"), "{log}");
+}
