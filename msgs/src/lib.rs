@@ -7,6 +7,7 @@
 
 pub mod cdr;
 pub mod definition;
+pub mod dynamic;
 mod fixed_array;
 pub mod image;
 mod registry;

@@ -1,5 +1,6 @@
 //! The `navid` command's logic: launching nodes, benchmarks and tools.
 
+pub mod bag_tools;
 pub mod bench;
 pub mod executables;
 pub mod launch;

@@ -23,10 +23,58 @@ enum Cmd {
         #[arg(long)]
         list_kinds: bool,
     },
+    /// Inspect, check, cut and recover MCAP logs (rosbag2 conventions).
+    Bag {
+        #[command(subcommand)]
+        which: BagCmd,
+    },
     /// Benchmarks that print figures (never used as pass/fail checks).
     Bench {
         #[command(subcommand)]
         which: BenchCmd,
+    },
+}
+
+#[derive(Subcommand)]
+enum BagCmd {
+    /// Duration, time range, size, compression, and each topic's type, count and frequency.
+    Info { file: PathBuf },
+    /// Print messages, decoded for known types: one JSON object per line, or YAML documents.
+    Cat {
+        file: PathBuf,
+        /// Only these topics (repeatable).
+        #[arg(long = "topic")]
+        topics: Vec<String>,
+        #[arg(long)]
+        yaml: bool,
+        /// Print long numeric arrays (image data) in full.
+        #[arg(long)]
+        full: bool,
+    },
+    /// Copy a time window and/or some topics into a new log.
+    Cut {
+        input: PathBuf,
+        output: PathBuf,
+        /// Start, seconds after the first message.
+        #[arg(long)]
+        from: Option<f64>,
+        /// End, seconds after the first message.
+        #[arg(long)]
+        to: Option<f64>,
+        #[arg(long = "topic")]
+        topics: Vec<String>,
+        /// zstd, lz4 or none.
+        #[arg(long, default_value = "zstd")]
+        compression: String,
+    },
+    /// Check CRCs, indexes and statistics; print what is damaged.
+    Verify { file: PathBuf },
+    /// Rewrite every intact message of a damaged or unfinished log into a complete one.
+    Recover {
+        input: PathBuf,
+        output: PathBuf,
+        #[arg(long, default_value = "zstd")]
+        compression: String,
     },
 }
 
@@ -72,6 +120,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::from(outcome.exit_code()))
         }
         Cmd::Launch { config: None, .. } => anyhow::bail!("navid launch needs a launch config (or --list-kinds)"),
+        Cmd::Bag { which } => bag(which),
         Cmd::Bench { which: BenchCmd::Dds { seconds, domain_id, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let mut results = Vec::new();
@@ -93,6 +142,82 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if let Some(out) = out {
                 std::fs::write(&out, &table).with_context(|| format!("writing {}", out.display()))?;
             }
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+/// Exit code of a reading tool: 0 when the log was intact, 1 when anything was skipped.
+fn intact(damage: &[navid_bag::Damage], file: &std::path::Path) -> ExitCode {
+    for d in damage {
+        eprintln!("navid bag: {}: {d}", file.display());
+    }
+    if damage.is_empty() {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    }
+}
+
+fn bag(cmd: BagCmd) -> anyhow::Result<ExitCode> {
+    use navid::bag_tools::{self, CatFormat, Selection};
+    use navid_bag::{Bag, WriterOptions};
+    match cmd {
+        BagCmd::Info { file } => {
+            let bag = Bag::open(&file)?;
+            let info = navid_bag::info::BagInfo::of(&bag);
+            print!("{}", info.render(&file.display().to_string()));
+            Ok(if info.report.damage.is_empty() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }
+        BagCmd::Cat { file, topics, yaml, full } => {
+            let bag = Bag::open(&file)?;
+            let format = if yaml { CatFormat::Yaml } else { CatFormat::JsonLines };
+            let stdout = std::io::stdout();
+            let mut out = std::io::BufWriter::new(stdout.lock());
+            let report = match bag_tools::cat(&bag, &topics, format, full, &mut out) {
+                Ok(r) => r,
+                // A closed pipe (`| head`) is the reader's choice, not an error.
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => return Ok(ExitCode::SUCCESS),
+                Err(e) => return Err(e.into()),
+            };
+            drop(out);
+            Ok(intact(&report.damage, &file))
+        }
+        BagCmd::Cut { input, output, from, to, topics, compression } => {
+            let options = WriterOptions { compression: compression.parse()?, ..WriterOptions::default() };
+            let outcome =
+                bag_tools::copy(&Bag::open(&input)?, &output, &Selection { from_s: from, to_s: to, topics }, &options)?;
+            eprintln!("navid bag cut: wrote {} messages to {}", outcome.written, output.display());
+            Ok(intact(&outcome.input.damage, &input))
+        }
+        BagCmd::Verify { file } => {
+            let report = navid_bag::verify::verify(&Bag::open(&file)?);
+            for check in &report.passed {
+                println!("ok      {check}");
+            }
+            for problem in &report.problems {
+                println!("DAMAGED {problem}");
+            }
+            println!(
+                "{}: {} readable messages, {}",
+                file.display(),
+                report.messages,
+                if report.is_ok() { "intact" } else { "damaged" }
+            );
+            Ok(if report.is_ok() { ExitCode::SUCCESS } else { ExitCode::FAILURE })
+        }
+        BagCmd::Recover { input, output, compression } => {
+            let options = WriterOptions { compression: compression.parse()?, ..WriterOptions::default() };
+            let outcome = bag_tools::copy(&Bag::open(&input)?, &output, &Selection::default(), &options)?;
+            for d in &outcome.input.damage {
+                eprintln!("navid bag recover: {}: {d}", input.display());
+            }
+            eprintln!(
+                "navid bag recover: {} intact messages written to {} ({} damaged places skipped)",
+                outcome.written,
+                output.display(),
+                outcome.input.damage.len()
+            );
             Ok(ExitCode::SUCCESS)
         }
     }
