@@ -92,7 +92,7 @@ pub fn cat(
 ) -> std::io::Result<ScanReport> {
     let mut result = Ok(());
     let report = bag.scan(|ch, m| {
-        if result.is_err() || !(topics.is_empty() || topics.iter().any(|t| *t == ch.topic)) {
+        if result.is_err() || !(topics.is_empty() || topics.contains(&ch.topic)) {
             return;
         }
         let mut record = serde_json::json!({

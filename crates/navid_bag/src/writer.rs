@@ -193,6 +193,20 @@ impl BagWriter {
         self.mcap.write_metadata(&record).map_err(|e| BagError::mcap(&self.path, e))
     }
 
+    /// Close the current chunk and push everything to the file, so that a process killed after
+    /// this loses nothing written before it.
+    pub fn flush(&mut self) -> Result<(), BagError> {
+        self.mcap.flush().map_err(|e| BagError::mcap(&self.path, e))
+    }
+
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    pub fn message_count(&self) -> u64 {
+        self.channels.values().map(|c| c.count).sum()
+    }
+
     /// Write the `rosbag2` metadata record, the summary and the footer.
     pub fn finish(mut self) -> Result<WriteSummary, BagError> {
         let metadata = self.rosbag2_metadata();

@@ -12,6 +12,7 @@ pub mod names;
 pub mod node;
 pub mod params;
 pub mod qos;
+pub mod raw;
 pub mod signals;
 
 pub use clock::Clock;

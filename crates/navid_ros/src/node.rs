@@ -53,6 +53,9 @@ pub enum TopicError {
 /// A started node. `P` is its parameter struct.
 pub struct RosNode<P> {
     node: ros2_client::Node,
+    context: ros2_client::Context,
+    /// DDS publisher and subscriber for raw topics, made on first use.
+    raw_endpoints: Option<(rustdds::Publisher, rustdds::Subscriber)>,
     name: String,
     namespace: String,
     ros_args: RosArgs,
@@ -122,6 +125,7 @@ impl<P: NodeParameters> RosNode<P> {
         }
         let node_name = NodeName::new(&namespace, &name).map_err(|e| StartError::Node(format!("{e:?}")))?;
         let mut node = context.new_node(node_name, options).map_err(|e| StartError::Node(e.to_string()))?;
+        let dds_context = context.clone();
         started.store(true, Ordering::SeqCst);
         // The spinner serves discovery, `ros2 node list` and the parameter services: start it
         // right after the node.
@@ -134,8 +138,18 @@ impl<P: NodeParameters> RosNode<P> {
         logging::attach_rosout(node.logging_handle());
 
         let clock = if params.use_sim_time { Clock::simulated() } else { Clock::wall() };
-        let mut started_node =
-            RosNode { node, name, namespace, ros_args, params, clock, own_args, shutdown: opts.shutdown };
+        let mut started_node = RosNode {
+            node,
+            context: dds_context,
+            raw_endpoints: None,
+            name,
+            namespace,
+            ros_args,
+            params,
+            clock,
+            own_args,
+            shutdown: opts.shutdown,
+        };
         if started_node.clock.is_simulated() {
             started_node.follow_clock().map_err(|e| StartError::Node(e.to_string()))?;
         }
@@ -235,6 +249,123 @@ impl<P> RosNode<P> {
             .map_err(|e| TopicError::Dds { topic: resolved, reason: e.to_string() })
     }
 
+    fn raw_endpoints(&mut self) -> Result<&(rustdds::Publisher, rustdds::Subscriber), TopicError> {
+        if self.raw_endpoints.is_none() {
+            let dp = self.context.domain_participant();
+            let qos = rustdds::QosPolicyBuilder::new().build();
+            let err = |e: String| TopicError::Dds { topic: "(raw endpoints)".into(), reason: e };
+            let publisher = dp.create_publisher(&qos).map_err(|e| err(e.to_string()))?;
+            let subscriber = dp.create_subscriber(&qos).map_err(|e| err(e.to_string()))?;
+            self.raw_endpoints = Some((publisher, subscriber));
+        }
+        Ok(self.raw_endpoints.as_ref().expect("just created"))
+    }
+
+    fn raw_topic(&self, name: &str, ros_type: &str, qos: &QosProfile) -> Result<(String, rustdds::Topic), TopicError> {
+        let resolved = self.resolve(name)?;
+        let dds_name = format!("rt{resolved}");
+        let topic = self
+            .context
+            .domain_participant()
+            .create_topic(
+                dds_name,
+                crate::raw::dds_type_name(ros_type),
+                &rustdds::QosPolicies::from(qos),
+                rustdds::TopicKind::NoKey,
+            )
+            .map_err(|e| TopicError::Dds { topic: resolved.clone(), reason: e.to_string() })?;
+        Ok((resolved, topic))
+    }
+
+    /// A writer of raw CDR on `name`, announced as `ros_type` (`pkg/msg/Name`), any type.
+    /// Raw endpoints are DDS entities of this process but not listed under the node in
+    /// `ros2 node info` (ros2-client keeps that list private); `ros2 topic info` shows them.
+    pub fn raw_publisher(
+        &mut self,
+        name: &str,
+        ros_type: &str,
+        qos: &QosProfile,
+    ) -> Result<crate::raw::RawWriter, TopicError> {
+        let (resolved, topic) = self.raw_topic(name, ros_type, qos)?;
+        let (publisher, _) = self.raw_endpoints()?;
+        publisher
+            .create_datawriter_no_key::<crate::raw::RawPayload, crate::raw::RawAdapter>(
+                &topic,
+                Some(rustdds::QosPolicies::from(qos)),
+            )
+            .map_err(|e| TopicError::Dds { topic: resolved, reason: e.to_string() })
+    }
+
+    /// A reader of raw CDR on `name` of type `ros_type` (see [`RosNode::raw_publisher`]).
+    pub fn raw_subscription(
+        &mut self,
+        name: &str,
+        ros_type: &str,
+        qos: &QosProfile,
+    ) -> Result<crate::raw::RawReader, TopicError> {
+        let (resolved, topic) = self.raw_topic(name, ros_type, qos)?;
+        let (_, subscriber) = self.raw_endpoints()?;
+        subscriber
+            .create_simple_datareader_no_key::<crate::raw::RawPayload, crate::raw::RawAdapter>(
+                &topic,
+                Some(rustdds::QosPolicies::from(qos)),
+            )
+            .map_err(|e| TopicError::Dds { topic: resolved, reason: e.to_string() })
+    }
+
+    /// Remote publishers seen on the DDS network, with the QoS they offer.
+    pub fn discovered_publishers(&self) -> Vec<DiscoveredPublisher> {
+        use rustdds::policy::{Durability, Reliability};
+        let mut out: Vec<DiscoveredPublisher> = self
+            .context
+            .domain_participant()
+            .discovered_writers()
+            .into_iter()
+            .filter_map(|w| {
+                let data = w.publication_topic_data;
+                let topic = data.topic_name.strip_prefix("rt")?.to_string();
+                Some(DiscoveredPublisher {
+                    ros_type: ros_type_name(&data.type_name)?,
+                    topic,
+                    reliable: matches!(data.reliability, Some(Reliability::Reliable { .. })),
+                    transient_local: matches!(data.durability, Some(Durability::TransientLocal)),
+                })
+            })
+            .collect();
+        out.sort_by(|a, b| (&a.topic, &a.ros_type).cmp(&(&b.topic, &b.ros_type)));
+        out
+    }
+
+    /// How many subscriptions the DDS network announces on topic `name` (resolved), other
+    /// participants' and this one's.
+    pub fn discovered_subscription_count(&self, name: &str) -> usize {
+        let Ok(resolved) = self.resolve(name) else { return 0 };
+        let dds_name = format!("rt{resolved}");
+        self.context
+            .domain_participant()
+            .discovered_readers()
+            .iter()
+            .filter(|r| r.subscription_topic_data.topic_name() == &dds_name)
+            .count()
+    }
+
+    /// Topics seen on the DDS network: `(absolute ROS name, ROS type name)`, sorted.
+    pub fn discovered_topics(&self) -> Vec<(String, String)> {
+        let mut out: Vec<(String, String)> = self
+            .context
+            .discovered_topics()
+            .into_iter()
+            .filter_map(|t| {
+                let name =
+                    if t.name.starts_with('/') { t.name.clone() } else { t.name.strip_prefix("rt")?.to_string() };
+                Some((name, ros_type_name(&t.type_name)?))
+            })
+            .collect();
+        out.sort();
+        out.dedup();
+        out
+    }
+
     /// The underlying ros2-client node, for what navid_ros does not wrap.
     pub fn inner(&mut self) -> &mut ros2_client::Node {
         &mut self.node
@@ -247,6 +378,24 @@ impl<P> RosNode<P> {
 
     pub fn is_shutting_down(&self) -> bool {
         *self.shutdown.borrow()
+    }
+}
+
+/// A publisher another participant announced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DiscoveredPublisher {
+    pub topic: String,
+    pub ros_type: String,
+    pub reliable: bool,
+    pub transient_local: bool,
+}
+
+/// `sensor_msgs::msg::dds_::Image_` → `sensor_msgs/msg/Image`.
+pub fn ros_type_name(dds_type: &str) -> Option<String> {
+    let parts: Vec<&str> = dds_type.split("::").collect();
+    match parts.as_slice() {
+        [pkg, kind, "dds_", name] => Some(format!("{pkg}/{kind}/{}", name.strip_suffix('_').unwrap_or(name))),
+        _ => None,
     }
 }
 
