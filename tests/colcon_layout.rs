@@ -44,6 +44,23 @@ fn between(text: &str, start: &str, end: &str) -> String {
     text[from..to].trim().to_string()
 }
 
+/// colcon-ros-cargo gives each package `--target-dir <build-base>/<pkg>`, so every node package
+/// would compile all dependencies again. Point each package's folder at one shared target.
+fn share_one_cargo_target(build_base: &Path, packages: &[(String, Vec<String>)]) {
+    let shared = build_base.join("shared_target");
+    std::fs::create_dir_all(&shared).unwrap();
+    for (package, _) in packages {
+        let link = build_base.join(package);
+        if link.is_symlink() {
+            continue;
+        }
+        if link.exists() {
+            std::fs::remove_dir_all(&link).unwrap();
+        }
+        std::os::unix::fs::symlink(&shared, &link).unwrap();
+    }
+}
+
 #[test]
 fn colcon_installs_every_node_where_ros2_run_finds_it() {
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf();
@@ -63,9 +80,20 @@ fn colcon_installs_every_node_where_ros2_run_finds_it() {
     let build_base = std::env::var_os("CARGO_TARGET_DIR")
         .map(|t| PathBuf::from(t).join("colcon-build"))
         .unwrap_or_else(|| scratch.path().join("build"));
+    share_one_cargo_target(&build_base, &packages);
     let out = Command::new("colcon")
         .current_dir(scratch.path())
-        .args(["--log-base", "log", "build", "--event-handlers", "console_direct-", "--base-paths"])
+        // Sequential: the packages share one cargo target folder, which cargo locks.
+        .args([
+            "--log-base",
+            "log",
+            "build",
+            "--executor",
+            "sequential",
+            "--event-handlers",
+            "console_direct-",
+            "--base-paths",
+        ])
         .arg(repo.join("nodes"))
         .arg("--build-base")
         .arg(&build_base)

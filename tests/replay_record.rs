@@ -112,3 +112,101 @@ fn recorder_killed_hard_leaves_every_flushed_message_readable() {
     assert!(report.damage.is_empty() && report.has_summary);
     assert_eq!(again.len(), messages.len());
 }
+
+#[test]
+fn a_bag_cut_mid_chunk_replays_every_complete_message_and_fails_loudly() {
+    use navid_bag::{BagWriter, WriterOptions};
+    use navid_msgs::nav_msgs::Odometry;
+
+    let dir = tempfile::tempdir().unwrap();
+    let full = dir.path().join("full.mcap");
+    let mut w = BagWriter::create(&full, &WriterOptions { chunk_size: 4096, ..WriterOptions::default() }).unwrap();
+    let odom = w.add_channel_for::<Odometry>("/odom", &[]).unwrap();
+    for i in 0..200u64 {
+        let mut o = Odometry::default();
+        o.header.stamp = navid_msgs::builtin_interfaces::Time::from_nanos(i as i64 * 10_000_000);
+        o.pose.pose.position.x = i as f64;
+        w.write(odom, i * 10_000_000, i * 10_000_000, &o).unwrap();
+    }
+    w.finish().unwrap();
+    // Cut in the middle of the file: in the middle of some chunk.
+    let bytes = std::fs::read(&full).unwrap();
+    let cut = dir.path().join("cut.mcap");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let intact = Bag::open(&cut).unwrap().read_messages().1.len();
+    assert!(intact > 0 && intact < 200);
+
+    let output = dir.path().join("recorded.mcap");
+    let mut rec = recorder(&output, 36, "[/odom]");
+    std::thread::sleep(Duration::from_millis(500));
+    let replay = ros_command(&bin("replay_node"), 36)
+        .args([
+            "--ros-args",
+            "-p",
+            &format!("bag:={}", cut.display()),
+            "-p",
+            "as_fast_as_possible:=true",
+            "-p",
+            "wait_for_subscribers_s:=5.0",
+        ])
+        .output()
+        .unwrap();
+    let log = String::from_utf8_lossy(&replay.stderr);
+    assert_eq!(replay.status.code(), Some(1), "damage makes the replay fail: {log}");
+    assert!(log.contains("runs past the end of the file"), "{log}");
+    assert!(log.contains(&format!("replayed {intact} messages")), "{log}");
+    std::thread::sleep(Duration::from_millis(800));
+    signal(&rec, libc::SIGINT);
+    wait_with_timeout(&mut rec, Duration::from_secs(20), "record_node");
+    assert_eq!(Bag::open(&output).unwrap().read_messages().1.len(), intact);
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn publish_clock_drives_a_sim_time_node_to_bag_time() {
+    use navid_ros::context::DdsEnvironment;
+    use navid_ros::{NoParameters, RosNode, StartOptions};
+
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("clocked.mcap");
+    let mut w = navid_bag::BagWriter::create(&path, &navid_bag::WriterOptions::default()).unwrap();
+    let ch = w.add_channel_for::<navid_msgs::std_msgs::String>("/chatter", &[]).unwrap();
+    // Bag time runs from 1000 s to 1003 s.
+    for i in 0..31u64 {
+        let t = 1_000_000_000_000 + i * 100_000_000;
+        w.write(ch, t, t, &navid_msgs::std_msgs::String { data: i.to_string() }).unwrap();
+    }
+    w.finish().unwrap();
+
+    let node = RosNode::<NoParameters>::start(
+        vec!["--ros-args".into(), "-p".into(), "use_sim_time:=true".into()],
+        StartOptions::in_process("sim_timed", DdsEnvironment { domain_id: 37, localhost_only: true }),
+    )
+    .unwrap();
+    let mut replay = ros_command(&bin("replay_node"), 37)
+        .args([
+            "--ros-args",
+            "-p",
+            &format!("bag:={}", path.display()),
+            "-p",
+            "publish_clock:=true",
+            "-p",
+            "wait_for_subscribers_s:=2.0",
+        ])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let reached = tokio::time::timeout(Duration::from_secs(30), async {
+        while node.now().sec < 1002 {
+            tokio::time::sleep(Duration::from_millis(50)).await;
+        }
+    })
+    .await;
+    let now = node.now();
+    let status =
+        tokio::task::spawn_blocking(move || wait_with_timeout(&mut replay, Duration::from_secs(30), "replay_node"))
+            .await
+            .unwrap();
+    assert!(status.success());
+    assert!(reached.is_ok(), "sim time stayed at {now:?}");
+    assert!(now.sec >= 1002 && now.sec <= 1004, "{now:?}");
+}

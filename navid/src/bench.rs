@@ -9,6 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
+
 use navid_probe::ReceiveReport;
 
 use crate::executables::{locate, node_kind};
@@ -104,4 +105,104 @@ pub fn machine_description() -> String {
         })
         .unwrap_or_else(|| "unknown CPU".into());
     format!("{cores} cores, {cpu}")
+}
+
+/// One row of `navid bench bag`.
+#[derive(Debug, Clone)]
+pub struct BagBenchRow {
+    pub what: String,
+    pub messages: u64,
+    pub payload_mib: f64,
+    pub file_mib: f64,
+    pub write_s: f64,
+    pub read_s: f64,
+}
+
+/// Write a log of `count` messages made by `make` with zstd, then read it back (a full scan that
+/// touches every payload byte, as a replay does), timing both.
+fn bench_bag<T: navid_msgs::RosMessage>(
+    scratch: &Path,
+    what: &str,
+    count: u64,
+    make: impl Fn(u64) -> T,
+) -> Result<BagBenchRow> {
+    use navid_bag::{Bag, BagWriter, WriterOptions};
+    let path = scratch.join(format!("bench_{}.mcap", T::NAME));
+    let started = std::time::Instant::now();
+    let mut writer = BagWriter::create(&path, &WriterOptions::default())?;
+    let channel = writer.add_channel_for::<T>("/bench", &[])?;
+    let mut payload = 0u64;
+    for i in 0..count {
+        let cdr = navid_msgs::cdr::to_cdr(&make(i))?;
+        payload += cdr.len() as u64;
+        writer.write_raw(channel, i * 33_000_000, i * 33_000_000, &cdr)?;
+    }
+    writer.finish()?;
+    let write_s = started.elapsed().as_secs_f64();
+    let file_mib = std::fs::metadata(&path)?.len() as f64 / (1024.0 * 1024.0);
+    let started = std::time::Instant::now();
+    let bag = Bag::open(&path)?;
+    let mut checksum = 0u64;
+    let report = bag.scan(|_, m| checksum = checksum.wrapping_add(m.data.iter().map(|&b| b as u64).sum::<u64>()));
+    let read_s = started.elapsed().as_secs_f64();
+    if report.messages != count || !report.damage.is_empty() {
+        bail!("benchmark bag read back {} of {count} messages: {:?}", report.messages, report.damage);
+    }
+    std::hint::black_box(checksum);
+    let _ = std::fs::remove_file(&path);
+    Ok(BagBenchRow {
+        what: what.into(),
+        messages: count,
+        payload_mib: payload as f64 / (1024.0 * 1024.0),
+        file_mib,
+        write_s,
+        read_s,
+    })
+}
+
+/// The rows of `navid bench bag`: 640x480 rgb8 images (incompressible pattern: zstd's worst
+/// case) and small Odometry messages.
+pub fn bag_benchmark(scratch: &Path, frames: u64, small: u64) -> Result<Vec<BagBenchRow>> {
+    use navid_msgs::nav_msgs::Odometry;
+    use navid_msgs::sensor_msgs::Image;
+    let image = |i: u64| Image {
+        height: 480,
+        width: 640,
+        encoding: "rgb8".into(),
+        step: 1920,
+        data: navid_probe::frame_payload(7, i, 640 * 480 * 3),
+        ..Image::default()
+    };
+    let odom = |i: u64| {
+        let mut o = Odometry { child_frame_id: "base_link".into(), ..Odometry::default() };
+        o.header.frame_id = "odom".into();
+        o.pose.pose.position.x = i as f64 * 0.01;
+        o
+    };
+    Ok(vec![
+        bench_bag(scratch, "640x480 rgb8 sensor_msgs/Image", frames, image)?,
+        bench_bag(scratch, "nav_msgs/Odometry", small, odom)?,
+    ])
+}
+
+pub fn bag_table(rows: &[BagBenchRow], machine: &str, command: &str) -> String {
+    let mut out = format!(
+        "MCAP write (zstd) and read, one process ({machine}; `{command}`)\n\n\
+         | messages | count | payload | file | write MiB/s | write msg/s | read MiB/s | read msg/s |\n\
+         |---|---|---|---|---|---|---|---|\n"
+    );
+    for r in rows {
+        out.push_str(&format!(
+            "| {} | {} | {:.0} MiB | {:.0} MiB | {:.0} | {:.0} | {:.0} | {:.0} |\n",
+            r.what,
+            r.messages,
+            r.payload_mib,
+            r.file_mib,
+            r.payload_mib / r.write_s,
+            r.messages as f64 / r.write_s,
+            r.payload_mib / r.read_s,
+            r.messages as f64 / r.read_s,
+        ));
+    }
+    out
 }

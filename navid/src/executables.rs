@@ -11,7 +11,11 @@ pub struct NodeKind {
 }
 
 /// Every node kind that is built in this workspace.
-pub const NODE_KINDS: &[NodeKind] = &[NodeKind { kind: "probe", package: "navid_probe", executable: "image_probe" }];
+pub const NODE_KINDS: &[NodeKind] = &[
+    NodeKind { kind: "probe", package: "navid_probe", executable: "image_probe" },
+    NodeKind { kind: "record", package: "navid_record", executable: "record_node" },
+    NodeKind { kind: "replay", package: "navid_replay", executable: "replay_node" },
+];
 
 pub fn node_kind(kind: &str) -> Option<&'static NodeKind> {
     NODE_KINDS.iter().find(|k| k.kind == kind)

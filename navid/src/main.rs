@@ -80,6 +80,17 @@ enum BagCmd {
 
 #[derive(Subcommand)]
 enum BenchCmd {
+    /// MCAP write (zstd) and read throughput for image and small-message logs.
+    Bag {
+        /// 640x480 rgb8 frames in the image log.
+        #[arg(long, default_value_t = 300)]
+        frames: u64,
+        /// Messages in the small-message log.
+        #[arg(long, default_value_t = 200_000)]
+        small: u64,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Image throughput and latency over DDS between two processes on loopback.
     Dds {
         /// Seconds per case.
@@ -121,6 +132,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Cmd::Launch { config: None, .. } => anyhow::bail!("navid launch needs a launch config (or --list-kinds)"),
         Cmd::Bag { which } => bag(which),
+        Cmd::Bench { which: BenchCmd::Bag { frames, small, out } } => {
+            let scratch = tempfile::tempdir().context("creating a scratch folder")?;
+            let rows = navid::bench::bag_benchmark(scratch.path(), frames, small)?;
+            let command = format!("navid bench bag --frames {frames} --small {small}");
+            let table = navid::bench::bag_table(&rows, &navid::bench::machine_description(), &command);
+            println!("{table}");
+            if let Some(out) = out {
+                std::fs::write(&out, &table).with_context(|| format!("writing {}", out.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::Bench { which: BenchCmd::Dds { seconds, domain_id, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let mut results = Vec::new();

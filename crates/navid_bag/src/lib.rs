@@ -5,6 +5,7 @@
 pub mod info;
 pub mod qos;
 pub mod reader;
+pub mod schema;
 pub mod verify;
 pub mod writer;
 

@@ -203,6 +203,20 @@ impl Bag {
     }
 }
 
+/// Walk MCAP bytes (magic included), calling `on_message` for every intact message in file
+/// order. Never panics, whatever the bytes; bytes without the magic yield one [`Damage`].
+pub fn scan_bytes(buf: &[u8], mut on_message: impl FnMut(&ChannelInfo, &MessageRef<'_>)) -> ScanReport {
+    let mut scan =
+        Scanner { report: ScanReport { file_size: buf.len() as u64, ..Default::default() }, ..Default::default() };
+    if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
+        scan.damage(0, "not an MCAP file (bad magic bytes)".into());
+        return scan.report;
+    }
+    scan.walk(buf, &mut on_message);
+    scan.finish(&mut on_message);
+    scan.report
+}
+
 #[derive(Default)]
 struct Scanner {
     report: ScanReport,
@@ -426,8 +440,16 @@ impl Scanner {
             }
             return;
         }
-        if schema.encoding == "ros2msg" && std::str::from_utf8(&schema.data).is_err() {
-            self.damage(offset, format!("schema {} ({}) is not UTF-8 text", schema.id, schema.name));
+        if schema.encoding == "ros2msg" && !schema.data.is_empty() {
+            // A broken schema is reported; its messages stay readable as raw CDR.
+            match std::str::from_utf8(&schema.data) {
+                Err(_) => self.damage(offset, format!("schema {} ({}) is not UTF-8 text", schema.id, schema.name)),
+                Ok(text) => {
+                    if let Err(e) = crate::schema::check_ros2msg(text) {
+                        self.damage(offset, format!("schema {} ({}) does not parse: {e}", schema.id, schema.name));
+                    }
+                }
+            }
         }
         self.schemas.insert(schema.id, Arc::new(schema));
         // Channels that arrived before their schema.

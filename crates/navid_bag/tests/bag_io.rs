@@ -251,3 +251,23 @@ fn garbage_after_the_header_never_panics() {
         let _ = report;
     }
 }
+
+#[test]
+fn a_schema_that_does_not_parse_is_reported_and_its_messages_kept() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("schema.mcap");
+    let mut w = BagWriter::create(&path, &WriterOptions::default()).unwrap();
+    let bad = w.add_channel("/weird", "odd_msgs/msg/Odd", "int32 fine\n%%% not a field\n", &[]).unwrap();
+    for i in 0..3u64 {
+        w.write_raw(bad, i, i, &[0, 1, 0, 0, i as u8, 0, 0, 0]).unwrap();
+    }
+    w.finish().unwrap();
+    let (report, messages) = Bag::open(&path).unwrap().read_messages();
+    assert_eq!(messages.len(), 3);
+    assert_eq!(report.damage.len(), 1, "{:?}", report.damage);
+    assert!(
+        report.damage[0].what.contains("schema 1 (odd_msgs/msg/Odd) does not parse: line 2"),
+        "{}",
+        report.damage[0]
+    );
+}

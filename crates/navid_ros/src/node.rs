@@ -336,19 +336,6 @@ impl<P> RosNode<P> {
         out
     }
 
-    /// How many subscriptions the DDS network announces on topic `name` (resolved), other
-    /// participants' and this one's.
-    pub fn discovered_subscription_count(&self, name: &str) -> usize {
-        let Ok(resolved) = self.resolve(name) else { return 0 };
-        let dds_name = format!("rt{resolved}");
-        self.context
-            .domain_participant()
-            .discovered_readers()
-            .iter()
-            .filter(|r| r.subscription_topic_data.topic_name() == &dds_name)
-            .count()
-    }
-
     /// Topics seen on the DDS network: `(absolute ROS name, ROS type name)`, sorted.
     pub fn discovered_topics(&self) -> Vec<(String, String)> {
         let mut out: Vec<(String, String)> = self

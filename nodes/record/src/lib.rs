@@ -59,7 +59,7 @@ impl Default for RecordParams {
             flush_period_s: 1.0,
             discovery_period_s: 0.5,
             qos: RecordQos::Auto,
-            qos_depth: 100,
+            qos_depth: 1000,
         }
     }
 }
@@ -94,7 +94,9 @@ impl RecordParams {
             && !self.exclude_topics.iter().any(|t| t == topic)
     }
 
-    /// The subscription QoS for a topic whose publishers are (all) reliable or not.
+    /// The subscription QoS for a topic whose publishers are (all) reliable or not, keeping the
+    /// last `qos_depth` samples (a burst longer than that, faster than the recorder drains its
+    /// reader, overwrites the oldest: raise `qos_depth` for bursty replays).
     pub fn subscription_qos(&self, all_publishers_reliable: bool) -> navid_ros::QosProfile {
         let reliable = match self.qos {
             RecordQos::Auto => all_publishers_reliable,
@@ -285,6 +287,25 @@ mod tests {
         assert_eq!(header_stamp_ns("sensor_msgs/msg/Image", &p), Some(5_000_000_007));
         assert_eq!(header_stamp_ns("std_msgs/msg/String", &p), None);
         assert_eq!(header_stamp_ns("my_msgs/msg/Unknown", &p), None);
+    }
+
+    #[test]
+    fn splits_by_size() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("big.mcap");
+        let params = RecordParams { output: out.display().to_string(), split_size_mib: 1.0, ..RecordParams::default() };
+        let mut r = Recorder::new(params).unwrap();
+        let t = r.add_topic("/blob", "x_msgs/msg/Blob", vec![]);
+        let mut cdr = vec![0, 1, 0, 0];
+        cdr.extend(std::iter::repeat_n(7u8, 300 * 1024));
+        for i in 0..10u64 {
+            r.write(t, i, &payload(&cdr)).unwrap();
+        }
+        let summary = r.finish().unwrap();
+        // 300 KiB each: a new file once a file holds at least 1 MiB, i.e. after 4 messages.
+        assert_eq!(summary.files.len(), 3);
+        let counts: Vec<usize> = summary.files.iter().map(|f| Bag::open(f).unwrap().read_messages().1.len()).collect();
+        assert_eq!(counts, vec![4, 4, 2]);
     }
 
     #[test]

@@ -114,11 +114,12 @@ pub struct ReplayPlan {
 }
 
 /// The QoS to publish a recorded channel with: its first offered profile (rosbag2 does the
-/// same), rclcpp's default when the bag has none. Lockstep publishes reliably so that no input
-/// is lost between the replayer and the nodes.
-pub fn publish_qos(channel: &ChannelInfo, lockstep: bool) -> QosProfile {
+/// same), rclcpp's default when the bag has none. Lockstep and as-fast-as-possible replays
+/// publish reliably with a deep history (1000), so that a burst does not overwrite samples a
+/// reader has not acknowledged yet; best-effort subscribers still match.
+pub fn publish_qos(channel: &ChannelInfo, lossless: bool) -> QosProfile {
     let offered = channel.offered_qos().ok().and_then(|q| q.into_iter().next()).unwrap_or_default();
-    to_profile(&offered, lockstep)
+    to_profile(&offered, lossless)
 }
 
 fn to_profile(q: &OfferedQos, force_reliable: bool) -> QosProfile {
@@ -159,7 +160,8 @@ pub fn plan(report: &ScanReport, messages: Vec<OwnedMessage>, params: &ReplayPar
         if params.duration_s > 0.0 { start_ns.saturating_add((params.duration_s * 1e9) as u64) } else { u64::MAX };
     let mut schedule: Vec<(usize, OwnedMessage)> = messages
         .into_iter()
-        .filter(|m| m.log_time >= start_ns && m.log_time <= end_ns)
+        // Half-open: `duration_s` of playback ends just before start + duration.
+        .filter(|m| m.log_time >= start_ns && m.log_time < end_ns)
         .filter_map(|m| index_of.get(&m.channel_id).map(|&i| (i, m)))
         .collect();
     schedule.sort_by_key(|(_, m)| m.log_time);

@@ -12,6 +12,7 @@ use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::rosgraph_msgs::Clock;
 use navid_replay::{due_after, leading_stamp, plan, ReplayParams};
 use navid_ros::raw::RawPayload;
+use navid_ros::ros2_client::dds::rustdds::{self, StatusEvented};
 use navid_ros::{qos, RosNode};
 use tokio::sync::mpsc;
 use tokio::time::Instant;
@@ -21,6 +22,9 @@ fn main() -> ExitCode {
 }
 
 type Stamp = (i32, u32);
+
+/// How long the end of a replay waits for reliable readers to acknowledge the last messages.
+const ACK_TIMEOUT: Duration = Duration::from_secs(10);
 
 async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     let p = node.params().clone();
@@ -39,15 +43,27 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     let clock = if p.publish_clock { Some(node.publisher::<Clock>("/clock", &qos::clock())?) } else { None };
     let mut stamps = if p.lockstep() { Some(subscribe_outputs(&mut node, &p).await?) } else { None };
 
-    // Give subscribers time to appear (lockstep needs every input's reader), then a moment
-    // for reliable readers to complete their handshake with the new writers.
+    // Wait until each writer (each lockstep input's, in lockstep) has matched a reader: a
+    // reliable writer then keeps every sample until that reader acknowledged it.
     let deadline = Instant::now() + Duration::from_secs_f64(p.wait_for_subscribers_s);
-    let waited_for: Vec<&str> =
-        plan.topics.iter().map(|t| t.topic.as_str()).filter(|t| !p.lockstep() || p.is_lockstep_input(t)).collect();
-    while Instant::now() < deadline && !waited_for.iter().all(|t| node.discovered_subscription_count(t) > 0) {
-        tokio::time::sleep(Duration::from_millis(20)).await;
+    let mut matched: Vec<bool> = plan.topics.iter().map(|t| p.lockstep() && !p.is_lockstep_input(&t.topic)).collect();
+    while Instant::now() < deadline && !matched.iter().all(|m| *m) {
+        for (writer, done) in writers.iter().zip(matched.iter_mut()) {
+            while let Some(status) = writer.try_recv_status() {
+                if let rustdds::dds::statusevents::DataWriterStatus::PublicationMatched { current, .. } = status {
+                    *done |= current.count() > 0;
+                }
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
     }
-    tokio::time::sleep(Duration::from_millis(300)).await;
+    if let Some(i) = matched.iter().position(|m| !m) {
+        tracing::info!(
+            "no subscriber on {} after {} s: replaying anyway",
+            plan.topics[i].topic,
+            p.wait_for_subscribers_s
+        );
+    }
 
     let mut shutdown = node.shutdown();
     let mut published = 0u64;
@@ -109,10 +125,16 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
         }
         loop_offset_ns += span_ns + 1;
     }
-    // Let reliable readers get the last messages before the writers go away.
-    tokio::select! {
-        _ = tokio::time::sleep(Duration::from_millis(500)) => {}
-        _ = shutdown.wait() => {}
+    // Before the writers go away, let every reliable reader acknowledge what it was sent.
+    for (writer, topic) in writers.iter().zip(&plan.topics) {
+        tokio::select! {
+            acked = tokio::time::timeout(ACK_TIMEOUT, writer.async_wait_for_acknowledgments()) => {
+                if !matches!(acked, Ok(Ok(true))) {
+                    tracing::warn!("{}: not every reader acknowledged the replay within {ACK_TIMEOUT:?}", topic.topic);
+                }
+            }
+            _ = shutdown.wait() => break,
+        }
     }
     tracing::info!("replayed {published} messages");
     if skipped > 0 || !report.damage.is_empty() {
