@@ -99,6 +99,20 @@ pub struct OwnedMessage {
     pub data: Vec<u8>,
 }
 
+impl OwnedMessage {
+    /// A borrowed view of this message, as found at file offset `offset`.
+    pub fn view(&self, offset: u64) -> MessageRef<'_> {
+        MessageRef {
+            channel_id: self.channel_id,
+            sequence: self.sequence,
+            log_time: self.log_time,
+            publish_time: self.publish_time,
+            data: &self.data,
+            offset,
+        }
+    }
+}
+
 impl From<&MessageRef<'_>> for OwnedMessage {
     fn from(m: &MessageRef<'_>) -> Self {
         OwnedMessage {
@@ -412,17 +426,7 @@ impl Scanner {
             match item {
                 ChunkItem::Schema(s) => self.add_schema(offset, s),
                 ChunkItem::Channel(c) => self.add_channel(offset, c),
-                ChunkItem::Message(m) => {
-                    let r = MessageRef {
-                        channel_id: m.channel_id,
-                        sequence: m.sequence,
-                        log_time: m.log_time,
-                        publish_time: m.publish_time,
-                        data: &m.data,
-                        offset,
-                    };
-                    self.deliver(&r, on_message);
-                }
+                ChunkItem::Message(m) => self.deliver(&m.view(offset), on_message),
             }
         }
     }
@@ -528,15 +532,7 @@ impl Scanner {
             match self.report.channels.get(&m.channel_id).cloned() {
                 Some(ch) => {
                     self.report.messages += 1;
-                    let r = MessageRef {
-                        channel_id: m.channel_id,
-                        sequence: m.sequence,
-                        log_time: m.log_time,
-                        publish_time: m.publish_time,
-                        data: &m.data,
-                        offset,
-                    };
-                    on_message(&ch, &r);
+                    on_message(&ch, &m.view(offset));
                 }
                 None => {
                     let e = lost.entry(m.channel_id).or_insert((offset, 0));
