@@ -260,6 +260,20 @@ mod tests {
     }
 
     #[test]
+    fn every_shipped_launch_config_validates() {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../launch_configs");
+        let mut checked = 0;
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.extension().is_some_and(|e| e == "yaml") {
+                load(&path).unwrap_or_else(|e| panic!("{e}"));
+                checked += 1;
+            }
+        }
+        assert!(checked >= 1, "no launch configs in {}", dir.display());
+    }
+
+    #[test]
     fn repeated_names_get_distinct_labels() {
         let dir = tempfile::tempdir().unwrap();
         let cfg = write(dir.path(), "l.yaml", "nodes:\n  - kind: probe\n  - kind: probe\n    namespace: /b\n");
