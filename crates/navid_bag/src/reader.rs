@@ -263,30 +263,23 @@ impl Scanner {
                 }
                 return;
             }
-            if buf.len() - pos < 9 {
-                self.damage(
-                    pos as u64,
-                    format!("file ends inside a record header ({} of 9 bytes): truncated", buf.len() - pos),
-                );
-                return;
-            }
-            let opcode = buf[pos];
-            let mut len_bytes = [0u8; 8];
-            len_bytes.copy_from_slice(&buf[pos + 1..pos + 9]);
-            let len = u64::from_le_bytes(len_bytes);
-            let body_start = pos + 9;
-            let available = (buf.len() - body_start) as u64;
-            if len > available {
-                self.damage(
-                    pos as u64,
-                    format!(
-                        "{} record of {len} bytes runs past the end of the file ({available} bytes left): truncated",
-                        record_name(opcode)
-                    ),
-                );
-                return;
-            }
-            let body = &buf[body_start..body_start + len as usize];
+            let (opcode, body, next) = match frame(buf, pos) {
+                Ok(record) => record,
+                Err(Cut::Header { have }) => {
+                    self.damage(pos as u64, format!("file ends inside a record header ({have} of 9 bytes): truncated"));
+                    return;
+                }
+                Err(Cut::Body { opcode, len, available }) => {
+                    self.damage(
+                        pos as u64,
+                        format!(
+                            "{} record of {len} bytes runs past the end of the file ({available} bytes left): truncated",
+                            record_name(opcode)
+                        ),
+                    );
+                    return;
+                }
+            };
             if opcode == op::DATA_END {
                 in_summary = true;
             }
@@ -294,7 +287,7 @@ impl Scanner {
                 self.report.has_summary = true;
             }
             self.record(pos as u64, opcode, body, on_message);
-            pos = body_start + len as usize;
+            pos = next;
             if opcode == op::FOOTER {
                 if buf.len() - pos != MAGIC.len() || &buf[pos..] != MAGIC {
                     self.damage(pos as u64, "footer is not followed by the closing magic bytes".into());
@@ -393,7 +386,7 @@ impl Scanner {
         let mut items = Vec::new();
         let mut pos = 0usize;
         while pos < records.len() {
-            let Some((opcode, body, next)) = frame(&records, pos) else {
+            let Ok((opcode, body, next)) = frame(&records, pos) else {
                 self.damage(offset, format!("{compression} chunk damaged after {} messages, the rest skipped: a record at {pos} runs past the chunk's end", count_messages(&items)));
                 break;
             };
@@ -549,14 +542,30 @@ impl Scanner {
     }
 }
 
-/// The record at `pos`: opcode, body, and the offset after it; `None` if it is cut off.
-fn frame(buf: &[u8], pos: usize) -> Option<(u8, &[u8], usize)> {
-    let header = buf.get(pos..pos.checked_add(9)?)?;
+/// Why the record at some offset is incomplete.
+enum Cut {
+    /// Fewer than the 9 bytes of opcode and length remain.
+    Header { have: usize },
+    /// The length claims more bytes than remain.
+    Body { opcode: u8, len: u64, available: u64 },
+}
+
+/// The record at `pos` (MCAP framing: opcode, u64 length, body): opcode, body, and the offset
+/// after it.
+fn frame(buf: &[u8], pos: usize) -> Result<(u8, &[u8], usize), Cut> {
+    let rest = buf.get(pos..).unwrap_or(&[]);
+    if rest.len() < 9 {
+        return Err(Cut::Header { have: rest.len() });
+    }
     let mut len = [0u8; 8];
-    len.copy_from_slice(&header[1..9]);
-    let len = usize::try_from(u64::from_le_bytes(len)).ok()?;
-    let end = (pos + 9).checked_add(len)?;
-    Some((header[0], buf.get(pos + 9..end)?, end))
+    len.copy_from_slice(&rest[1..9]);
+    let len = u64::from_le_bytes(len);
+    let available = (rest.len() - 9) as u64;
+    if len > available {
+        return Err(Cut::Body { opcode: rest[0], len, available });
+    }
+    let end = pos + 9 + len as usize;
+    Ok((rest[0], &buf[pos + 9..end], end))
 }
 
 /// The records of a chunk, decompressed into a buffer of exactly the claimed size.

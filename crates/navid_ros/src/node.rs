@@ -336,23 +336,6 @@ impl<P> RosNode<P> {
         out
     }
 
-    /// Topics seen on the DDS network: `(absolute ROS name, ROS type name)`, sorted.
-    pub fn discovered_topics(&self) -> Vec<(String, String)> {
-        let mut out: Vec<(String, String)> = self
-            .context
-            .discovered_topics()
-            .into_iter()
-            .filter_map(|t| {
-                let name =
-                    if t.name.starts_with('/') { t.name.clone() } else { t.name.strip_prefix("rt")?.to_string() };
-                Some((name, ros_type_name(&t.type_name)?))
-            })
-            .collect();
-        out.sort();
-        out.dedup();
-        out
-    }
-
     /// The underlying ros2-client node, for what navid_ros does not wrap.
     pub fn inner(&mut self) -> &mut ros2_client::Node {
         &mut self.node

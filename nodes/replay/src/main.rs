@@ -3,6 +3,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::process::ExitCode;
+use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{bail, Context};
@@ -40,7 +41,8 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     for t in &plan.topics {
         writers.push(node.raw_publisher(&t.topic, &t.ros_type, &t.qos)?);
     }
-    let clock = if p.publish_clock { Some(node.publisher::<Clock>("/clock", &qos::clock())?) } else { None };
+    // Shared with the pacing task of timed playback.
+    let clock = if p.publish_clock { Some(Arc::new(node.publisher::<Clock>("/clock", &qos::clock())?)) } else { None };
     let mut stamps = if p.lockstep() { Some(subscribe_outputs(&mut node, &p).await?) } else { None };
 
     // Wait until each writer (each lockstep input's, in lockstep) has matched a reader: a
@@ -73,8 +75,8 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     'playback: loop {
         let t0 = Instant::now();
         let clock_task = match (&clock, p.as_fast_as_possible || p.lockstep()) {
-            (Some(_), false) => Some(tokio::spawn(pace_clock(
-                node.publisher::<Clock>("/clock", &qos::clock())?,
+            (Some(publisher), false) => Some(tokio::spawn(pace_clock(
+                Arc::clone(publisher),
                 plan.start_ns + loop_offset_ns,
                 p.rate,
                 p.clock_frequency_hz,
@@ -144,7 +146,7 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
 }
 
 /// Publish the bag's time on /clock at a fixed frequency while playing at `rate`.
-async fn pace_clock(publisher: navid_ros::Publisher<Clock>, start_ns: u64, rate: f64, frequency_hz: f64) {
+async fn pace_clock(publisher: Arc<navid_ros::Publisher<Clock>>, start_ns: u64, rate: f64, frequency_hz: f64) {
     let t0 = Instant::now();
     let mut tick = tokio::time::interval(Duration::from_secs_f64(1.0 / frequency_hz));
     loop {
