@@ -28,6 +28,7 @@ pub fn decode_to_json(type_name: &str, cdr: &[u8]) -> Option<Result<serde_json::
         std_msgs::Header,
         std_msgs::Bool,
         std_msgs::String,
+        std_msgs::UInt32,
         std_msgs::ColorRGBA,
         std_msgs::MultiArrayDimension,
         std_msgs::MultiArrayLayout,

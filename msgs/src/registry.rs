@@ -54,6 +54,7 @@ register! {
     crate::std_msgs::MultiArrayDimension => "std_msgs" / "MultiArrayDimension";
     crate::std_msgs::MultiArrayLayout => "std_msgs" / "MultiArrayLayout";
     crate::std_msgs::String => "std_msgs" / "String";
+    crate::std_msgs::UInt32 => "std_msgs" / "UInt32";
     crate::tf2_msgs::TFMessage => "tf2_msgs" / "TFMessage";
     crate::visualization_msgs::Marker => "visualization_msgs" / "Marker";
     crate::visualization_msgs::MarkerArray => "visualization_msgs" / "MarkerArray";

@@ -20,6 +20,11 @@ pub struct Bool {
     pub data: bool,
 }
 
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct UInt32 {
+    pub data: u32,
+}
+
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq, Eq)]
 pub struct String {
     pub data: std::string::String,

@@ -55,7 +55,7 @@ fn every_type_matches_rosbags_byte_for_byte() {
     let mut failures = Vec::new();
     let count = check_all!(failures;
         builtin_interfaces::Time, builtin_interfaces::Duration,
-        std_msgs::Header, std_msgs::Bool, std_msgs::String, std_msgs::ColorRGBA,
+        std_msgs::Header, std_msgs::Bool, std_msgs::String, std_msgs::UInt32, std_msgs::ColorRGBA,
         std_msgs::MultiArrayDimension, std_msgs::MultiArrayLayout, std_msgs::Float32MultiArray,
         geometry_msgs::Point, geometry_msgs::Point32, geometry_msgs::Vector3, geometry_msgs::Quaternion,
         geometry_msgs::Pose, geometry_msgs::PoseStamped, geometry_msgs::PoseWithCovariance,
