@@ -47,6 +47,18 @@ impl Default for OfferedQos {
     }
 }
 
+impl OfferedQos {
+    /// The ROS 2 sensor-data profile: best effort, volatile, keep last 5.
+    pub fn sensor_data() -> Self {
+        OfferedQos { reliability: Reliability::BestEffort, history: History::KeepLast(5), ..OfferedQos::default() }
+    }
+
+    /// Latched (tf_static, maps): reliable, transient local, keep last 1.
+    pub fn latched() -> Self {
+        OfferedQos { durability: Durability::TransientLocal, history: History::KeepLast(1), ..OfferedQos::default() }
+    }
+}
+
 // rmw's enum values, as rosbag2 (Humble) writes them.
 const HISTORY_KEEP_LAST: i64 = 1;
 const HISTORY_KEEP_ALL: i64 = 2;

@@ -1,0 +1,306 @@
+//! Expert demonstration episodes written as rosbag2-convention MCAP files: the camera at a fixed
+//! rate, odometry, ground-truth depth and pose, the expert's commands, and the episode's
+//! description as an MCAP metadata record (`navid_episode`).
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::Arc;
+
+use navid_bag::{BagWriter, OfferedQos, WriterOptions};
+use navid_msgs::geometry_msgs::{PoseStamped, Twist};
+use navid_msgs::nav_msgs::Odometry;
+use navid_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
+use navid_msgs::std_msgs::Header;
+use navid_msgs::tf2_msgs::TFMessage;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::expert::{plan_route, Perturbations, Tracker, TrackerConfig};
+use crate::messages;
+use crate::planner::{path_length, PlanningGrid};
+use crate::pose::Pose2;
+use crate::scene::SceneGeometry;
+use crate::sim::{SimConfig, Simulator};
+use crate::world::World;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EpisodeError {
+    #[error("world '{world}': {what}")]
+    Setup { world: String, what: String },
+    #[error(transparent)]
+    Bag(#[from] navid_bag::BagError),
+    #[error("image encoding: {0}")]
+    Image(#[from] navid_msgs::image::ImageError),
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum ImageFormat {
+    /// sensor_msgs/CompressedImage on `/camera/image_raw/compressed`.
+    Jpeg,
+    /// sensor_msgs/Image rgb8 on `/camera/image_raw`.
+    Raw,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct EpisodeConfig {
+    pub sim: SimConfig,
+    pub image_rate_hz: f64,
+    pub image_format: ImageFormat,
+    pub jpeg_quality: u8,
+    /// Record ground-truth depth with every n-th image (0: none).
+    pub depth_every: u32,
+    pub control_rate_hz: f64,
+    pub min_goal_distance_m: f64,
+    pub max_goal_distance_m: f64,
+    /// Time limit: this many seconds per metre of route, plus 20 s.
+    pub time_per_metre_s: f64,
+    pub perturbations: Perturbations,
+}
+
+impl Default for EpisodeConfig {
+    fn default() -> Self {
+        EpisodeConfig {
+            sim: SimConfig {
+                randomisation: Some(crate::appearance::Randomisation::default()),
+                ..SimConfig::default()
+            },
+            image_rate_hz: 4.0,
+            image_format: ImageFormat::Jpeg,
+            jpeg_quality: 90,
+            depth_every: 1,
+            control_rate_hz: 10.0,
+            min_goal_distance_m: 4.0,
+            max_goal_distance_m: 18.0,
+            time_per_metre_s: 4.0,
+            perturbations: Perturbations::default(),
+        }
+    }
+}
+
+impl EpisodeConfig {
+    /// Physics steps per control period and per image.
+    pub fn schedule(&self) -> Result<(u64, u64), String> {
+        let step = self.sim.robot.step_s;
+        let every = |rate: f64, what: &str| -> Result<u64, String> {
+            let n = 1.0 / (rate * step);
+            if !(rate > 0.0) || (n - n.round()).abs() > 1e-6 || n.round() < 1.0 {
+                return Err(format!("{what} {rate} Hz must divide the physics rate {} Hz", 1.0 / step));
+            }
+            Ok(n.round() as u64)
+        };
+        Ok((every(self.control_rate_hz, "control_rate_hz")?, every(self.image_rate_hz, "image_rate_hz")?))
+    }
+}
+
+/// A world prepared for episodes: geometry and planning grid, built once and shared.
+pub struct WorldContext {
+    pub name: String,
+    pub geometry: Arc<SceneGeometry>,
+    pub grid: PlanningGrid,
+    /// Cells a robot centre can start or end on.
+    free: Vec<(usize, usize)>,
+    clearance_m: f32,
+}
+
+impl WorldContext {
+    pub fn new(world: &World, config: &EpisodeConfig) -> WorldContext {
+        let geometry = Arc::new(SceneGeometry::new(world));
+        let grid = PlanningGrid::new(&geometry, 0.1);
+        let clearance_m = config.sim.robot.footprint.outer_radius_m() + 0.12;
+        let free = grid.free_cells(clearance_m + 0.2);
+        WorldContext { name: world.name.clone(), geometry, grid, free, clearance_m }
+    }
+
+    /// A start pose and a reachable goal `min..max` metres away, and the expert's route.
+    pub fn sample_task(
+        &self,
+        config: &EpisodeConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<(Pose2, [f64; 2], Vec<[f64; 2]>)> {
+        if self.free.is_empty() {
+            return None;
+        }
+        for _ in 0..60 {
+            let s = self.free[rng.random_range(0..self.free.len())];
+            let g = self.free[rng.random_range(0..self.free.len())];
+            let (start, goal) = (self.grid.centre(s.0, s.1), self.grid.centre(g.0, g.1));
+            let d = ((goal[0] - start[0]).powi(2) + (goal[1] - start[1]).powi(2)).sqrt();
+            if d < config.min_goal_distance_m || d > config.max_goal_distance_m {
+                continue;
+            }
+            let Some(route) = plan_route(&self.grid, start, goal, self.clearance_m, &config.perturbations, rng) else {
+                continue;
+            };
+            if path_length(&route) > config.max_goal_distance_m * 2.0 {
+                continue;
+            }
+            let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+            return Some((Pose2::new(start[0], start[1], yaw), goal, route));
+        }
+        None
+    }
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct EpisodeSummary {
+    pub index: u64,
+    pub world: String,
+    pub kind: String,
+    pub seed: u64,
+    pub start: [f64; 3],
+    pub goal: [f64; 2],
+    pub success: bool,
+    pub collisions: u32,
+    pub duration_s: f64,
+    pub route_length_m: f64,
+    pub driven_length_m: f64,
+    pub images: u64,
+    pub bytes: u64,
+}
+
+struct Channels {
+    image: u16,
+    info: u16,
+    odom: u16,
+    tf: u16,
+    tf_static: u16,
+    depth: u16,
+    pose: u16,
+    cmd: u16,
+}
+
+/// Run one expert episode in `world` and write it to `out` (via a `.partial` file renamed at
+/// the end, so an interrupted run never leaves a complete-looking bag).
+pub fn run_episode(
+    world: &WorldContext,
+    config: &EpisodeConfig,
+    index: u64,
+    seed: u64,
+    out: &Path,
+) -> Result<EpisodeSummary, EpisodeError> {
+    let setup = |what: String| EpisodeError::Setup { world: world.name.clone(), what };
+    let (control_every, image_every) = config.schedule().map_err(setup)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (start, goal, route) =
+        world.sample_task(config, &mut rng).ok_or_else(|| setup("no reachable start/goal pair found".into()))?;
+    let route_length_m = path_length(&route);
+    let mut sim = Simulator::new(world.geometry.clone(), &config.sim, start, seed).map_err(setup)?;
+    let tracker_config = TrackerConfig {
+        max_linear_mps: config.sim.robot.max_linear_mps.min(0.5),
+        max_angular_rps: config.sim.robot.max_angular_rps.min(0.4),
+        ..TrackerConfig::default()
+    };
+    let mut tracker = Tracker::new(route, tracker_config, config.perturbations, seed);
+
+    let partial = out.with_extension("mcap.partial");
+    let mut bag = BagWriter::create(&partial, &WriterOptions::default())?;
+    let sensor = [OfferedQos::sensor_data()];
+    let reliable = [OfferedQos::default()];
+    let latched = [OfferedQos::latched()];
+    let ch = Channels {
+        image: match config.image_format {
+            ImageFormat::Jpeg => bag.add_channel_for::<CompressedImage>("/camera/image_raw/compressed", &sensor)?,
+            ImageFormat::Raw => bag.add_channel_for::<Image>("/camera/image_raw", &sensor)?,
+        },
+        info: bag.add_channel_for::<CameraInfo>("/camera/camera_info", &sensor)?,
+        odom: bag.add_channel_for::<Odometry>("/odom", &reliable)?,
+        tf: bag.add_channel_for::<TFMessage>("/tf", &reliable)?,
+        tf_static: bag.add_channel_for::<TFMessage>("/tf_static", &latched)?,
+        depth: bag.add_channel_for::<Image>("/sim/depth", &sensor)?,
+        pose: bag.add_channel_for::<PoseStamped>("/sim/pose", &reliable)?,
+        cmd: bag.add_channel_for::<Twist>("/cmd_vel", &reliable)?,
+    };
+    let intrinsics = sim.renderer().intrinsics();
+    let t0 = sim.time_ns() as u64;
+    bag.write(ch.tf_static, t0, t0, &TFMessage { transforms: messages::camera_transforms(sim.stamp(), &config.sim.camera) })?;
+
+    let limit_s = route_length_m * config.time_per_metre_s + 20.0;
+    let dt_control = control_every as f64 * sim.step_s();
+    let (mut cmd, mut images, mut driven) = ((0.0, 0.0), 0u64, 0.0);
+    let mut last_pose = sim.robot.pose;
+    let mut progress_check = (0.0f64, sim.robot.pose);
+    let mut success = false;
+    loop {
+        let steps = sim.steps();
+        let t_s = steps as f64 * sim.step_s();
+        let now = sim.time_ns() as u64;
+        let stamp = sim.stamp();
+        if steps % image_every == 0 {
+            let frame = sim.render();
+            match config.image_format {
+                ImageFormat::Jpeg => bag.write(ch.image, now, now, &messages::jpeg_image(stamp, &frame, config.jpeg_quality)?)?,
+                ImageFormat::Raw => bag.write(ch.image, now, now, &messages::rgb_image(stamp, &frame))?,
+            }
+            bag.write(ch.info, now, now, &intrinsics.camera_info(Header::new(stamp, messages::OPTICAL_FRAME)))?;
+            if config.depth_every > 0 && images % config.depth_every as u64 == 0 {
+                bag.write(ch.depth, now, now, &messages::depth_image(stamp, &frame))?;
+            }
+            images += 1;
+        }
+        if steps % control_every == 0 {
+            let r = &sim.robot;
+            bag.write(ch.odom, now, now, &messages::odometry(stamp, r.odom, r.v, r.w))?;
+            bag.write(ch.tf, now, now, &TFMessage { transforms: vec![messages::odom_transform(stamp, r.odom)] })?;
+            bag.write(ch.pose, now, now, &messages::ground_truth(stamp, r.pose))?;
+            if tracker.reached(&r.pose) {
+                success = true;
+                break;
+            }
+            if t_s > limit_s {
+                break;
+            }
+            // Stuck: less than 0.3 m of progress in 15 s.
+            if t_s - progress_check.0 > 15.0 {
+                if r.pose.distance(&progress_check.1) < 0.3 {
+                    break;
+                }
+                progress_check = (t_s, r.pose);
+            }
+            cmd = tracker.command(&r.pose, t_s, dt_control);
+            bag.write(ch.cmd, now, now, &Twist::planar(cmd.0, cmd.1))?;
+        }
+        sim.step(cmd.0, cmd.1);
+        driven += sim.robot.pose.distance(&last_pose);
+        last_pose = sim.robot.pose;
+    }
+    let summary = EpisodeSummary {
+        index,
+        world: world.name.clone(),
+        kind: world.geometry.kind().as_str().to_string(),
+        seed,
+        start: [start.x, start.y, start.yaw],
+        goal,
+        success,
+        collisions: sim.robot.collisions,
+        duration_s: sim.steps() as f64 * sim.step_s(),
+        route_length_m,
+        driven_length_m: driven,
+        images,
+        bytes: 0,
+    };
+    let mut meta = BTreeMap::new();
+    for (k, v) in [
+        ("index", index.to_string()),
+        ("world", summary.world.clone()),
+        ("kind", summary.kind.clone()),
+        ("seed", seed.to_string()),
+        ("start", format!("{:?}", summary.start)),
+        ("goal", format!("{:?}", summary.goal)),
+        ("success", success.to_string()),
+        ("collisions", summary.collisions.to_string()),
+        ("duration_s", format!("{:.2}", summary.duration_s)),
+        ("route_length_m", format!("{route_length_m:.3}")),
+        ("image_rate_hz", config.image_rate_hz.to_string()),
+        ("config", serde_json::to_string(config).unwrap_or_default()),
+    ] {
+        meta.insert(k.to_string(), v);
+    }
+    bag.write_metadata("navid_episode", meta)?;
+    bag.finish()?;
+    std::fs::rename(&partial, out).map_err(|e| setup(format!("{}: {e}", out.display())))?;
+    let bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    Ok(EpisodeSummary { bytes, ..summary })
+}

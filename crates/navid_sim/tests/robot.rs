@@ -1,0 +1,76 @@
+//! Kinematics and collisions.
+
+use navid_sim::robot::arc;
+use navid_sim::*;
+
+fn room() -> SceneGeometry {
+    let w = World::from_yaml(
+        r#"
+name: box
+kind: indoor
+bounds: {min: [-5, -5], max: [5, 5]}
+materials: {m: {kind: solid, color: [0.5, 0.5, 0.5]}}
+floor: {material: m}
+ceiling: {height: 2.5, material: m}
+walls:
+  - {points: [[2.0, -3], [2.0, 3]], thickness: 0.2, height: 2.5, material: m}
+"#,
+        "box",
+    )
+    .unwrap();
+    SceneGeometry::new(&w)
+}
+
+#[test]
+fn odometry_integrates_a_known_velocity_profile_exactly() {
+    let scene = room();
+    let config = RobotConfig { max_linear_accel_mps2: 100.0, max_angular_accel_rps2: 100.0, ..RobotConfig::default() };
+    let mut robot = Robot::new(config, Pose2::new(-3.0, -1.0, 0.3), 1);
+    // 2 s straight at 0.3 m/s, then 3 s on an arc (0.2 m/s, 0.25 rad/s), then 1 s turning in place.
+    let profile = [(0.3, 0.0, 2.0), (0.2, 0.25, 3.0), (0.0, -0.4, 1.0)];
+    let mut expected = Pose2::default();
+    for (v, w, t) in profile {
+        robot.advance(&scene, v, w, t);
+        expected = arc(expected, v, w, t);
+    }
+    let tol = 1e-9;
+    assert!((robot.odom.x - expected.x).abs() < tol && (robot.odom.y - expected.y).abs() < tol, "{:?} vs {expected:?}", robot.odom);
+    assert!((robot.odom.yaw - expected.yaw).abs() < tol);
+    // Closed form of the first leg, independent of `arc`.
+    let mut r2 = Robot::new(config, Pose2::new(-3.0, -1.0, 0.3), 1);
+    r2.advance(&scene, 0.3, 0.0, 2.0);
+    assert!((r2.pose.x - (-3.0 + 0.6 * 0.3f64.cos())).abs() < 1e-9 && (r2.pose.y - (-1.0 + 0.6 * 0.3f64.sin())).abs() < 1e-9);
+    assert_eq!(robot.collisions, 0);
+}
+
+#[test]
+fn limits_clamp_commands_and_acceleration() {
+    let scene = room();
+    let mut robot = Robot::new(RobotConfig::default(), Pose2::new(-3.0, -2.0, 0.0), 1);
+    robot.step(&scene, 5.0, 5.0);
+    assert!((robot.v - 0.01).abs() < 1e-12 && (robot.w - 0.02).abs() < 1e-12, "1 m/s^2 and 2 rad/s^2 limits");
+    robot.advance(&scene, 5.0, 5.0, 2.0);
+    assert_eq!((robot.v, robot.w), (0.5, 0.4));
+    robot.advance(&scene, f64::NAN, f64::INFINITY, 1.0);
+    assert_eq!((robot.v, robot.w), (0.0, 0.0), "non-finite commands mean stop");
+}
+
+#[test]
+fn driving_into_a_wall_stops_and_counts_one_collision_per_contact() {
+    let scene = room();
+    let mut robot = Robot::new(RobotConfig::default(), Pose2::new(0.0, 0.0, 0.0), 1);
+    // Wall face at x = 1.9, robot radius 0.2: contact at x = 1.7.
+    robot.advance(&scene, 0.5, 0.0, 8.0);
+    assert!((robot.pose.x - 1.7).abs() < 0.01, "stopped at the wall: {:?}", robot.pose);
+    assert_eq!(robot.collisions, 1, "one contact, one event, however long it pushes");
+    assert!(robot.in_contact);
+    // Drive away, come back: a second event.
+    robot.advance(&scene, -0.5, 0.0, 2.0);
+    assert!(!robot.in_contact && robot.pose.x < 1.2);
+    robot.advance(&scene, 0.5, 0.0, 4.0);
+    assert_eq!(robot.collisions, 2);
+    // Turning in place while touching is allowed and does not add events.
+    robot.advance(&scene, 0.0, 0.4, 2.0);
+    assert_eq!(robot.collisions, 2);
+    assert!(robot.pose.yaw > 0.7);
+}
