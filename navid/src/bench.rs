@@ -6,7 +6,7 @@
 
 use std::path::Path;
 use std::process::{Command, Stdio};
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 
@@ -205,4 +205,68 @@ pub fn bag_table(rows: &[BagBenchRow], machine: &str, command: &str) -> String {
         ));
     }
     out
+}
+
+/// One renderer benchmark row.
+pub struct SimBenchRow {
+    pub world: String,
+    pub width: u32,
+    pub height: u32,
+    pub frames: u64,
+    pub fps: f64,
+    pub p50_ms: f64,
+    pub p95_ms: f64,
+}
+
+/// Render `frames` frames per world and size on the calling thread (one core), the camera
+/// driving a slow circle so views change.
+pub fn sim_benchmark(worlds: &[navid_sim::World], sizes: &[(u32, u32)], frames: u64) -> Result<Vec<SimBenchRow>> {
+    use navid_sim::*;
+    let mut rows = Vec::new();
+    for world in worlds {
+        let geometry = SceneGeometry::new(world);
+        let config = navid_sim::episode::EpisodeConfig::default();
+        let ctx = navid_sim::episode::WorldContext::new(world, &config);
+        let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
+        let start = ctx.sample_task(&config, &mut rng).map(|t| t.0).unwrap_or_default();
+        let scene = Scene::new(&geometry, Appearance::randomised(&geometry, &Randomisation::default(), 1));
+        for &(width, height) in sizes {
+            let mut renderer = Renderer::new(CameraConfig { width, height, ..CameraConfig::default() })
+                .map_err(anyhow::Error::msg)?;
+            let mut frame = renderer.render(&scene, start, 0);
+            let mut times = Vec::with_capacity(frames as usize);
+            let t0 = Instant::now();
+            for i in 0..frames {
+                let pose = Pose2::new(start.x, start.y, start.yaw + i as f64 * 0.02);
+                let t = Instant::now();
+                renderer.render_into(&scene, pose, i, &mut frame);
+                times.push(t.elapsed().as_secs_f64() * 1e3);
+            }
+            let total = t0.elapsed().as_secs_f64();
+            times.sort_by(f64::total_cmp);
+            let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
+            rows.push(SimBenchRow {
+                world: world.name.clone(),
+                width,
+                height,
+                frames,
+                fps: frames as f64 / total,
+                p50_ms: q(0.5),
+                p95_ms: q(0.95),
+            });
+        }
+    }
+    Ok(rows)
+}
+
+pub fn sim_table(rows: &[SimBenchRow], machine: &str, command: &str) -> String {
+    let mut s = format!("Renderer, one core ({machine}); `{command}`\n\n");
+    s.push_str("| world | size | frames | frames/s | p50 ms | p95 ms |\n|---|---|---:|---:|---:|---:|\n");
+    for r in rows {
+        s.push_str(&format!(
+            "| {} | {}x{} | {} | {:.0} | {:.2} | {:.2} |\n",
+            r.world, r.width, r.height, r.frames, r.fps, r.p50_ms, r.p95_ms
+        ));
+    }
+    s
 }

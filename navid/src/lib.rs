@@ -2,5 +2,7 @@
 
 pub mod bag_tools;
 pub mod bench;
+pub mod dataset;
 pub mod executables;
 pub mod launch;
+pub mod world_tools;

@@ -28,6 +28,16 @@ enum Cmd {
         #[command(subcommand)]
         which: BagCmd,
     },
+    /// Generate, draw and look into simulator worlds.
+    World {
+        #[command(subcommand)]
+        which: WorldCmd,
+    },
+    /// Training datasets from the simulator's expert.
+    Dataset {
+        #[command(subcommand)]
+        which: DatasetCmd,
+    },
     /// Benchmarks that print figures (never used as pass/fail checks).
     Bench {
         #[command(subcommand)]
@@ -79,7 +89,100 @@ enum BagCmd {
 }
 
 #[derive(Subcommand)]
+enum WorldCmd {
+    /// Write seeded procedural worlds as YAML (`<prefix>_<seed>.yaml`).
+    Generate {
+        /// indoor (office floor) or outdoor (town block).
+        #[arg(long)]
+        kind: String,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 1)]
+        count: u64,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value = "world")]
+        prefix: String,
+    },
+    /// Top-down picture of a world (PNG).
+    Draw {
+        world: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 20.0)]
+        pixels_per_m: f32,
+    },
+    /// Camera view (and depth) from a pose in a world (PNG).
+    View {
+        world: PathBuf,
+        /// x,y,yaw in the world frame (metres, radians).
+        #[arg(long)]
+        pose: String,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, default_value_t = 160)]
+        width: u32,
+        #[arg(long, default_value_t = 120)]
+        height: u32,
+        #[arg(long, default_value_t = 0.0)]
+        pitch_deg: f32,
+        /// Randomise the appearance with this seed (default: the world's nominal look).
+        #[arg(long)]
+        seed: Option<u64>,
+    },
+    /// Draw an episode bag's ground-truth track, start and goal over its world (PNG).
+    Episode {
+        bag: PathBuf,
+        #[arg(long)]
+        world: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum DatasetCmd {
+    /// Expert episodes over the given worlds, one MCAP bag each (resumable, deterministic).
+    Generate {
+        /// World files or folders of them (repeatable).
+        #[arg(long = "worlds", required = true, num_args = 1..)]
+        worlds: Vec<PathBuf>,
+        #[arg(long, default_value_t = 100)]
+        episodes: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long)]
+        out: PathBuf,
+        /// Camera rate recorded (Hz).
+        #[arg(long, default_value_t = 4.0)]
+        image_rate_hz: f64,
+        /// jpeg (CompressedImage) or raw (rgb8 Image).
+        #[arg(long, default_value = "jpeg")]
+        image_format: String,
+        /// Ground-truth depth with every n-th image (0: none).
+        #[arg(long, default_value_t = 1)]
+        depth_every: u32,
+        /// Episode settings (YAML, EpisodeConfig fields); flags above override it.
+        #[arg(long)]
+        config: Option<PathBuf>,
+        /// Worker threads (default: all cores).
+        #[arg(long)]
+        jobs: Option<usize>,
+    },
+}
+
+#[derive(Subcommand)]
 enum BenchCmd {
+    /// Renderer frames per second on one core, per world and image size.
+    Sim {
+        /// Worlds to render (files or folders); default: the bundled evaluation worlds.
+        #[arg(long = "worlds", num_args = 1..)]
+        worlds: Vec<PathBuf>,
+        #[arg(long, default_value_t = 500)]
+        frames: u64,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// MCAP write (zstd) and read throughput for image and small-message logs.
     Bag {
         /// 640x480 rgb8 frames in the image log.
@@ -103,6 +206,54 @@ enum BenchCmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+}
+
+fn world(which: WorldCmd) -> anyhow::Result<ExitCode> {
+    use navid::world_tools::*;
+    match which {
+        WorldCmd::Generate { kind, seed, count, out, prefix } => {
+            for path in generate_worlds(parse_kind(&kind)?, seed, count, &out, &prefix)? {
+                println!("{path}");
+            }
+        }
+        WorldCmd::Draw { world, out, pixels_per_m } => draw_world(&world, &out, pixels_per_m)?,
+        WorldCmd::View { world, pose, out, width, height, pitch_deg, seed } => {
+            let camera = navid_sim::CameraConfig { width, height, pitch_deg, ..Default::default() };
+            render_view(&world, parse_pose(&pose)?, camera, seed, &out)?
+        }
+        WorldCmd::Episode { bag, world, out } => draw_episode(&bag, &world, &out)?,
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn dataset(which: DatasetCmd, command: String) -> anyhow::Result<ExitCode> {
+    let DatasetCmd::Generate { worlds, episodes, seed, out, image_rate_hz, image_format, depth_every, config, jobs } =
+        which;
+    let mut episode_config: navid_sim::episode::EpisodeConfig = match &config {
+        Some(path) => {
+            let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+            serde_yaml::from_str(&text).with_context(|| format!("{}: not a valid episode config", path.display()))?
+        }
+        None => Default::default(),
+    };
+    episode_config.image_rate_hz = image_rate_hz;
+    episode_config.depth_every = depth_every;
+    episode_config.image_format = match image_format.as_str() {
+        "jpeg" => navid_sim::episode::ImageFormat::Jpeg,
+        "raw" => navid_sim::episode::ImageFormat::Raw,
+        other => anyhow::bail!("--image-format {other}: expected jpeg or raw"),
+    };
+    let report = navid::dataset::generate(navid::dataset::GenerateArgs {
+        worlds: &worlds,
+        episodes,
+        seed,
+        out: &out,
+        config: episode_config,
+        jobs,
+        command,
+    })?;
+    navid::dataset::print_report(&report);
+    Ok(ExitCode::SUCCESS)
 }
 
 fn main() -> ExitCode {
@@ -132,6 +283,25 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Cmd::Launch { config: None, .. } => anyhow::bail!("navid launch needs a launch config (or --list-kinds)"),
         Cmd::Bag { which } => bag(which),
+        Cmd::World { which } => world(which),
+        Cmd::Dataset { which } => dataset(which, std::env::args().collect::<Vec<_>>().join(" ")),
+        Cmd::Bench { which: BenchCmd::Sim { worlds, frames, out } } => {
+            let worlds = if worlds.is_empty() {
+                vec![PathBuf::from("worlds/eval")]
+            } else {
+                worlds
+            };
+            let files = navid::dataset::world_files(&worlds)?;
+            let worlds: Vec<navid_sim::World> = files.iter().map(navid_sim::World::load).collect::<Result<_, _>>()?;
+            let rows = navid::bench::sim_benchmark(&worlds, &[(160, 120), (640, 480)], frames)?;
+            let command = format!("navid bench sim --frames {frames}");
+            let table = navid::bench::sim_table(&rows, &navid::bench::machine_description(), &command);
+            println!("{table}");
+            if let Some(out) = out {
+                std::fs::write(&out, &table).with_context(|| format!("writing {}", out.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::Bench { which: BenchCmd::Bag { frames, small, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let rows = navid::bench::bag_benchmark(scratch.path(), frames, small)?;

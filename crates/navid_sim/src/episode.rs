@@ -109,7 +109,7 @@ impl WorldContext {
     pub fn new(world: &World, config: &EpisodeConfig) -> WorldContext {
         let geometry = Arc::new(SceneGeometry::new(world));
         let grid = PlanningGrid::new(&geometry, 0.1);
-        let clearance_m = config.sim.robot.footprint.outer_radius_m() + 0.12;
+        let clearance_m = config.sim.robot.footprint.outer_radius_m() + 0.15;
         let free = grid.free_cells(clearance_m + 0.2);
         WorldContext { name: world.name.clone(), geometry, grid, free, clearance_m }
     }
@@ -259,7 +259,7 @@ pub fn run_episode(
                 }
                 progress_check = (t_s, r.pose);
             }
-            cmd = tracker.command(&r.pose, t_s, dt_control);
+            cmd = tracker.command(&r.pose, r.in_contact, t_s, dt_control);
             bag.write(ch.cmd, now, now, &Twist::planar(cmd.0, cmd.1))?;
         }
         sim.step(cmd.0, cmd.1);

@@ -42,7 +42,7 @@ pub struct TrackerConfig {
 
 impl Default for TrackerConfig {
     fn default() -> Self {
-        TrackerConfig { max_linear_mps: 0.5, max_angular_rps: 0.4, lookahead_m: 0.7, goal_tolerance_m: 0.3 }
+        TrackerConfig { max_linear_mps: 0.5, max_angular_rps: 0.4, lookahead_m: 0.45, goal_tolerance_m: 0.3 }
     }
 }
 
@@ -56,8 +56,10 @@ pub fn plan_route(
     perturb: &Perturbations,
     rng: &mut ChaCha8Rng,
 ) -> Option<Vec<[f64; 2]>> {
+    // Shortcuts keep a wider berth than A* needs, so pure pursuit's corner cutting stays clear.
+    let shortcut = clearance_m + 0.1;
     let direct = grid.astar(start, goal, clearance_m)?;
-    let mut route = shorten(grid, &direct, clearance_m, 0.1);
+    let mut route = shorten(grid, &direct, shortcut, 0.1);
     if perturb.detour_probability > 0.0 && rng.random::<f64>() < perturb.detour_probability {
         // A detour point beside the middle of the direct route.
         let mid = route[route.len() / 2];
@@ -68,7 +70,7 @@ pub fn plan_route(
                 continue;
             }
             if let (Some(p1), Some(p2)) = (grid.astar(start, via, clearance_m), grid.astar(via, goal, clearance_m)) {
-                let (s1, s2) = (shorten(grid, &p1, clearance_m, 0.1), shorten(grid, &p2, clearance_m, 0.1));
+                let (s1, s2) = (shorten(grid, &p1, shortcut, 0.1), shorten(grid, &p2, shortcut, 0.1));
                 let candidate: Vec<[f64; 2]> = s1.into_iter().chain(s2.into_iter().skip(1)).collect();
                 if path_length(&candidate) < path_length(&route) * 2.0 {
                     route = candidate;
@@ -116,6 +118,7 @@ pub struct Tracker {
     progress: usize,
     disturbance_until_s: f64,
     disturbance_rps: f64,
+    backing_until_s: f64,
     rng: ChaCha8Rng,
     perturb: Perturbations,
 }
@@ -128,6 +131,7 @@ impl Tracker {
             progress: 0,
             disturbance_until_s: -1.0,
             disturbance_rps: 0.0,
+            backing_until_s: -1.0,
             rng: ChaCha8Rng::seed_from_u64(seed ^ 0x7_2AC4),
             perturb,
         }
@@ -146,10 +150,17 @@ impl Tracker {
         ((pose.x - g[0]).powi(2) + (pose.y - g[1]).powi(2)).sqrt() < self.config.goal_tolerance_m
     }
 
-    /// Command (v, w) at time `t_s` for the robot at `pose`, called once per control period `dt_s`.
-    pub fn command(&mut self, pose: &Pose2, t_s: f64, dt_s: f64) -> (f64, f64) {
+    /// Command (v, w) at time `t_s` for the robot at `pose`, called once per control period `dt_s`;
+    /// `in_contact` makes it back off for a moment before it tracks again (a recovery).
+    pub fn command(&mut self, pose: &Pose2, in_contact: bool, t_s: f64, dt_s: f64) -> (f64, f64) {
         if self.route.is_empty() || self.reached(pose) {
             return (0.0, 0.0);
+        }
+        if in_contact && t_s >= self.backing_until_s {
+            self.backing_until_s = t_s + 1.0;
+        }
+        if t_s < self.backing_until_s {
+            return (-0.2, 0.0);
         }
         // Progress: nearest route point within a window ahead of the last one.
         let window = (self.progress + 40).min(self.route.len());
@@ -171,13 +182,13 @@ impl Tracker {
         let alpha = local.y.atan2(local.x);
         let c = &self.config;
         let (mut v, mut w);
-        if alpha.abs() > 0.8 {
+        if alpha.abs() > 0.6 {
             v = 0.0;
             w = alpha.signum() * c.max_angular_rps;
         } else {
             let l = (local.x * local.x + local.y * local.y).sqrt().max(0.05);
             let kappa = 2.0 * alpha.sin() / l;
-            v = c.max_linear_mps * (1.0 - 0.4 * alpha.abs() / 0.8);
+            v = c.max_linear_mps * (1.0 - 0.5 * alpha.abs() / 0.6);
             let goal = self.goal();
             let to_goal = ((goal[0] - pose.x).powi(2) + (goal[1] - pose.y).powi(2)).sqrt();
             v = v.min(0.8 * to_goal + 0.08);

@@ -108,7 +108,7 @@ fn indoor(seed: u64, name: &str) -> World {
                 walls.push(wall(vec![[x0, y_wall], [x0 + 0.8, y_wall]], m));
                 walls.push(wall(vec![[x1 - 0.8, y_wall], [x1, y_wall]], m));
             } else {
-                let door_w = round2(rng.random_range(1.0..1.4));
+                let door_w = round2(rng.random_range(1.2..1.6));
                 let door_x = round2(rng.random_range(x0 + 0.6..x1 - 0.6 - door_w));
                 walls.push(wall(vec![[x0, y_wall], [door_x, y_wall]], m));
                 walls.push(wall(vec![[door_x + door_w, y_wall], [x1, y_wall]], m));
@@ -120,7 +120,7 @@ fn indoor(seed: u64, name: &str) -> World {
                 // Partition wall to the next room, sometimes with a connecting door.
                 if rng.random::<f32>() < 0.3 {
                     let span = (y_wall - y_far).abs();
-                    let door_w = 1.1;
+                    let door_w = 1.3;
                     let start = rng.random_range(0.5..(span - 0.5 - door_w).max(0.6));
                     let dir = if side == 0 { -1.0 } else { 1.0 };
                     let ya = y_wall + dir * start;

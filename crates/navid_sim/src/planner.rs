@@ -12,7 +12,7 @@ pub struct PlanningGrid {
     pub origin: [f32; 2],
     pub cols: usize,
     pub rows: usize,
-    /// Distance (m) from each cell centre to the nearest occupied cell centre.
+    /// Distance (m) from each cell centre to the nearest occupied cell (its edge).
     pub clearance: Vec<f32>,
 }
 
@@ -29,7 +29,9 @@ impl PlanningGrid {
                 occupied[r * cols + c] = edge || scene.contains(x, y);
             }
         }
-        let clearance = distance_transform(&occupied, cols, rows, resolution_m);
+        // Conservative: a cell centre's distance to the nearest occupied cell's edge, not centre.
+        let clearance =
+            distance_transform(&occupied, cols, rows, resolution_m).into_iter().map(|d| (d - 0.5 * resolution_m).max(0.0)).collect();
         PlanningGrid { resolution_m, origin: b.min, cols, rows, clearance }
     }
 
