@@ -1,0 +1,294 @@
+//! The logic of `sim_node`: parameters and a state machine over [`navid_sim::Simulator`] that
+//! produces, for each control period, the messages to publish; the binary only moves them
+//! over DDS and decides when to advance (real time, as fast as possible, or lockstep).
+
+use std::sync::Arc;
+
+use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::nav_msgs::Odometry;
+use navid_msgs::rosgraph_msgs::Clock;
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::std_msgs::{Header, UInt32};
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::{require, NodeParameters, ParamError};
+use navid_sim::episode::{EpisodeConfig, WorldContext};
+use navid_sim::{messages, CameraConfig, Pose2, Randomisation, RobotConfig, SimConfig, Simulator, World};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum Mode {
+    /// Advance at `rate_factor` times real time.
+    Realtime,
+    /// Advance as fast as the machine allows.
+    Fast,
+    /// Advance only when a /cmd_vel answers the last camera frame, or a /sim/step request says so.
+    Lockstep,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct SimParams {
+    /// World file (YAML), e.g. worlds/eval/indoor_07.yaml.
+    pub world: String,
+    /// Start pose [x, y, yaw] in the world frame; empty: a free pose drawn from `seed`.
+    pub start: Vec<f64>,
+    pub seed: i64,
+    pub mode: Mode,
+    pub rate_factor: f64,
+    pub control_period_s: f64,
+    pub camera_rate_hz: f64,
+    pub width: i64,
+    pub height: i64,
+    pub hfov_deg: f64,
+    pub camera_height_m: f64,
+    pub camera_pitch_deg: f64,
+    pub noise_std: f64,
+    pub blur: f64,
+    pub exposure_jitter: f64,
+    /// Randomise textures and lighting from `seed`.
+    pub randomise: bool,
+    pub robot_radius_m: f64,
+    /// Odometry drift: relative error of distance and of heading change (std per run).
+    pub odom_drift: f64,
+    pub publish_depth: bool,
+    /// Realtime/fast: a /cmd_vel older than this (sim time) is replaced by a stop.
+    pub cmd_timeout_s: f64,
+    /// Lockstep: wait for an answer only after periods with a camera frame (`true`), so a
+    /// planner that answers frames drives the loop.
+    pub lockstep_on_frames: bool,
+    /// Lockstep: give up waiting after this many wall seconds and advance with a stop (0: never).
+    pub lockstep_timeout_s: f64,
+    /// Lockstep: wait this long (wall) for a /cmd_vel publisher before the first frame.
+    pub wait_for_controller_s: f64,
+    /// Stop after this much sim time (0: run until shut down).
+    pub duration_s: f64,
+}
+
+impl Default for SimParams {
+    fn default() -> Self {
+        SimParams {
+            world: String::new(),
+            start: Vec::new(),
+            seed: 0,
+            mode: Mode::Realtime,
+            rate_factor: 1.0,
+            control_period_s: 0.1,
+            camera_rate_hz: 10.0,
+            width: 160,
+            height: 120,
+            hfov_deg: 90.0,
+            camera_height_m: 0.5,
+            camera_pitch_deg: 0.0,
+            noise_std: 0.0,
+            blur: 0.0,
+            exposure_jitter: 0.0,
+            randomise: false,
+            robot_radius_m: 0.2,
+            odom_drift: 0.0,
+            publish_depth: true,
+            cmd_timeout_s: 0.5,
+            lockstep_on_frames: true,
+            lockstep_timeout_s: 0.0,
+            wait_for_controller_s: 30.0,
+            duration_s: 0.0,
+        }
+    }
+}
+
+impl NodeParameters for SimParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        require(!self.world.is_empty(), "world", &self.world, "is required (a world YAML file)")?;
+        require(self.start.is_empty() || self.start.len() == 3, "start", format!("{:?}", self.start), "must be [x, y, yaw] or empty")?;
+        require(self.rate_factor > 0.0 && self.rate_factor <= 100.0, "rate_factor", self.rate_factor, "must be in (0, 100]")?;
+        require((0.01..=1.0).contains(&self.control_period_s), "control_period_s", self.control_period_s, "must be in 0.01..1 s")?;
+        let per_frame = 1.0 / (self.camera_rate_hz * self.control_period_s);
+        require(
+            self.camera_rate_hz > 0.0 && (per_frame - per_frame.round()).abs() < 1e-6 && per_frame.round() >= 1.0,
+            "camera_rate_hz",
+            self.camera_rate_hz,
+            "must make the camera period a whole number of control periods",
+        )?;
+        require(self.cmd_timeout_s > 0.0, "cmd_timeout_s", self.cmd_timeout_s, "must be positive")?;
+        require(self.lockstep_timeout_s >= 0.0, "lockstep_timeout_s", self.lockstep_timeout_s, "must be >= 0")?;
+        require(self.duration_s >= 0.0, "duration_s", self.duration_s, "must be >= 0")?;
+        require((0.0..=0.2).contains(&self.odom_drift), "odom_drift", self.odom_drift, "must be in 0..0.2")?;
+        if let Err(e) = self.sim_config().validate() {
+            return require(false, "width", self.width, &e);
+        }
+        Ok(())
+    }
+}
+
+impl SimParams {
+    pub fn sim_config(&self) -> SimConfig {
+        SimConfig {
+            camera: CameraConfig {
+                width: self.width.clamp(0, 1 << 16) as u32,
+                height: self.height.clamp(0, 1 << 16) as u32,
+                hfov_deg: self.hfov_deg as f32,
+                height_m: self.camera_height_m as f32,
+                pitch_deg: self.camera_pitch_deg as f32,
+                noise_std: self.noise_std as f32,
+                blur: self.blur as f32,
+                exposure_jitter: self.exposure_jitter as f32,
+                ..CameraConfig::default()
+            },
+            robot: RobotConfig {
+                footprint: navid_sim::FootprintConfig::Circle { radius_m: self.robot_radius_m as f32 },
+                odom_linear_scale_std: self.odom_drift,
+                odom_angular_scale_std: self.odom_drift,
+                ..RobotConfig::default()
+            },
+            randomisation: self.randomise.then(Randomisation::default),
+        }
+    }
+}
+
+/// What one control period publishes.
+pub struct Outputs {
+    pub clock: Clock,
+    pub odom: Odometry,
+    pub tf: TFMessage,
+    pub pose: PoseStamped,
+    pub collisions: UInt32,
+    /// Camera frame, its CameraInfo and ground-truth depth, on periods with a frame.
+    pub camera: Option<(Image, CameraInfo, Option<Image>)>,
+}
+
+pub struct SimCore {
+    sim: Simulator,
+    steps_per_period: u64,
+    periods_per_frame: u64,
+    periods: u64,
+    command: (f64, f64),
+    command_time_ns: i64,
+    cmd_timeout_ns: i64,
+    publish_depth: bool,
+    camera: CameraConfig,
+}
+
+impl SimCore {
+    pub fn new(params: &SimParams) -> Result<SimCore, String> {
+        let world = World::load(&params.world).map_err(|e| e.to_string())?;
+        let config = params.sim_config();
+        let start = match params.start.as_slice() {
+            [x, y, yaw] => Pose2::new(*x, *y, *yaw),
+            _ => {
+                let episode = EpisodeConfig { sim: config, ..EpisodeConfig::default() };
+                let ctx = WorldContext::new(&world, &episode);
+                let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(params.seed as u64);
+                ctx.sample_task(&episode, &mut rng).map(|t| t.0).ok_or("no free start pose in this world")?
+            }
+        };
+        let geometry = Arc::new(navid_sim::SceneGeometry::new(&world));
+        let sim = Simulator::new(geometry, &config, start, params.seed as u64)?;
+        let steps_per_period = (params.control_period_s / config.robot.step_s).round().max(1.0) as u64;
+        let periods_per_frame = (1.0 / (params.camera_rate_hz * params.control_period_s)).round().max(1.0) as u64;
+        Ok(SimCore {
+            sim,
+            steps_per_period,
+            periods_per_frame,
+            periods: 0,
+            command: (0.0, 0.0),
+            command_time_ns: i64::MIN / 2,
+            cmd_timeout_ns: (params.cmd_timeout_s * 1e9) as i64,
+            publish_depth: params.publish_depth,
+            camera: config.camera,
+        })
+    }
+
+    pub fn time_ns(&self) -> i64 {
+        self.sim.time_ns()
+    }
+
+    pub fn simulator(&self) -> &Simulator {
+        &self.sim
+    }
+
+    pub fn frame_due(&self) -> bool {
+        self.periods % self.periods_per_frame == 0
+    }
+
+    /// The camera's fixed transforms, for /tf_static.
+    pub fn static_transforms(&self) -> TFMessage {
+        TFMessage { transforms: messages::camera_transforms(self.sim.stamp(), &self.camera) }
+    }
+
+    /// Messages describing the current state.
+    pub fn outputs(&mut self) -> Outputs {
+        let stamp = self.sim.stamp();
+        let r = &self.sim.robot;
+        let odom = messages::odometry(stamp, r.odom, r.v, r.w);
+        let tf = TFMessage { transforms: vec![messages::odom_transform(stamp, r.odom)] };
+        let pose = messages::ground_truth(stamp, r.pose);
+        let collisions = UInt32 { data: r.collisions };
+        let camera = self.frame_due().then(|| {
+            let frame = self.sim.render();
+            let info = self.sim.renderer().intrinsics().camera_info(Header::new(stamp, messages::OPTICAL_FRAME));
+            let depth = self.publish_depth.then(|| messages::depth_image(stamp, &frame));
+            (messages::rgb_image(stamp, &frame), info, depth)
+        });
+        Outputs { clock: Clock { clock: stamp }, odom, tf, pose, collisions, camera }
+    }
+
+    /// A velocity command (m/s, rad/s) received now.
+    pub fn command(&mut self, v: f64, w: f64) {
+        self.command = (v, w);
+        self.command_time_ns = self.sim.time_ns();
+    }
+
+    /// Advance one control period under the latest command; a command older than the timeout
+    /// is a stop (except in lockstep, where the caller decides what the command is).
+    pub fn advance(&mut self, enforce_timeout: bool) {
+        let stale = enforce_timeout && self.sim.time_ns() - self.command_time_ns > self.cmd_timeout_ns;
+        let (v, w) = if stale { (0.0, 0.0) } else { self.command };
+        self.sim.advance(self.steps_per_period, v, w);
+        self.periods += 1;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params() -> SimParams {
+        let world = concat!(env!("CARGO_MANIFEST_DIR"), "/../../worlds/eval/indoor_07.yaml");
+        SimParams { world: world.into(), seed: 3, ..SimParams::default() }
+    }
+
+    #[test]
+    fn frames_come_at_the_camera_rate_and_commands_move_the_robot() {
+        let p = SimParams { camera_rate_hz: 5.0, ..params() };
+        let mut core = SimCore::new(&p).unwrap();
+        let start = core.simulator().robot.pose;
+        let mut frames = 0;
+        for _ in 0..10 {
+            frames += core.outputs().camera.is_some() as u32;
+            core.command(0.2, 0.0);
+            core.advance(true);
+        }
+        assert_eq!(frames, 5);
+        assert!(core.simulator().robot.pose.distance(&start) > 0.1);
+        assert_eq!(core.time_ns(), 1_000_000_000 + 1_000_000_000);
+    }
+
+    #[test]
+    fn a_stale_command_stops_the_robot() {
+        let mut core = SimCore::new(&params()).unwrap();
+        core.command(0.3, 0.0);
+        for _ in 0..20 {
+            core.advance(true);
+        }
+        assert_eq!(core.simulator().robot.v, 0.0, "0.5 s timeout passed: stopped");
+    }
+
+    #[test]
+    fn bad_parameters_name_the_key() {
+        let e = SimParams { camera_rate_hz: 3.0, ..params() }.validate().unwrap_err().to_string();
+        assert!(e.contains("camera_rate_hz"), "{e}");
+        let e = SimParams { world: String::new(), ..params() }.validate().unwrap_err().to_string();
+        assert!(e.contains("world"), "{e}");
+    }
+}

@@ -1,0 +1,149 @@
+//! `sim_node`: the simulated robot on DDS. Glue only: the simulation and the messages come
+//! from navid_sim_node's library; this file publishes them and paces the loop.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::anyhow;
+use navid_msgs::geometry_msgs::{PoseStamped, Twist};
+use navid_msgs::nav_msgs::Odometry;
+use navid_msgs::rosgraph_msgs::Clock;
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::std_msgs::UInt32;
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::{qos, Publisher, RosNode};
+use navid_sim_node::{Mode, Outputs, SimCore, SimParams};
+
+fn main() -> ExitCode {
+    navid_ros::run_node::<SimParams, _, _, _>("sim", run)
+}
+
+struct Pubs {
+    clock: Publisher<Clock>,
+    image: Publisher<Image>,
+    info: Publisher<CameraInfo>,
+    depth: Publisher<Image>,
+    odom: Publisher<Odometry>,
+    tf: Publisher<TFMessage>,
+    pose: Publisher<PoseStamped>,
+    collisions: Publisher<UInt32>,
+}
+
+fn send<T: navid_msgs::RosMessage>(p: &Publisher<T>, msg: T, what: &str) -> anyhow::Result<()> {
+    p.publish(msg).map_err(|e| anyhow!("publishing {what}: {e:?}"))
+}
+
+impl Pubs {
+    fn publish(&self, out: Outputs) -> anyhow::Result<bool> {
+        send(&self.clock, out.clock, "/clock")?;
+        send(&self.odom, out.odom, "/odom")?;
+        send(&self.tf, out.tf, "/tf")?;
+        send(&self.pose, out.pose, "/sim/pose")?;
+        send(&self.collisions, out.collisions, "/sim/collisions")?;
+        let framed = out.camera.is_some();
+        if let Some((image, info, depth)) = out.camera {
+            send(&self.info, info, "camera_info")?;
+            send(&self.image, image, "image")?;
+            if let Some(d) = depth {
+                send(&self.depth, d, "/sim/depth")?;
+            }
+        }
+        Ok(framed)
+    }
+}
+
+async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
+    tracing::info!("parameters: {}", node.parameters_summary());
+    let p = node.params().clone();
+    let mut core = SimCore::new(&p).map_err(|e| anyhow!("{}: {e}", p.world))?;
+    // Reliable keep-last publishers match both reliable and best-effort subscribers.
+    let sensor = qos::reliable(10);
+    let state = qos::reliable(100);
+    let pubs = Pubs {
+        clock: node.publisher::<Clock>("/clock", &qos::clock())?,
+        image: node.publisher::<Image>("camera/image_raw", &sensor)?,
+        info: node.publisher::<CameraInfo>("camera/camera_info", &sensor)?,
+        depth: node.publisher::<Image>("sim/depth", &sensor)?,
+        odom: node.publisher::<Odometry>("odom", &state)?,
+        tf: node.publisher::<TFMessage>("/tf", &state)?,
+        pose: node.publisher::<PoseStamped>("sim/pose", &state)?,
+        collisions: node.publisher::<UInt32>("sim/collisions", &qos::latched())?,
+    };
+    let tf_static = node.publisher::<TFMessage>("/tf_static", &qos::latched())?;
+    send(&tf_static, core.static_transforms(), "/tf_static")?;
+    let cmd_topic = node.resolve("cmd_vel")?;
+    let cmd = node.subscription::<Twist>(&cmd_topic, &qos::reliable(10))?;
+    let step = node.subscription::<UInt32>("sim/step", &qos::reliable(10))?;
+    let mut shutdown = node.shutdown();
+    let start = core.simulator().robot.pose;
+    tracing::info!("{} in {:?} mode, robot at ({:.2}, {:.2}, {:.2})", p.world, p.mode, start.x, start.y, start.yaw);
+
+    if p.mode == Mode::Lockstep {
+        // The first frame must not be lost to discovery: wait for whoever answers it.
+        let deadline = Instant::now() + Duration::from_secs_f64(p.wait_for_controller_s);
+        while !node.discovered_publishers().iter().any(|d| d.topic == cmd_topic) && Instant::now() < deadline {
+            tokio::select! {
+                _ = tokio::time::sleep(Duration::from_millis(100)) => {}
+                _ = shutdown.wait() => return Ok(()),
+            }
+        }
+        tokio::time::sleep(Duration::from_millis(500)).await;
+    }
+    let period = Duration::from_secs_f64(p.control_period_s / p.rate_factor);
+    let mut ticker = tokio::time::interval(period);
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let end_ns = core.time_ns() + (p.duration_s * 1e9) as i64;
+    let mut free_steps = 0u64;
+    loop {
+        if p.duration_s > 0.0 && core.time_ns() >= end_ns {
+            tracing::info!("reached duration_s {}", p.duration_s);
+            break;
+        }
+        // Commands that arrived during the last period.
+        while let Ok(Some((twist, _))) = cmd.take() {
+            core.command(twist.linear.x, twist.angular.z);
+        }
+        while let Ok(Some((n, _))) = step.take() {
+            free_steps += n.data as u64;
+        }
+        let framed = pubs.publish(core.outputs())?;
+        match p.mode {
+            Mode::Realtime => tokio::select! {
+                _ = ticker.tick() => {}
+                _ = shutdown.wait() => break,
+            },
+            Mode::Fast => tokio::task::yield_now().await,
+            Mode::Lockstep => {
+                let must_wait = (framed || !p.lockstep_on_frames) && free_steps == 0;
+                if must_wait {
+                    let timeout = if p.lockstep_timeout_s > 0.0 { p.lockstep_timeout_s } else { f64::MAX / 4.0 };
+                    tokio::select! {
+                        got = cmd.async_take() => {
+                            let (twist, _) = got?;
+                            core.command(twist.linear.x, twist.angular.z);
+                        }
+                        got = step.async_take() => {
+                            let (n, _) = got?;
+                            free_steps += n.data as u64;
+                        }
+                        _ = tokio::time::sleep(Duration::from_secs_f64(timeout.min(1e9))) => {
+                            tracing::warn!("no /cmd_vel within {} s of the frame; advancing with a stop", p.lockstep_timeout_s);
+                            core.command(0.0, 0.0);
+                        }
+                        _ = shutdown.wait() => break,
+                    }
+                }
+                free_steps = free_steps.saturating_sub(1);
+            }
+        }
+        if shutdown.is_requested() {
+            break;
+        }
+        core.advance(p.mode != Mode::Lockstep);
+    }
+    let r = &core.simulator().robot;
+    tracing::info!("stopped at t={:.2} s, pose ({:.2}, {:.2}, {:.2}), {} collisions", core.simulator().steps() as f64 * core.simulator().step_s(), r.pose.x, r.pose.y, r.pose.yaw, r.collisions);
+    // Let reliable readers fetch the last samples.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    Ok(())
+}
