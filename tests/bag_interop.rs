@@ -125,3 +125,19 @@ fn navid_written_bag_decodes_in_rosbags_and_mcap_ros2() {
         }
     }
 }
+
+#[test]
+fn bundled_sim_bag_decodes_in_rosbags_and_mcap_ros2() {
+    if !python_ready() {
+        return;
+    }
+    let bag = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../bags/sim_indoor_episode.mcap");
+    for mode in ["read-rosbags", "read-mcap"] {
+        let result: serde_json::Value = serde_json::from_str(&run_tool(mode, &bag)).unwrap();
+        let counts = &result["counts"];
+        assert_eq!(counts["/camera/image_raw/compressed"], counts["/sim/depth"], "{mode}");
+        assert!(counts["/odom"].as_u64().unwrap_or(0) > 300, "{mode}: {counts}");
+        assert_eq!(result["types"]["/sim/depth"], "sensor_msgs/msg/Image", "{mode}");
+        assert_eq!(result["types"]["/tf_static"], "tf2_msgs/msg/TFMessage", "{mode}");
+    }
+}

@@ -6,6 +6,7 @@ use anyhow::{bail, Context, Result};
 use navid_bag::Bag;
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::sensor_msgs::{CompressedImage, Image};
 use navid_sim::topdown::{Overlay, TopDown};
 use navid_sim::{generate, Appearance, CameraConfig, Pose2, Randomisation, Renderer, Scene, SceneGeometry, World, WorldKind};
 
@@ -65,19 +66,23 @@ pub fn render_view(world_path: &Path, pose: Pose2, camera: CameraConfig, seed: O
         .with_context(|| format!("writing {}", depth_path.display()))
 }
 
-/// Draw an episode bag (its `/sim/pose` track, start and goal from `navid_episode`) over its world.
+/// Draw an episode bag (its `/sim/pose` track, start and goal from `navid_episode`) over its
+/// world, and six of its camera frames with their depth beside it (`<out>_frames.png`).
 pub fn draw_episode(bag_path: &Path, world_path: &Path, out: &Path) -> Result<()> {
     let world = World::load(world_path)?;
     let bag = Bag::open(bag_path)?;
     let mut track = Vec::new();
     let mut bad = 0usize;
-    let report = bag.scan(|channel, msg| {
-        if channel.topic == "/sim/pose" {
-            match from_cdr::<PoseStamped>(msg.data) {
-                Ok(p) => track.push([p.pose.position.x, p.pose.position.y]),
-                Err(_) => bad += 1,
-            }
-        }
+    let mut frames: Vec<CompressedImage> = Vec::new();
+    let mut depths: Vec<Image> = Vec::new();
+    let report = bag.scan(|channel, msg| match channel.topic.as_str() {
+        "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
+            Ok(p) => track.push([p.pose.position.x, p.pose.position.y]),
+            Err(_) => bad += 1,
+        },
+        "/camera/image_raw/compressed" => frames.extend(from_cdr::<CompressedImage>(msg.data).ok()),
+        "/sim/depth" => depths.extend(from_cdr::<Image>(msg.data).ok()),
+        _ => {}
     });
     if track.is_empty() {
         bail!("{}: no /sim/pose messages ({bad} undecodable)", bag_path.display());
@@ -91,7 +96,48 @@ pub fn draw_episode(bag_path: &Path, world_path: &Path, out: &Path) -> Result<()
         }
     }
     picture.draw(&Overlay::Disc { center: track[0], radius_m: 0.2, colour: [30, 170, 60] });
-    picture.save_png(out).with_context(|| format!("writing {}", out.display()))
+    picture.save_png(out).with_context(|| format!("writing {}", out.display()))?;
+    if !frames.is_empty() {
+        let sheet = contact_sheet(&frames, &depths, 6)?;
+        let path = sibling(out, "_frames.png");
+        sheet.save(&path).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
+
+fn sibling(path: &Path, suffix: &str) -> std::path::PathBuf {
+    let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    path.with_file_name(format!("{stem}{suffix}"))
+}
+
+/// `count` camera frames evenly spread over the episode, with their depth (near = bright) below.
+fn contact_sheet(frames: &[CompressedImage], depths: &[Image], count: usize) -> Result<image::RgbImage> {
+    let picks: Vec<usize> = (0..count.min(frames.len())).map(|i| i * (frames.len() - 1) / (count - 1).max(1)).collect();
+    let first = frames[0].decode()?;
+    let (w, h) = (first.width, first.height);
+    let mut sheet = image::RgbImage::new(w * picks.len() as u32, h * 2);
+    for (col, &i) in picks.iter().enumerate() {
+        let rgb = frames[i].decode()?.to_rgb8()?;
+        let stamp = frames[i].header.stamp;
+        let depth = depths.iter().find(|d| d.header.stamp == stamp).map(|d| d.to_pixel_buffer()).transpose()?;
+        for y in 0..h {
+            for x in 0..w {
+                let k = ((y * w + x) * 3) as usize;
+                sheet.put_pixel(col as u32 * w + x, y, image::Rgb([rgb[k], rgb[k + 1], rgb[k + 2]]));
+            }
+        }
+        if let Some(d) = depth {
+            let values = d.to_f32()?;
+            for y in 0..h.min(d.height) {
+                for x in 0..w.min(d.width) {
+                    let v = values[(y * d.width + x) as usize];
+                    let g = if v.is_finite() { (255.0 * (1.0 - (v / 10.0).min(1.0))) as u8 } else { 0 };
+                    sheet.put_pixel(col as u32 * w + x, h + y, image::Rgb([g, g, g]));
+                }
+            }
+        }
+    }
+    Ok(sheet)
 }
 
 fn parse_pair(text: &str) -> Option<[f64; 2]> {

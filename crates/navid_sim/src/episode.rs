@@ -81,8 +81,16 @@ impl Default for EpisodeConfig {
 }
 
 impl EpisodeConfig {
-    /// Physics steps per control period and per image.
+    /// Physics steps per control period and per image; also checks the other settings.
     pub fn schedule(&self) -> Result<(u64, u64), String> {
+        let (lo, hi) = (self.min_goal_distance_m, self.max_goal_distance_m);
+        if !(lo.is_finite() && hi.is_finite() && lo > 0.5 && hi >= lo) {
+            return Err(format!("goal distances {lo}..{hi} m must satisfy 0.5 < min <= max"));
+        }
+        if !(self.time_per_metre_s > 0.0) || !(1..=100).contains(&self.jpeg_quality) {
+            return Err("time_per_metre_s must be positive and jpeg_quality within 1..100".into());
+        }
+        self.sim.validate()?;
         let step = self.sim.robot.step_s;
         let every = |rate: f64, what: &str| -> Result<u64, String> {
             let n = 1.0 / (rate * step);
@@ -123,12 +131,15 @@ impl WorldContext {
         if self.free.is_empty() {
             return None;
         }
-        for _ in 0..60 {
+        let min_clear = self.clearance_m + 0.2;
+        for _ in 0..200 {
             let s = self.free[rng.random_range(0..self.free.len())];
-            let g = self.free[rng.random_range(0..self.free.len())];
-            let (start, goal) = (self.grid.centre(s.0, s.1), self.grid.centre(g.0, g.1));
-            let d = ((goal[0] - start[0]).powi(2) + (goal[1] - start[1]).powi(2)).sqrt();
-            if d < config.min_goal_distance_m || d > config.max_goal_distance_m {
+            let start = self.grid.centre(s.0, s.1);
+            // Goal at a drawn distance and bearing from the start, kept if it is free.
+            let d = rng.random_range(config.min_goal_distance_m..=config.max_goal_distance_m);
+            let a = rng.random_range(0.0..std::f64::consts::TAU);
+            let goal = [start[0] + d * a.cos(), start[1] + d * a.sin()];
+            if self.grid.clearance_at(goal) <= min_clear {
                 continue;
             }
             let Some(route) = plan_route(&self.grid, start, goal, self.clearance_m, &config.perturbations, rng) else {
