@@ -74,8 +74,7 @@ async fn scripted_cmd_vel_moves_the_lockstep_robot_as_the_library_says() {
     let last = by_stamp.get(&last_stamp).expect("odometry for the last frame");
 
     // The same commands through the library.
-    let params =
-        SimParams { world: world(), mode: Mode::Lockstep, seed: 5, ..SimParams::default() };
+    let params = SimParams { world: world(), mode: Mode::Lockstep, seed: 5, ..SimParams::default() };
     let mut core = SimCore::new(&params).unwrap();
     for k in 0..ANSWERS {
         let _ = core.outputs();

@@ -231,8 +231,8 @@ pub fn sim_benchmark(worlds: &[navid_sim::World], sizes: &[(u32, u32)], frames: 
         let start = ctx.sample_task(&config, &mut rng).map(|t| t.0).unwrap_or_default();
         let scene = Scene::new(&geometry, Appearance::randomised(&geometry, &Randomisation::default(), 1));
         for &(width, height) in sizes {
-            let mut renderer = Renderer::new(CameraConfig { width, height, ..CameraConfig::default() })
-                .map_err(anyhow::Error::msg)?;
+            let mut renderer =
+                Renderer::new(CameraConfig { width, height, ..CameraConfig::default() }).map_err(anyhow::Error::msg)?;
             let mut frame = renderer.render(&scene, start, 0);
             let mut times = Vec::with_capacity(frames as usize);
             let t0 = Instant::now();

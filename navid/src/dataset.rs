@@ -83,7 +83,8 @@ pub fn generate(args: GenerateArgs) -> Result<DatasetReport> {
     let threads = args.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().context("starting worker threads")?;
     eprintln!("preparing {} worlds ...", worlds.len());
-    let contexts: Vec<WorldContext> = pool.install(|| worlds.par_iter().map(|w| WorldContext::new(w, &args.config)).collect());
+    let contexts: Vec<WorldContext> =
+        pool.install(|| worlds.par_iter().map(|w| WorldContext::new(w, &args.config)).collect());
 
     let bar = ProgressBar::new(args.episodes);
     bar.set_style(
@@ -149,15 +150,28 @@ pub fn generate(args: GenerateArgs) -> Result<DatasetReport> {
 }
 
 fn write_index(out: &Path, summaries: &[EpisodeSummary]) -> Result<()> {
-    let mut csv = String::from("index,file,world,kind,seed,success,collisions,duration_s,route_length_m,driven_length_m,images,bytes\n");
+    let mut csv = String::from(
+        "index,file,world,kind,seed,success,collisions,duration_s,route_length_m,driven_length_m,images,bytes\n",
+    );
     for s in summaries {
         csv.push_str(&format!(
             "{},episode_{:05}.mcap,{},{},{},{},{},{:.2},{:.3},{:.3},{},{}\n",
-            s.index, s.index, s.world, s.kind, s.seed, s.success, s.collisions, s.duration_s, s.route_length_m,
-            s.driven_length_m, s.images, s.bytes
+            s.index,
+            s.index,
+            s.world,
+            s.kind,
+            s.seed,
+            s.success,
+            s.collisions,
+            s.duration_s,
+            s.route_length_m,
+            s.driven_length_m,
+            s.images,
+            s.bytes
         ));
     }
-    std::fs::write(out.join("episodes.csv"), csv).with_context(|| format!("writing {}", out.join("episodes.csv").display()))
+    std::fs::write(out.join("episodes.csv"), csv)
+        .with_context(|| format!("writing {}", out.join("episodes.csv").display()))
 }
 
 pub fn print_report(r: &DatasetReport) {

@@ -286,11 +286,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Cmd::World { which } => world(which),
         Cmd::Dataset { which } => dataset(which, std::env::args().collect::<Vec<_>>().join(" ")),
         Cmd::Bench { which: BenchCmd::Sim { worlds, frames, out } } => {
-            let worlds = if worlds.is_empty() {
-                vec![PathBuf::from("worlds/eval")]
-            } else {
-                worlds
-            };
+            let worlds = if worlds.is_empty() { vec![PathBuf::from("worlds/eval")] } else { worlds };
             let files = navid::dataset::world_files(&worlds)?;
             let worlds: Vec<navid_sim::World> = files.iter().map(navid_sim::World::load).collect::<Result<_, _>>()?;
             let rows = navid::bench::sim_benchmark(&worlds, &[(160, 120), (640, 480)], frames)?;

@@ -8,7 +8,9 @@ use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::sensor_msgs::{CompressedImage, Image};
 use navid_sim::topdown::{Overlay, TopDown};
-use navid_sim::{generate, Appearance, CameraConfig, Pose2, Randomisation, Renderer, Scene, SceneGeometry, World, WorldKind};
+use navid_sim::{
+    generate, Appearance, CameraConfig, Pose2, Randomisation, Renderer, Scene, SceneGeometry, World, WorldKind,
+};
 
 pub fn parse_kind(kind: &str) -> Result<WorldKind> {
     match kind {
@@ -19,7 +21,13 @@ pub fn parse_kind(kind: &str) -> Result<WorldKind> {
 }
 
 /// Generate `count` worlds of `kind` with seeds `first_seed..`, written as `<prefix>_<seed>.yaml`.
-pub fn generate_worlds(kind: WorldKind, first_seed: u64, count: u64, out_dir: &Path, prefix: &str) -> Result<Vec<String>> {
+pub fn generate_worlds(
+    kind: WorldKind,
+    first_seed: u64,
+    count: u64,
+    out_dir: &Path,
+    prefix: &str,
+) -> Result<Vec<String>> {
     std::fs::create_dir_all(out_dir).with_context(|| format!("creating {}", out_dir.display()))?;
     let mut written = Vec::new();
     for seed in first_seed..first_seed + count {
@@ -55,7 +63,11 @@ pub fn render_view(world_path: &Path, pose: Pose2, camera: CameraConfig, seed: O
     let frame = renderer.render(&Scene::new(&geometry, appearance), pose, seed.unwrap_or(0));
     let rgb = image::RgbImage::from_raw(frame.width, frame.height, frame.rgb.clone()).context("frame size")?;
     rgb.save(out).with_context(|| format!("writing {}", out.display()))?;
-    let grey: Vec<u8> = frame.depth.iter().map(|d| if d.is_finite() { (255.0 * (1.0 - (d / 15.0).min(1.0))) as u8 } else { 0 }).collect();
+    let grey: Vec<u8> = frame
+        .depth
+        .iter()
+        .map(|d| if d.is_finite() { (255.0 * (1.0 - (d / 15.0).min(1.0))) as u8 } else { 0 })
+        .collect();
     let depth_path = out.with_file_name(format!(
         "{}_depth.png",
         out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
@@ -147,7 +159,10 @@ fn parse_pair(text: &str) -> Option<[f64; 2]> {
 }
 
 pub fn parse_pose(text: &str) -> Result<Pose2> {
-    let v: Vec<f64> = text.split(',').map(|s| s.trim().parse::<f64>()).collect::<Result<_, _>>()
+    let v: Vec<f64> = text
+        .split(',')
+        .map(|s| s.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
         .with_context(|| format!("--pose {text}: expected x,y,yaw"))?;
     match v.as_slice() {
         [x, y, yaw] => Ok(Pose2::new(*x, *y, *yaw)),

@@ -4,10 +4,13 @@ use navid::dataset::{generate, GenerateArgs};
 use navid_sim::episode::EpisodeConfig;
 
 fn run(out: &std::path::Path, episodes: u64, seed: u64) -> navid::dataset::DatasetReport {
-    let worlds = [std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/eval/indoor_07.yaml"),
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/eval/outdoor_07.yaml")];
+    let worlds = [
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/eval/indoor_07.yaml"),
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../worlds/eval/outdoor_07.yaml"),
+    ];
     let config = EpisodeConfig { min_goal_distance_m: 3.0, max_goal_distance_m: 6.0, ..EpisodeConfig::default() };
-    generate(GenerateArgs { worlds: &worlds, episodes, seed, out, config, jobs: Some(2), command: "test".into() }).unwrap()
+    generate(GenerateArgs { worlds: &worlds, episodes, seed, out, config, jobs: Some(2), command: "test".into() })
+        .unwrap()
 }
 
 #[test]

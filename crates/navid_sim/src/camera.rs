@@ -72,10 +72,10 @@ impl CameraConfig {
                 self.pitch_deg
             ));
         }
-        if !(self.noise_std >= 0.0 && self.noise_std <= 64.0) || !(0.0..=1.0).contains(&self.blur) {
+        if !((0.0..=64.0).contains(&self.noise_std) && (0.0..=1.0).contains(&self.blur)) {
             return Err("noise_std must be within 0..64 and blur within 0..1".into());
         }
-        if !(0.0..=0.9).contains(&self.exposure_jitter) || !(self.max_range_m > 1.0 && self.max_range_m.is_finite()) {
+        if !((0.0..=0.9).contains(&self.exposure_jitter) && self.max_range_m > 1.0 && self.max_range_m.is_finite()) {
             return Err("exposure_jitter must be within 0..0.9 and max_range_m above 1".into());
         }
         Ok(())

@@ -63,10 +63,7 @@ pub struct EpisodeConfig {
 impl Default for EpisodeConfig {
     fn default() -> Self {
         EpisodeConfig {
-            sim: SimConfig {
-                randomisation: Some(crate::appearance::Randomisation::default()),
-                ..SimConfig::default()
-            },
+            sim: SimConfig { randomisation: Some(crate::appearance::Randomisation::default()), ..SimConfig::default() },
             image_rate_hz: 4.0,
             image_format: ImageFormat::Jpeg,
             jpeg_quality: 90,
@@ -87,14 +84,14 @@ impl EpisodeConfig {
         if !(lo.is_finite() && hi.is_finite() && lo > 0.5 && hi >= lo) {
             return Err(format!("goal distances {lo}..{hi} m must satisfy 0.5 < min <= max"));
         }
-        if !(self.time_per_metre_s > 0.0) || !(1..=100).contains(&self.jpeg_quality) {
+        if self.time_per_metre_s.is_nan() || self.time_per_metre_s <= 0.0 || !(1..=100).contains(&self.jpeg_quality) {
             return Err("time_per_metre_s must be positive and jpeg_quality within 1..100".into());
         }
         self.sim.validate()?;
         let step = self.sim.robot.step_s;
         let every = |rate: f64, what: &str| -> Result<u64, String> {
             let n = 1.0 / (rate * step);
-            if !(rate > 0.0) || (n - n.round()).abs() > 1e-6 || n.round() < 1.0 {
+            if rate.is_nan() || rate <= 0.0 || (n - n.round()).abs() > 1e-6 || n.round() < 1.0 {
                 return Err(format!("{what} {rate} Hz must divide the physics rate {} Hz", 1.0 / step));
             }
             Ok(n.round() as u64)
@@ -226,7 +223,12 @@ pub fn run_episode(
     };
     let intrinsics = sim.renderer().intrinsics();
     let t0 = sim.time_ns() as u64;
-    bag.write(ch.tf_static, t0, t0, &TFMessage { transforms: messages::camera_transforms(sim.stamp(), &config.sim.camera) })?;
+    bag.write(
+        ch.tf_static,
+        t0,
+        t0,
+        &TFMessage { transforms: messages::camera_transforms(sim.stamp(), &config.sim.camera) },
+    )?;
 
     let limit_s = route_length_m * config.time_per_metre_s + 20.0;
     let dt_control = control_every as f64 * sim.step_s();
@@ -242,7 +244,9 @@ pub fn run_episode(
         if steps % image_every == 0 {
             let frame = sim.render();
             match config.image_format {
-                ImageFormat::Jpeg => bag.write(ch.image, now, now, &messages::jpeg_image(stamp, &frame, config.jpeg_quality)?)?,
+                ImageFormat::Jpeg => {
+                    bag.write(ch.image, now, now, &messages::jpeg_image(stamp, &frame, config.jpeg_quality)?)?
+                }
                 ImageFormat::Raw => bag.write(ch.image, now, now, &messages::rgb_image(stamp, &frame))?,
             }
             bag.write(ch.info, now, now, &intrinsics.camera_info(Header::new(stamp, messages::OPTICAL_FRAME)))?;

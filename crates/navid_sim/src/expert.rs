@@ -23,13 +23,22 @@ pub struct Perturbations {
 
 impl Default for Perturbations {
     fn default() -> Self {
-        Perturbations { detour_probability: 0.3, lateral_offset_m: 0.35, disturbance_rate_hz: 0.04, disturbance_rps: 0.3 }
+        Perturbations {
+            detour_probability: 0.3,
+            lateral_offset_m: 0.35,
+            disturbance_rate_hz: 0.04,
+            disturbance_rps: 0.3,
+        }
     }
 }
 
 impl Perturbations {
-    pub const NONE: Perturbations =
-        Perturbations { detour_probability: 0.0, lateral_offset_m: 0.0, disturbance_rate_hz: 0.0, disturbance_rps: 0.0 };
+    pub const NONE: Perturbations = Perturbations {
+        detour_probability: 0.0,
+        lateral_offset_m: 0.0,
+        disturbance_rate_hz: 0.0,
+        disturbance_rps: 0.0,
+    };
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,7 +95,13 @@ pub fn plan_route(
 }
 
 /// Shift each point sideways by a smooth random profile, scaled down where clearance is short.
-fn bend(grid: &PlanningGrid, route: &[[f64; 2]], clearance_m: f32, amplitude: f64, rng: &mut ChaCha8Rng) -> Vec<[f64; 2]> {
+fn bend(
+    grid: &PlanningGrid,
+    route: &[[f64; 2]],
+    clearance_m: f32,
+    amplitude: f64,
+    rng: &mut ChaCha8Rng,
+) -> Vec<[f64; 2]> {
     let (f1, f2) = (rng.random_range(0.1..0.4), rng.random_range(0.4..1.0));
     let (p1, p2) = (rng.random_range(0.0..6.3), rng.random_range(0.0..6.3));
     let (a1, a2) = (rng.random_range(0.3..1.0) * amplitude, rng.random_range(0.0..0.4) * amplitude);
@@ -200,11 +215,10 @@ impl Tracker {
         }
         // Heading disturbances: a burst of extra turning the tracker must recover from.
         if self.perturb.disturbance_rate_hz > 0.0 {
-            if t_s >= self.disturbance_until_s
-                && self.rng.random::<f64>() < self.perturb.disturbance_rate_hz * dt_s
-            {
+            if t_s >= self.disturbance_until_s && self.rng.random::<f64>() < self.perturb.disturbance_rate_hz * dt_s {
                 self.disturbance_until_s = t_s + self.rng.random_range(0.5..2.0);
-                self.disturbance_rps = self.perturb.disturbance_rps * if self.rng.random::<bool>() { 1.0 } else { -1.0 };
+                self.disturbance_rps =
+                    self.perturb.disturbance_rps * if self.rng.random::<bool>() { 1.0 } else { -1.0 };
             }
             if t_s < self.disturbance_until_s {
                 w = (w + self.disturbance_rps).clamp(-c.max_angular_rps, c.max_angular_rps);

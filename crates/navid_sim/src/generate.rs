@@ -284,7 +284,10 @@ fn outdoor(seed: u64, name: &str) -> World {
             for i in 0..n {
                 let part = span / n as f32;
                 let gap = if n > 1 { rng.random_range(1.5..3.5) } else { 0.0 };
-                let (a, b) = (start + if i > 0 { gap * 0.5 } else { 0.0 }, start + part - if i + 1 < n { gap * 0.5 } else { 0.0 });
+                let (a, b) = (
+                    start + if i > 0 { gap * 0.5 } else { 0.0 },
+                    start + part - if i + 1 < n { gap * 0.5 } else { 0.0 },
+                );
                 start += part;
                 let setback = rng.random_range(0.0..1.5);
                 let (bx0, bx1, by0, by1) = if along_x {
@@ -303,7 +306,10 @@ fn outdoor(seed: u64, name: &str) -> World {
                     injected: false,
                 });
             }
-            floor_regions.insert(0, FloorRegion { polygon: rect(x0 - 0.6, y0 - 0.6, x1 + 0.6, y1 + 0.6), material: "grass".into() });
+            floor_regions.insert(
+                0,
+                FloorRegion { polygon: rect(x0 - 0.6, y0 - 0.6, x1 + 0.6, y1 + 0.6), material: "grass".into() },
+            );
         }
     }
     // Street furniture along the sidewalks: poles, trees (trunk + canopy), bins, benches.
@@ -331,7 +337,14 @@ fn outdoor(seed: u64, name: &str) -> World {
                         1 => {
                             let trunk = round2(rng.random_range(0.12..0.25));
                             let h = round2(rng.random_range(3.0..6.0));
-                            cylinders.push(Cylinder { center: p, radius: trunk, height: h, bottom: 0.0, material: "bark".into(), injected: false });
+                            cylinders.push(Cylinder {
+                                center: p,
+                                radius: trunk,
+                                height: h,
+                                bottom: 0.0,
+                                material: "bark".into(),
+                                injected: false,
+                            });
                             cylinders.push(Cylinder {
                                 center: p,
                                 radius: round2(rng.random_range(0.9..1.6)),
@@ -352,7 +365,12 @@ fn outdoor(seed: u64, name: &str) -> World {
                         _ => {
                             let (w, d) = if along_x { (0.5, 1.6) } else { (1.6, 0.5) };
                             blocks.push(Block {
-                                polygon: rect(round2(p[0] - w / 2.0), round2(p[1] - d / 2.0), round2(p[0] + w / 2.0), round2(p[1] + d / 2.0)),
+                                polygon: rect(
+                                    round2(p[0] - w / 2.0),
+                                    round2(p[1] - d / 2.0),
+                                    round2(p[0] + w / 2.0),
+                                    round2(p[1] + d / 2.0),
+                                ),
                                 height: 0.5,
                                 bottom: 0.0,
                                 material: "bench".into(),

@@ -87,7 +87,8 @@ pub fn rgb_image(stamp: Time, frame: &Frame) -> Image {
 }
 
 pub fn jpeg_image(stamp: Time, frame: &Frame, quality: u8) -> Result<CompressedImage, navid_msgs::image::ImageError> {
-    let buffer = PixelBuffer::new(frame.width, frame.height, navid_msgs::image::PixelEncoding::Rgb8, frame.rgb.clone())?;
+    let buffer =
+        PixelBuffer::new(frame.width, frame.height, navid_msgs::image::PixelEncoding::Rgb8, frame.rgb.clone())?;
     navid_msgs::image::compress(&buffer, Header::new(stamp, OPTICAL_FRAME), "jpeg", quality)
 }
 

@@ -30,15 +30,18 @@ impl PlanningGrid {
             }
         }
         // Conservative: a cell centre's distance to the nearest occupied cell's edge, not centre.
-        let clearance =
-            distance_transform(&occupied, cols, rows, resolution_m).into_iter().map(|d| (d - 0.5 * resolution_m).max(0.0)).collect();
+        let clearance = distance_transform(&occupied, cols, rows, resolution_m)
+            .into_iter()
+            .map(|d| (d - 0.5 * resolution_m).max(0.0))
+            .collect();
         PlanningGrid { resolution_m, origin: b.min, cols, rows, clearance }
     }
 
     pub fn cell(&self, p: [f64; 2]) -> Option<(usize, usize)> {
         let c = ((p[0] as f32 - self.origin[0]) / self.resolution_m).floor();
         let r = ((p[1] as f32 - self.origin[1]) / self.resolution_m).floor();
-        (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows).then_some((c as usize, r as usize))
+        (c >= 0.0 && r >= 0.0 && (c as usize) < self.cols && (r as usize) < self.rows)
+            .then_some((c as usize, r as usize))
     }
 
     pub fn centre(&self, c: usize, r: usize) -> [f64; 2] {

@@ -17,7 +17,11 @@ impl Pose2 {
     /// This pose composed with `delta` expressed in this pose's frame.
     pub fn compose(&self, delta: Pose2) -> Pose2 {
         let (c, s) = (self.yaw.cos(), self.yaw.sin());
-        Pose2::new(self.x + c * delta.x - s * delta.y, self.y + s * delta.x + c * delta.y, wrap_angle(self.yaw + delta.yaw))
+        Pose2::new(
+            self.x + c * delta.x - s * delta.y,
+            self.y + s * delta.x + c * delta.y,
+            wrap_angle(self.yaw + delta.yaw),
+        )
     }
 
     /// `other` expressed in this pose's frame.

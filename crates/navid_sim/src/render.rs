@@ -146,10 +146,7 @@ impl Renderer {
         frame.rgb.resize(n * 3, 0);
         frame.depth.resize(n, 0.0);
         let (cy, sy) = ((pose.yaw as f32).cos(), (pose.yaw as f32).sin());
-        let cam = [
-            pose.x as f32 + self.config.forward_m * cy,
-            pose.y as f32 + self.config.forward_m * sy,
-        ];
+        let cam = [pose.x as f32 + self.config.forward_m * cy, pose.y as f32 + self.config.forward_m * sy];
         let h = self.config.height_m;
         self.cull(scene, cam, cy, sy);
         self.cross_bins(scene, cam, cy, sy, h);
@@ -182,9 +179,7 @@ impl Renderer {
                             (a.materials[material as usize].albedo(u, z), [normal[0], normal[1], 0.0])
                         }
                         Surface::Top { material } => (a.materials[material as usize].albedo(x, y), [0.0, 0.0, 1.0]),
-                        Surface::Bottom { material } => {
-                            (a.materials[material as usize].albedo(x, y), [0.0, 0.0, -1.0])
-                        }
+                        Surface::Bottom { material } => (a.materials[material as usize].albedo(x, y), [0.0, 0.0, -1.0]),
                         Surface::Floor => (a.materials[g.floor_at(x, y) as usize].albedo(x, y), [0.0, 0.0, 1.0]),
                         Surface::Ceiling { material } => {
                             (a.materials[material as usize].albedo(x, y), [0.0, 0.0, -1.0])
@@ -198,7 +193,8 @@ impl Renderer {
                     // Ceilings are lit from below by the room; keep them from going black.
                     let lambert = if normal[2] < 0.0 { 0.35 } else { lambert };
                     let k = light.ambient + light.intensity * lambert;
-                    let mut c = [albedo[0] * k * light.tint[0], albedo[1] * k * light.tint[1], albedo[2] * k * light.tint[2]];
+                    let mut c =
+                        [albedo[0] * k * light.tint[0], albedo[1] * k * light.tint[1], albedo[2] * k * light.tint[2]];
                     if light.haze_half_m > 0.0 {
                         let f = 1.0 - 0.5f32.powf(depth / light.haze_half_m);
                         for (ch, hz) in c.iter_mut().zip(a.sky.horizon) {

@@ -21,8 +21,16 @@ pub const ROBOT_CLEARANCE_M: f32 = 1.0;
 pub(crate) enum Footprint {
     /// Counter-clockwise vertices with outward edge normals, offsets (n·v) and the texture
     /// coordinate where each edge starts (its distance along the perimeter).
-    Convex { points: Vec<[f32; 2]>, normals: Vec<[f32; 2]>, offsets: Vec<f32>, perimeter_at: Vec<f32> },
-    Circle { center: [f32; 2], radius: f32 },
+    Convex {
+        points: Vec<[f32; 2]>,
+        normals: Vec<[f32; 2]>,
+        offsets: Vec<f32>,
+        perimeter_at: Vec<f32>,
+    },
+    Circle {
+        center: [f32; 2],
+        radius: f32,
+    },
 }
 
 #[derive(Clone, Debug)]
@@ -170,7 +178,14 @@ impl SceneGeometry {
         let floor_rows = (world.bounds.height() / FLOOR_CELL_M).ceil() as usize + 1;
         let mut floor_grid = vec![u16::MAX; floor_cols * floor_rows];
         for region in &world.floor_regions {
-            rasterise(region_points(&region.polygon), mat(&region.material), world, floor_cols, floor_rows, &mut floor_grid);
+            rasterise(
+                region_points(&region.polygon),
+                mat(&region.material),
+                world,
+                floor_cols,
+                floor_rows,
+                &mut floor_grid,
+            );
         }
         let sky = world.sky.unwrap_or(Sky { horizon: [0.8, 0.85, 0.9], zenith: [0.4, 0.55, 0.85] });
         SceneGeometry {
@@ -214,8 +229,13 @@ impl SceneGeometry {
         }
         match &self.obstacles {
             None => false,
-            Some(c) => query::intersection_test(&Isometry::new(nalgebra::Vector2::new(x, y), yaw), footprint, &Isometry::identity(), c)
-                .unwrap_or(true),
+            Some(c) => query::intersection_test(
+                &Isometry::new(nalgebra::Vector2::new(x, y), yaw),
+                footprint,
+                &Isometry::identity(),
+                c,
+            )
+            .unwrap_or(true),
         }
     }
 
@@ -229,8 +249,10 @@ impl SceneGeometry {
     pub fn footprint_distance(&self, footprint: &dyn Shape, x: f32, y: f32, yaw: f32) -> f32 {
         match &self.obstacles {
             None => f32::INFINITY,
-            Some(c) => query::distance(&Isometry::new(nalgebra::Vector2::new(x, y), yaw), footprint, &Isometry::identity(), c)
-                .unwrap_or(0.0),
+            Some(c) => {
+                query::distance(&Isometry::new(nalgebra::Vector2::new(x, y), yaw), footprint, &Isometry::identity(), c)
+                    .unwrap_or(0.0)
+            }
         }
     }
 
@@ -292,7 +314,8 @@ fn rasterise(poly: Vec<Point<Real>>, material: u16, world: &World, cols: usize, 
 fn convex_piece(poly: &[[f32; 2]], bottom: f32, top: f32, material: u16) -> Piece {
     let points = ccw(poly);
     let n = points.len();
-    let (mut normals, mut offsets, mut perimeter_at) = (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
+    let (mut normals, mut offsets, mut perimeter_at) =
+        (Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n));
     let mut perimeter = 0.0;
     for i in 0..n {
         let (a, b) = (points[i], points[(i + 1) % n]);
@@ -303,9 +326,17 @@ fn convex_piece(poly: &[[f32; 2]], bottom: f32, top: f32, material: u16) -> Piec
         perimeter_at.push(perimeter);
         perimeter += len;
     }
-    let center = [points.iter().map(|p| p[0]).sum::<f32>() / n as f32, points.iter().map(|p| p[1]).sum::<f32>() / n as f32];
+    let center =
+        [points.iter().map(|p| p[0]).sum::<f32>() / n as f32, points.iter().map(|p| p[1]).sum::<f32>() / n as f32];
     let radius = points.iter().map(|p| crate::world::dist(*p, center)).fold(0.0, f32::max);
-    Piece { footprint: Footprint::Convex { points, normals, offsets, perimeter_at }, bottom, top, material, center, radius }
+    Piece {
+        footprint: Footprint::Convex { points, normals, offsets, perimeter_at },
+        bottom,
+        top,
+        material,
+        center,
+        radius,
+    }
 }
 
 fn piece_shape(p: &Piece) -> Option<(Isometry<Real>, SharedShape)> {

@@ -48,7 +48,12 @@ impl TopDown {
         for wall in &world.walls {
             let c = shade(mean_colour(world, &wall.material), 0.55);
             for seg in wall.points.windows(2) {
-                t.line([seg[0][0] as f64, seg[0][1] as f64], [seg[1][0] as f64, seg[1][1] as f64], (wall.thickness * ppm).max(2.0), c);
+                t.line(
+                    [seg[0][0] as f64, seg[0][1] as f64],
+                    [seg[1][0] as f64, seg[1][1] as f64],
+                    (wall.thickness * ppm).max(2.0),
+                    c,
+                );
             }
         }
         for blk in &world.blocks {
@@ -100,7 +105,10 @@ impl TopDown {
     /// World metres to pixel coordinates (y up in the world is up in the picture).
     pub fn to_px(&self, p: [f64; 2]) -> [f32; 2] {
         let h = self.image.height() as f32;
-        [(p[0] as f32 - self.origin[0]) * self.pixels_per_m, h - 1.0 - (p[1] as f32 - self.origin[1]) * self.pixels_per_m]
+        [
+            (p[0] as f32 - self.origin[0]) * self.pixels_per_m,
+            h - 1.0 - (p[1] as f32 - self.origin[1]) * self.pixels_per_m,
+        ]
     }
 
     fn put(&mut self, x: i64, y: i64, c: [u8; 3]) {
@@ -112,7 +120,8 @@ impl TopDown {
     fn fill_polygon(&mut self, poly: &[[f32; 2]], c: [u8; 3]) {
         let pts: Vec<[f32; 2]> = poly.iter().map(|p| self.to_px([p[0] as f64, p[1] as f64])).collect();
         let y0 = pts.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min).floor().max(0.0) as i64;
-        let y1 = pts.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max).ceil().min(self.image.height() as f32) as i64;
+        let y1 =
+            pts.iter().map(|p| p[1]).fold(f32::NEG_INFINITY, f32::max).ceil().min(self.image.height() as f32) as i64;
         let mut xs = Vec::new();
         for y in y0..y1 {
             let yc = y as f32 + 0.5;

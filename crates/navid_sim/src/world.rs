@@ -174,7 +174,8 @@ impl World {
 
     pub fn save(&self, path: impl AsRef<Path>) -> Result<(), WorldError> {
         let path = path.as_ref();
-        std::fs::write(path, self.to_yaml()).map_err(|source| WorldError::Io { path: path.display().to_string(), source })
+        std::fs::write(path, self.to_yaml())
+            .map_err(|source| WorldError::Io { path: path.display().to_string(), source })
     }
 
     /// Tallest element or the ceiling: nothing a ray meets lies above this.
@@ -198,7 +199,10 @@ impl World {
             return bad("bounds larger than 2 km; use metres".into());
         }
         for (name, m) in &self.materials {
-            m.validate().map_err(|e| WorldError::Invalid { world: self.name.clone(), what: format!("material '{name}': {e}") })?;
+            m.validate().map_err(|e| WorldError::Invalid {
+                world: self.name.clone(),
+                what: format!("material '{name}': {e}"),
+            })?;
         }
         let material = |what: &str, name: &str| -> Result<(), WorldError> {
             if self.materials.contains_key(name) {
@@ -229,7 +233,10 @@ impl World {
             if p.iter().all(|v| v.is_finite()) && b.contains(p) {
                 Ok(())
             } else {
-                Err(WorldError::Invalid { world: self.name.clone(), what: format!("{what}: point {p:?} is outside bounds") })
+                Err(WorldError::Invalid {
+                    world: self.name.clone(),
+                    what: format!("{what}: point {p:?} is outside bounds"),
+                })
             }
         };
         let heights = |what: &str, bottom: f32, height: f32| -> Result<(), WorldError> {
@@ -368,7 +375,8 @@ blocks:
             .unwrap_err()
             .to_string();
         assert!(e.contains("walls[0]") && e.contains("'wood'"), "{e}");
-        let e = World::from_yaml(&MINIMAL.replace("[5, 5], [4, 5]", "[4.5, 4.2], [4, 5]"), "m").unwrap_err().to_string();
+        let e =
+            World::from_yaml(&MINIMAL.replace("[5, 5], [4, 5]", "[4.5, 4.2], [4, 5]"), "m").unwrap_err().to_string();
         assert!(e.contains("blocks[0]") && e.contains("not convex"), "{e}");
         let e = World::from_yaml(&MINIMAL.replace("[9, 1]", "[19, 1]"), "m").unwrap_err().to_string();
         assert!(e.contains("outside bounds"), "{e}");

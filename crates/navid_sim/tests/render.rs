@@ -73,7 +73,9 @@ fn pitched_camera_depth_matches_projection() {
 #[test]
 fn an_obstacle_lower_than_the_camera_shows_its_top() {
     // A 0.3 m high box 1.5..2.5 m ahead; the camera is at 0.5 m.
-    let w = world("blocks:\n  - {polygon: [[1.6, -0.5], [2.6, -0.5], [2.6, 0.5], [1.6, 0.5]], height: 0.3, material: wood}");
+    let w = world(
+        "blocks:\n  - {polygon: [[1.6, -0.5], [2.6, -0.5], [2.6, 0.5], [1.6, 0.5]], height: 0.3, material: wood}",
+    );
     let cam = CameraConfig::default();
     let f = render(&w, cam, Pose2::new(0.0, 0.0, 0.0));
     let intr = cam.intrinsics();
@@ -140,6 +142,9 @@ fn the_same_seed_renders_the_same_bytes() {
 
 #[test]
 fn bad_camera_parameters_are_refused() {
-    assert!(Renderer::new(CameraConfig { pitch_deg: 60.0, ..CameraConfig::default() }).err().unwrap().contains("pitch"));
+    assert!(Renderer::new(CameraConfig { pitch_deg: 60.0, ..CameraConfig::default() })
+        .err()
+        .unwrap()
+        .contains("pitch"));
     assert!(Renderer::new(CameraConfig { width: 2, ..CameraConfig::default() }).is_err());
 }

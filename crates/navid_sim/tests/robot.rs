@@ -34,12 +34,19 @@ fn odometry_integrates_a_known_velocity_profile_exactly() {
         expected = arc(expected, v, w, t);
     }
     let tol = 1e-9;
-    assert!((robot.odom.x - expected.x).abs() < tol && (robot.odom.y - expected.y).abs() < tol, "{:?} vs {expected:?}", robot.odom);
+    assert!(
+        (robot.odom.x - expected.x).abs() < tol && (robot.odom.y - expected.y).abs() < tol,
+        "{:?} vs {expected:?}",
+        robot.odom
+    );
     assert!((robot.odom.yaw - expected.yaw).abs() < tol);
     // Closed form of the first leg, independent of `arc`.
     let mut r2 = Robot::new(config, Pose2::new(-3.0, -1.0, 0.3), 1);
     r2.advance(&scene, 0.3, 0.0, 2.0);
-    assert!((r2.pose.x - (-3.0 + 0.6 * 0.3f64.cos())).abs() < 1e-9 && (r2.pose.y - (-1.0 + 0.6 * 0.3f64.sin())).abs() < 1e-9);
+    assert!(
+        (r2.pose.x - (-3.0 + 0.6 * 0.3f64.cos())).abs() < 1e-9
+            && (r2.pose.y - (-1.0 + 0.6 * 0.3f64.sin())).abs() < 1e-9
+    );
     assert_eq!(robot.collisions, 0);
 }
 

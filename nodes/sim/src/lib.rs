@@ -100,9 +100,24 @@ impl Default for SimParams {
 impl NodeParameters for SimParams {
     fn validate(&self) -> Result<(), ParamError> {
         require(!self.world.is_empty(), "world", &self.world, "is required (a world YAML file)")?;
-        require(self.start.is_empty() || self.start.len() == 3, "start", format!("{:?}", self.start), "must be [x, y, yaw] or empty")?;
-        require(self.rate_factor > 0.0 && self.rate_factor <= 100.0, "rate_factor", self.rate_factor, "must be in (0, 100]")?;
-        require((0.01..=1.0).contains(&self.control_period_s), "control_period_s", self.control_period_s, "must be in 0.01..1 s")?;
+        require(
+            self.start.is_empty() || self.start.len() == 3,
+            "start",
+            format!("{:?}", self.start),
+            "must be [x, y, yaw] or empty",
+        )?;
+        require(
+            self.rate_factor > 0.0 && self.rate_factor <= 100.0,
+            "rate_factor",
+            self.rate_factor,
+            "must be in (0, 100]",
+        )?;
+        require(
+            (0.01..=1.0).contains(&self.control_period_s),
+            "control_period_s",
+            self.control_period_s,
+            "must be in 0.01..1 s",
+        )?;
         let per_frame = 1.0 / (self.camera_rate_hz * self.control_period_s);
         require(
             self.camera_rate_hz > 0.0 && (per_frame - per_frame.round()).abs() < 1e-6 && per_frame.round() >= 1.0,
@@ -208,7 +223,7 @@ impl SimCore {
     }
 
     pub fn frame_due(&self) -> bool {
-        self.periods % self.periods_per_frame == 0
+        self.periods.is_multiple_of(self.periods_per_frame)
     }
 
     /// The camera's fixed transforms, for /tf_static.

@@ -142,7 +142,14 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         core.advance(p.mode != Mode::Lockstep);
     }
     let r = &core.simulator().robot;
-    tracing::info!("stopped at t={:.2} s, pose ({:.2}, {:.2}, {:.2}), {} collisions", core.simulator().steps() as f64 * core.simulator().step_s(), r.pose.x, r.pose.y, r.pose.yaw, r.collisions);
+    tracing::info!(
+        "stopped at t={:.2} s, pose ({:.2}, {:.2}, {:.2}), {} collisions",
+        core.simulator().steps() as f64 * core.simulator().step_s(),
+        r.pose.x,
+        r.pose.y,
+        r.pose.yaw,
+        r.collisions
+    );
     // Let reliable readers fetch the last samples.
     tokio::time::sleep(Duration::from_millis(300)).await;
     Ok(())
