@@ -1,12 +1,14 @@
 //! sim_node in lockstep, driven over DDS by a scripted /cmd_vel publisher that answers each
 //! camera frame: the robot ends exactly where the same commands take the simulator library.
+//! Domains 38 and 39.
 
 use std::collections::BTreeMap;
 use std::process::Stdio;
 use std::time::Duration;
 
 use navid_e2e::{bin, ros_command, signal, wait_with_timeout};
-use navid_msgs::geometry_msgs::Twist;
+use navid_msgs::builtin_interfaces::Time;
+use navid_msgs::geometry_msgs::{Twist, TwistStamped};
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::sensor_msgs::Image;
 use navid_ros::context::DdsEnvironment;
@@ -26,17 +28,47 @@ fn command(k: usize) -> (f64, f64) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn scripted_cmd_vel_moves_the_lockstep_robot_as_the_library_says() {
-    let mut sim = ros_command(&bin("sim_node"), DOMAIN)
-        .args(["--ros-args", "-p", &format!("world:={}", world()), "-p", "mode:=lockstep", "-p", "seed:=5"])
+    drive(DOMAIN, false).await;
+}
+
+/// With TwistStamped, a command stamped for another frame does not answer the current one.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stamped_commands_answer_only_their_own_frame() {
+    drive(DOMAIN + 1, true).await;
+}
+
+enum Driver {
+    Plain(navid_ros::Publisher<Twist>),
+    Stamped(navid_ros::Publisher<TwistStamped>),
+}
+
+async fn drive(domain: u16, stamped: bool) {
+    let cmd_type = if stamped { "cmd_vel_type:=twist_stamped" } else { "cmd_vel_type:=twist" };
+    let mut sim = ros_command(&bin("sim_node"), domain)
+        .args([
+            "--ros-args",
+            "-p",
+            &format!("world:={}", world()),
+            "-p",
+            "mode:=lockstep",
+            "-p",
+            "seed:=5",
+            "-p",
+            cmd_type,
+        ])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
 
-    let dds = DdsEnvironment { domain_id: DOMAIN, localhost_only: true };
+    let dds = DdsEnvironment { domain_id: domain, localhost_only: true };
     let mut driver = RosNode::<NoParameters>::start(vec![], StartOptions::in_process("driver", dds)).unwrap();
     let images = driver.subscription::<Image>("/camera/image_raw", &qos::reliable(10)).unwrap();
     let odoms = driver.subscription::<Odometry>("/odom", &qos::reliable(100)).unwrap();
-    let cmd = driver.publisher::<Twist>("/cmd_vel", &qos::reliable(10)).unwrap();
+    let cmd = if stamped {
+        Driver::Stamped(driver.publisher::<TwistStamped>("/cmd_vel", &qos::reliable(10)).unwrap())
+    } else {
+        Driver::Plain(driver.publisher::<Twist>("/cmd_vel", &qos::reliable(10)).unwrap())
+    };
 
     let mut stamps = Vec::new();
     let run = tokio::time::timeout(Duration::from_secs(60), async {
@@ -46,7 +78,16 @@ async fn scripted_cmd_vel_moves_the_lockstep_robot_as_the_library_says() {
             stamps.push(image.header.stamp.to_nanos());
             if stamps.len() <= ANSWERS {
                 let (v, w) = command(stamps.len() - 1);
-                cmd.publish(Twist::planar(v, w)).unwrap();
+                match &cmd {
+                    Driver::Plain(p) => p.publish(Twist::planar(v, w)).unwrap(),
+                    Driver::Stamped(p) => {
+                        // A command for the previous frame first: it must be ignored.
+                        let mut header = image.header.clone();
+                        header.stamp = Time::from_nanos(header.stamp.to_nanos() - 100_000_000);
+                        p.publish(TwistStamped { header, twist: Twist::planar(-0.5, 0.4) }).unwrap();
+                        p.publish(TwistStamped { header: image.header.clone(), twist: Twist::planar(v, w) }).unwrap();
+                    }
+                }
             }
         }
     })

@@ -27,6 +27,17 @@ pub enum Mode {
     Lockstep,
 }
 
+/// The message type on /cmd_vel.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum CmdVelType {
+    /// geometry_msgs/Twist (what most controllers and teleop nodes publish).
+    Twist,
+    /// geometry_msgs/TwistStamped: in lockstep only a command stamped with the current frame's
+    /// stamp answers it; others are ignored.
+    TwistStamped,
+}
+
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
 pub struct SimParams {
@@ -53,6 +64,7 @@ pub struct SimParams {
     /// Odometry drift: relative error of distance and of heading change (std per run).
     pub odom_drift: f64,
     pub publish_depth: bool,
+    pub cmd_vel_type: CmdVelType,
     /// Realtime/fast: a /cmd_vel older than this (sim time) is replaced by a stop.
     pub cmd_timeout_s: f64,
     /// Lockstep: wait for an answer only after periods with a camera frame (`true`), so a
@@ -88,6 +100,7 @@ impl Default for SimParams {
             robot_radius_m: 0.2,
             odom_drift: 0.0,
             publish_depth: true,
+            cmd_vel_type: CmdVelType::Twist,
             cmd_timeout_s: 0.5,
             lockstep_on_frames: true,
             lockstep_timeout_s: 0.0,

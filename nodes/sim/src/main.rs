@@ -5,14 +5,14 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::anyhow;
-use navid_msgs::geometry_msgs::{PoseStamped, Twist};
+use navid_msgs::geometry_msgs::{PoseStamped, Twist, TwistStamped};
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::rosgraph_msgs::Clock;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::std_msgs::UInt32;
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::{qos, Publisher, RosNode};
-use navid_sim_node::{Mode, Outputs, SimCore, SimParams};
+use navid_ros::{qos, Publisher, RosNode, Subscription};
+use navid_sim_node::{CmdVelType, Mode, Outputs, SimCore, SimParams};
 
 fn main() -> ExitCode {
     navid_ros::run_node::<SimParams, _, _, _>("sim", run)
@@ -52,6 +52,51 @@ impl Pubs {
     }
 }
 
+/// /cmd_vel of either type: (v, w, stamp in ns when stamped).
+enum CmdInput {
+    Plain(Subscription<Twist>),
+    Stamped(Subscription<TwistStamped>),
+}
+
+type Command = (f64, f64, Option<i64>);
+
+impl CmdInput {
+    fn try_take(&self) -> Option<Command> {
+        match self {
+            CmdInput::Plain(s) => s.take().ok().flatten().map(|(t, _)| (t.linear.x, t.angular.z, None)),
+            CmdInput::Stamped(s) => s
+                .take()
+                .ok()
+                .flatten()
+                .map(|(t, _)| (t.twist.linear.x, t.twist.angular.z, Some(t.header.stamp.to_nanos()))),
+        }
+    }
+
+    async fn next(&self) -> anyhow::Result<Command> {
+        match self {
+            CmdInput::Plain(s) => {
+                let (t, _) = s.async_take().await?;
+                Ok((t.linear.x, t.angular.z, None))
+            }
+            CmdInput::Stamped(s) => {
+                let (t, _) = s.async_take().await?;
+                Ok((t.twist.linear.x, t.twist.angular.z, Some(t.header.stamp.to_nanos())))
+            }
+        }
+    }
+
+    /// Wait for the command that answers the frame stamped `now_ns`.
+    async fn answer(&self, now_ns: i64) -> anyhow::Result<(f64, f64)> {
+        loop {
+            let (v, w, stamp) = self.next().await?;
+            match stamp {
+                Some(s) if s != now_ns => tracing::debug!("ignoring a command stamped {s} while at {now_ns}"),
+                _ => return Ok((v, w)),
+            }
+        }
+    }
+}
+
 async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     tracing::info!("parameters: {}", node.parameters_summary());
     let p = node.params().clone();
@@ -72,7 +117,12 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     let tf_static = node.publisher::<TFMessage>("/tf_static", &qos::latched())?;
     send(&tf_static, core.static_transforms(), "/tf_static")?;
     let cmd_topic = node.resolve("cmd_vel")?;
-    let cmd = node.subscription::<Twist>(&cmd_topic, &qos::reliable(10))?;
+    let cmd = match p.cmd_vel_type {
+        CmdVelType::Twist => CmdInput::Plain(node.subscription::<Twist>(&cmd_topic, &qos::reliable(10))?),
+        CmdVelType::TwistStamped => {
+            CmdInput::Stamped(node.subscription::<TwistStamped>(&cmd_topic, &qos::reliable(10))?)
+        }
+    };
     let step = node.subscription::<UInt32>("sim/step", &qos::reliable(10))?;
     let mut shutdown = node.shutdown();
     let start = core.simulator().robot.pose;
@@ -100,8 +150,11 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
             break;
         }
         // Commands that arrived during the last period.
-        while let Ok(Some((twist, _))) = cmd.take() {
-            core.command(twist.linear.x, twist.angular.z);
+        while let Some((v, w, stamp)) = cmd.try_take() {
+            // In lockstep a stamped command only counts as the answer to its own frame.
+            if !(p.mode == Mode::Lockstep && stamp.is_some()) {
+                core.command(v, w);
+            }
         }
         while let Ok(Some((n, _))) = step.take() {
             free_steps += n.data as u64;
@@ -118,9 +171,9 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
                 if must_wait {
                     let timeout = if p.lockstep_timeout_s > 0.0 { p.lockstep_timeout_s } else { f64::MAX / 4.0 };
                     tokio::select! {
-                        got = cmd.async_take() => {
-                            let (twist, _) = got?;
-                            core.command(twist.linear.x, twist.angular.z);
+                        got = cmd.answer(core.time_ns()) => {
+                            let (v, w) = got?;
+                            core.command(v, w);
                         }
                         got = step.async_take() => {
                             let (n, _) = got?;
