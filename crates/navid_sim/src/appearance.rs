@@ -130,3 +130,28 @@ pub(crate) fn normalise(v: [f32; 3]) -> [f32; 3] {
     let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt().max(1e-9);
     [v[0] / n, v[1] / n, v[2] / n]
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::generate;
+
+    #[test]
+    fn randomisation_is_seeded_and_off_means_nominal_colours() {
+        let g = SceneGeometry::new(&generate(WorldKind::Outdoor, 2, "o"));
+        let r = Randomisation::default();
+        let (a, b, c) =
+            (Appearance::randomised(&g, &r, 1), Appearance::randomised(&g, &r, 1), Appearance::randomised(&g, &r, 2));
+        assert_eq!(a, b);
+        assert_ne!(a.materials, c.materials);
+        assert_ne!(a.lighting, c.lighting);
+        let off = Appearance::randomised(&g, &Randomisation::OFF, 5);
+        let nominal = Appearance::nominal(&g);
+        for (x, y) in off.materials.iter().zip(&nominal.materials) {
+            assert_eq!((x.kind, x.color, x.scale), (y.kind, y.color, y.scale));
+        }
+        for m in &a.materials {
+            assert!(m.validate().is_ok(), "{m:?}");
+        }
+    }
+}

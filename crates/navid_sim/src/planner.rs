@@ -259,3 +259,59 @@ pub fn resample(path: &[[f64; 2]], step_m: f64) -> Vec<[f64; 2]> {
 pub fn path_length(path: &[[f64; 2]]) -> f64 {
     path.windows(2).map(|s| ((s[1][0] - s[0][0]).powi(2) + (s[1][1] - s[0][1]).powi(2)).sqrt()).sum()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::world::World;
+
+    fn wall_world() -> SceneGeometry {
+        // A 10 x 6 m room split by a wall with a 1.4 m gap near the top.
+        let w = World::from_yaml(
+            r#"
+name: gap
+kind: indoor
+bounds: {min: [0, 0], max: [10, 6]}
+materials: {m: {kind: solid, color: [0.5, 0.5, 0.5]}}
+floor: {material: m}
+ceiling: {height: 2.5, material: m}
+walls:
+  - {points: [[5, 0], [5, 4.3]], thickness: 0.15, height: 2.5, material: m}
+"#,
+            "gap",
+        )
+        .unwrap();
+        SceneGeometry::new(&w)
+    }
+
+    #[test]
+    fn astar_goes_through_the_gap_and_shortcuts_keep_clearance() {
+        let scene = wall_world();
+        let grid = PlanningGrid::new(&scene, 0.1);
+        let path = grid.astar([2.0, 1.0], [8.0, 1.0], 0.35).expect("a route through the gap");
+        assert!(path.iter().any(|p| (p[0] - 5.0).abs() < 0.2 && p[1] > 4.4), "crosses x = 5 in the gap");
+        for p in &path {
+            assert!(scene.clearance(p[0] as f32, p[1] as f32) > 0.3, "{p:?}");
+        }
+        let short = shorten(&grid, &path, 0.35, 0.1);
+        assert!(path_length(&short) < path_length(&path));
+        assert!(path_length(&short) > 9.5, "still goes round the wall (straight: 6 m)");
+        for p in &short {
+            assert!(scene.clearance(p[0] as f32, p[1] as f32) > 0.3, "{p:?}");
+        }
+        // A goal inside the wall, or one that needs more clearance than the gap has, fails.
+        assert!(grid.astar([2.0, 1.0], [5.0, 2.0], 0.35).is_none());
+        assert!(grid.astar([2.0, 1.0], [8.0, 1.0], 0.9).is_none());
+    }
+
+    #[test]
+    fn resample_spaces_points_evenly() {
+        let r = resample(&[[0.0, 0.0], [1.0, 0.0], [1.0, 0.55]], 0.1);
+        assert_eq!(r.first(), Some(&[0.0, 0.0]));
+        assert_eq!(r.last(), Some(&[1.0, 0.55]));
+        for pair in r.windows(2).take(r.len() - 2) {
+            let d = ((pair[1][0] - pair[0][0]).powi(2) + (pair[1][1] - pair[0][1]).powi(2)).sqrt();
+            assert!(d <= 0.1 + 1e-9 && d > 0.06, "{d}");
+        }
+    }
+}

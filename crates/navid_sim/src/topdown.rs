@@ -207,3 +207,37 @@ fn mean_colour(world: &World, material: &str) -> [u8; 3] {
 fn shade(c: [u8; 3], k: f32) -> [u8; 3] {
     c.map(|v| (v as f32 * k) as u8)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generate::generate;
+    use crate::world::WorldKind;
+
+    #[test]
+    fn overlays_land_where_their_world_coordinates_say() {
+        let mut world = generate(WorldKind::Indoor, 1, "t");
+        world.blocks.push(crate::world::Block {
+            polygon: vec![[3.0, 3.0], [4.0, 3.0], [4.0, 4.0], [3.0, 4.0]],
+            height: 0.5,
+            bottom: 0.0,
+            material: "floor".into(),
+            injected: true,
+        });
+        let mut t = TopDown::new(&world, 20.0, 2000);
+        let (w, h) = (t.image().width(), t.image().height());
+        assert_eq!(w, (world.bounds.width() * 20.0).ceil() as u32 + 1);
+        let px = |t: &TopDown, p: [f64; 2]| {
+            let q = t.to_px(p);
+            t.image().get_pixel(q[0].round() as u32, q[1].round() as u32).0
+        };
+        assert_eq!(px(&t, [3.5, 3.5]), [220, 40, 40], "injected obstacles are red");
+        let path = vec![[1.0, 1.0], [1.0, 2.0]];
+        assert_ne!(px(&t, [1.0, 1.5]), [10, 200, 10]);
+        t.draw(&Overlay::Path { points: path, colour: [10, 200, 10], width_px: 3.0 });
+        assert_eq!(px(&t, [1.0, 1.5]), [10, 200, 10]);
+        // World y grows upwards in the picture.
+        assert!(t.to_px([0.0, 1.0])[1] < t.to_px([0.0, 0.0])[1]);
+        assert!(h > 10);
+    }
+}
