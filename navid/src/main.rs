@@ -208,6 +208,15 @@ enum BenchCmd {
     },
 }
 
+/// Print a benchmark table, and write it to `out` when given.
+fn emit_table(table: &str, out: Option<&std::path::Path>) -> anyhow::Result<ExitCode> {
+    println!("{table}");
+    if let Some(out) = out {
+        std::fs::write(out, table).with_context(|| format!("writing {}", out.display()))?;
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
 fn world(which: WorldCmd) -> anyhow::Result<ExitCode> {
     use navid::world_tools::*;
     match which {
@@ -292,22 +301,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let rows = navid::bench::sim_benchmark(&worlds, &[(160, 120), (640, 480)], frames)?;
             let command = format!("navid bench sim --frames {frames}");
             let table = navid::bench::sim_table(&rows, &navid::bench::machine_description(), &command);
-            println!("{table}");
-            if let Some(out) = out {
-                std::fs::write(&out, &table).with_context(|| format!("writing {}", out.display()))?;
-            }
-            Ok(ExitCode::SUCCESS)
+            emit_table(&table, out.as_deref())
         }
         Cmd::Bench { which: BenchCmd::Bag { frames, small, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let rows = navid::bench::bag_benchmark(scratch.path(), frames, small)?;
             let command = format!("navid bench bag --frames {frames} --small {small}");
             let table = navid::bench::bag_table(&rows, &navid::bench::machine_description(), &command);
-            println!("{table}");
-            if let Some(out) = out {
-                std::fs::write(&out, &table).with_context(|| format!("writing {}", out.display()))?;
-            }
-            Ok(ExitCode::SUCCESS)
+            emit_table(&table, out.as_deref())
         }
         Cmd::Bench { which: BenchCmd::Dds { seconds, domain_id, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
@@ -326,11 +327,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             let command = format!("navid bench dds --seconds {seconds}");
             let table = navid::bench::dds_table(&results, &navid::bench::machine_description(), &command);
-            println!("{table}");
-            if let Some(out) = out {
-                std::fs::write(&out, &table).with_context(|| format!("writing {}", out.display()))?;
-            }
-            Ok(ExitCode::SUCCESS)
+            emit_table(&table, out.as_deref())
         }
     }
 }
