@@ -368,7 +368,14 @@ pub struct Scene<'g> {
 }
 
 impl<'g> Scene<'g> {
+    /// An appearance made for another world (a different material count) is replaced by this
+    /// world's nominal look rather than indexing out of range while rendering.
     pub fn new(geometry: &'g SceneGeometry, appearance: Appearance) -> Scene<'g> {
+        let appearance = if appearance.materials.len() == geometry.material_names.len() {
+            appearance
+        } else {
+            Appearance::nominal(geometry)
+        };
         Scene { geometry, appearance }
     }
 }
