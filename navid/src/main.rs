@@ -130,6 +130,23 @@ enum WorldCmd {
         #[arg(long)]
         seed: Option<u64>,
     },
+    /// Add obstacles along an episode's track (the Obstacle task); they are marked `injected`.
+    Inject {
+        world: PathBuf,
+        /// Episode bag whose /sim/pose track is the route.
+        #[arg(long)]
+        bag: PathBuf,
+        #[arg(long, default_value_t = 3)]
+        count: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// The new world file.
+        #[arg(long)]
+        out: PathBuf,
+        /// Also draw the new world with the track (PNG).
+        #[arg(long)]
+        picture: Option<PathBuf>,
+    },
     /// Draw an episode bag's ground-truth track, start and goal over its world (PNG).
     Episode {
         bag: PathBuf,
@@ -231,6 +248,10 @@ fn world(which: WorldCmd) -> anyhow::Result<ExitCode> {
             render_view(&world, parse_pose(&pose)?, camera, seed, &out)?
         }
         WorldCmd::Episode { bag, world, out } => draw_episode(&bag, &world, &out)?,
+        WorldCmd::Inject { world, bag, count, seed, out, picture } => {
+            let added = inject(&world, &bag, count, seed, &out, picture.as_deref())?;
+            println!("{}: {added} obstacles added along the track", out.display());
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -78,6 +78,50 @@ pub fn render_view(world_path: &Path, pose: Pose2, camera: CameraConfig, seed: O
         .with_context(|| format!("writing {}", depth_path.display()))
 }
 
+/// The ground-truth track (`/sim/pose`) of an episode bag.
+pub fn episode_track(bag_path: &Path) -> Result<Vec<[f64; 2]>> {
+    let bag = Bag::open(bag_path)?;
+    let mut track = Vec::new();
+    let report = bag.scan(|channel, msg| {
+        if channel.topic == "/sim/pose" {
+            if let Ok(p) = from_cdr::<PoseStamped>(msg.data) {
+                track.push([p.pose.position.x, p.pose.position.y]);
+            }
+        }
+    });
+    if track.len() < 2 {
+        bail!("{}: no /sim/pose track ({} damaged regions)", bag_path.display(), report.damage.len());
+    }
+    Ok(track)
+}
+
+/// Add `count` obstacles along an episode's track to a world (the Obstacle task), write the new
+/// world, and optionally a picture of it with the track.
+pub fn inject(
+    world_path: &Path,
+    bag: &Path,
+    count: usize,
+    seed: u64,
+    out: &Path,
+    picture: Option<&Path>,
+) -> Result<usize> {
+    let world = World::load(world_path)?;
+    let track = episode_track(bag)?;
+    let config = navid_sim::inject::InjectionConfig { count, ..Default::default() };
+    let mut injected = navid_sim::inject::inject_obstacles(&world, &track, &config, seed);
+    injected.name = format!("{}_obstacles_{seed}", world.name);
+    let added = injected.blocks.iter().filter(|b| b.injected).count()
+        + injected.cylinders.iter().filter(|c| c.injected).count();
+    injected.validate()?;
+    injected.save(out)?;
+    if let Some(png) = picture {
+        let mut t = TopDown::new(&injected, 25.0, 2000);
+        t.draw(&Overlay::Path { points: track, colour: [30, 90, 230], width_px: 3.0 });
+        t.save_png(png).with_context(|| format!("writing {}", png.display()))?;
+    }
+    Ok(added)
+}
+
 /// Draw an episode bag (its `/sim/pose` track, start and goal from `navid_episode`) over its
 /// world, and six of its camera frames with their depth beside it (`<out>_frames.png`).
 pub fn draw_episode(bag_path: &Path, world_path: &Path, out: &Path) -> Result<()> {

@@ -56,6 +56,24 @@ fn world_commands_write_the_pictures_they_promise() {
         .unwrap();
     assert!(status.success());
     assert_eq!(png_size(&d.join("ep_frames.png")), (160 * 6, 120 * 2));
+
+    let injected = d.join("obstacles.yaml");
+    let out = navid()
+        .args(["world", "inject"])
+        .arg(&home)
+        .arg("--bag")
+        .arg(&bag)
+        .args(["--count", "3", "--seed", "2", "--out"])
+        .arg(&injected)
+        .arg("--picture")
+        .arg(d.join("obstacles.png"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let w = navid_sim::World::load(&injected).unwrap();
+    let added = w.blocks.iter().filter(|b| b.injected).count() + w.cylinders.iter().filter(|c| c.injected).count();
+    assert_eq!(added, 3, "{}", String::from_utf8_lossy(&out.stdout));
+    assert!(d.join("obstacles.png").exists());
 }
 
 #[test]
