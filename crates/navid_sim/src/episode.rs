@@ -223,12 +223,9 @@ pub fn run_episode(
     };
     let intrinsics = sim.renderer().intrinsics();
     let t0 = sim.time_ns() as u64;
-    bag.write(
-        ch.tf_static,
-        t0,
-        t0,
-        &TFMessage { transforms: messages::camera_transforms(sim.stamp(), &config.sim.camera) },
-    )?;
+    let mut fixed = vec![messages::map_to_odom(sim.stamp(), start)];
+    fixed.extend(messages::camera_transforms(sim.stamp(), &config.sim.camera));
+    bag.write(ch.tf_static, t0, t0, &TFMessage { transforms: fixed })?;
 
     let limit_s = route_length_m * config.time_per_metre_s + 20.0;
     let dt_control = control_every as f64 * sim.step_s();

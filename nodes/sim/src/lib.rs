@@ -195,6 +195,7 @@ pub struct SimCore {
     cmd_timeout_ns: i64,
     publish_depth: bool,
     camera: CameraConfig,
+    start: Pose2,
 }
 
 impl SimCore {
@@ -224,6 +225,7 @@ impl SimCore {
             cmd_timeout_ns: (params.cmd_timeout_s * 1e9) as i64,
             publish_depth: params.publish_depth,
             camera: config.camera,
+            start,
         })
     }
 
@@ -239,9 +241,17 @@ impl SimCore {
         self.periods.is_multiple_of(self.periods_per_frame)
     }
 
-    /// The camera's fixed transforms, for /tf_static.
+    /// The fixed transforms, for /tf_static: map -> odom (the start pose) and the camera's.
     pub fn static_transforms(&self) -> TFMessage {
-        TFMessage { transforms: messages::camera_transforms(self.sim.stamp(), &self.camera) }
+        let stamp = self.sim.stamp();
+        let mut transforms = vec![messages::map_to_odom(stamp, self.start)];
+        transforms.extend(messages::camera_transforms(stamp, &self.camera));
+        TFMessage { transforms }
+    }
+
+    /// The world's solids as markers in `map`, for /sim/world.
+    pub fn world_markers(&self) -> navid_msgs::visualization_msgs::MarkerArray {
+        messages::world_markers(self.sim.stamp(), &self.sim.geometry().world)
     }
 
     /// Messages describing the current state.

@@ -116,6 +116,8 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     };
     let tf_static = node.publisher::<TFMessage>("/tf_static", &qos::latched())?;
     send(&tf_static, core.static_transforms(), "/tf_static")?;
+    let world = node.publisher::<navid_msgs::visualization_msgs::MarkerArray>("sim/world", &qos::latched())?;
+    send(&world, core.world_markers(), "/sim/world")?;
     let cmd_topic = node.resolve("cmd_vel")?;
     let cmd = match p.cmd_vel_type {
         CmdVelType::Twist => CmdInput::Plain(node.subscription::<Twist>(&cmd_topic, &qos::reliable(10))?),
