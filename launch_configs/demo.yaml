@@ -1,6 +1,7 @@
-# The simulated robot in an evaluation world, publishing its 160x120 camera, ground-truth depth,
-# odometry, TF and /clock over DDS for 10 s of sim time, and a recorder that logs those topics to
-# MCAP (scripts/demo prints the log's info and draws the robot's track over the world).
+# The simulated robot in an evaluation world, driven by its built-in expert (autopilot) for 30 s
+# of sim time at twice real time, publishing its 160x120 camera, ground-truth depth, odometry, TF
+# and /clock over DDS, and a recorder that logs those topics to MCAP (scripts/demo prints the
+# log's info and draws the recorded track and frames over the world).
 # The simulator is required: when it finishes, the launch stops the recorder and exits.
 env:
   # Keep the demo's DDS traffic on this machine.
@@ -14,7 +15,9 @@ nodes:
       world: worlds/eval/indoor_07.yaml
       seed: 3
       mode: realtime
-      duration_s: 10.0
+      rate_factor: 2.0
+      autopilot: true
+      duration_s: 30.0
   - kind: record
     name: recorder
     params:

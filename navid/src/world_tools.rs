@@ -4,8 +4,10 @@ use std::path::Path;
 
 use anyhow::{bail, Context, Result};
 use navid_bag::Bag;
+use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::image::PixelBuffer;
 use navid_msgs::sensor_msgs::{CompressedImage, Image};
 use navid_sim::topdown::{Overlay, TopDown};
 use navid_sim::{
@@ -129,14 +131,17 @@ pub fn draw_episode(bag_path: &Path, world_path: &Path, out: &Path) -> Result<()
     let bag = Bag::open(bag_path)?;
     let mut track = Vec::new();
     let mut bad = 0usize;
-    let mut frames: Vec<CompressedImage> = Vec::new();
+    let mut frames: Vec<(Time, PixelBuffer)> = Vec::new();
     let mut depths: Vec<Image> = Vec::new();
     let report = bag.scan(|channel, msg| match channel.topic.as_str() {
         "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
             Ok(p) => track.push([p.pose.position.x, p.pose.position.y]),
             Err(_) => bad += 1,
         },
-        "/camera/image_raw/compressed" => frames.extend(from_cdr::<CompressedImage>(msg.data).ok()),
+        "/camera/image_raw/compressed" => frames
+            .extend(from_cdr::<CompressedImage>(msg.data).ok().and_then(|c| Some((c.header.stamp, c.decode().ok()?)))),
+        "/camera/image_raw" => frames
+            .extend(from_cdr::<Image>(msg.data).ok().and_then(|i| Some((i.header.stamp, i.to_pixel_buffer().ok()?)))),
         "/sim/depth" => depths.extend(from_cdr::<Image>(msg.data).ok()),
         _ => {}
     });
@@ -167,14 +172,17 @@ fn sibling(path: &Path, suffix: &str) -> std::path::PathBuf {
 }
 
 /// `count` camera frames evenly spread over the episode, with their depth (near = bright) below.
-fn contact_sheet(frames: &[CompressedImage], depths: &[Image], count: usize) -> Result<image::RgbImage> {
+fn contact_sheet(frames: &[(Time, PixelBuffer)], depths: &[Image], count: usize) -> Result<image::RgbImage> {
     let picks: Vec<usize> = (0..count.min(frames.len())).map(|i| i * (frames.len() - 1) / (count - 1).max(1)).collect();
-    let first = frames[0].decode()?;
-    let (w, h) = (first.width, first.height);
+    let (w, h) = (frames[0].1.width, frames[0].1.height);
     let mut sheet = image::RgbImage::new(w * picks.len() as u32, h * 2);
     for (col, &i) in picks.iter().enumerate() {
-        let rgb = frames[i].decode()?.to_rgb8()?;
-        let stamp = frames[i].header.stamp;
+        let (stamp, buffer) = &frames[i];
+        if (buffer.width, buffer.height) != (w, h) {
+            bail!("camera frames change size within the bag ({}x{} then {}x{})", w, h, buffer.width, buffer.height);
+        }
+        let rgb = buffer.to_rgb8()?;
+        let stamp = *stamp;
         let depth = depths.iter().find(|d| d.header.stamp == stamp).map(|d| d.to_pixel_buffer()).transpose()?;
         for y in 0..h {
             for x in 0..w {

@@ -119,6 +119,24 @@ impl WorldContext {
         WorldContext { name: world.name.clone(), geometry, grid, free, clearance_m }
     }
 
+    /// A free goal `min..max` metres from `start` (one draw) and the expert's route to it.
+    pub fn route_from(
+        &self,
+        start: [f64; 2],
+        config: &EpisodeConfig,
+        rng: &mut ChaCha8Rng,
+    ) -> Option<([f64; 2], Vec<[f64; 2]>)> {
+        // Goal at a drawn distance and bearing from the start, kept if it is free.
+        let d = rng.random_range(config.min_goal_distance_m..=config.max_goal_distance_m);
+        let a = rng.random_range(0.0..std::f64::consts::TAU);
+        let goal = [start[0] + d * a.cos(), start[1] + d * a.sin()];
+        if self.grid.clearance_at(goal) <= self.clearance_m + 0.2 {
+            return None;
+        }
+        let route = plan_route(&self.grid, start, goal, self.clearance_m, &config.perturbations, rng)?;
+        (path_length(&route) <= config.max_goal_distance_m * 2.0).then_some((goal, route))
+    }
+
     /// A start pose and a reachable goal `min..max` metres away, and the expert's route.
     pub fn sample_task(
         &self,
@@ -128,25 +146,13 @@ impl WorldContext {
         if self.free.is_empty() {
             return None;
         }
-        let min_clear = self.clearance_m + 0.2;
         for _ in 0..200 {
             let s = self.free[rng.random_range(0..self.free.len())];
             let start = self.grid.centre(s.0, s.1);
-            // Goal at a drawn distance and bearing from the start, kept if it is free.
-            let d = rng.random_range(config.min_goal_distance_m..=config.max_goal_distance_m);
-            let a = rng.random_range(0.0..std::f64::consts::TAU);
-            let goal = [start[0] + d * a.cos(), start[1] + d * a.sin()];
-            if self.grid.clearance_at(goal) <= min_clear {
-                continue;
+            if let Some((goal, route)) = self.route_from(start, config, rng) {
+                let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
+                return Some((Pose2::new(start[0], start[1], yaw), goal, route));
             }
-            let Some(route) = plan_route(&self.grid, start, goal, self.clearance_m, &config.perturbations, rng) else {
-                continue;
-            };
-            if path_length(&route) > config.max_goal_distance_m * 2.0 {
-                continue;
-            }
-            let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
-            return Some((Pose2::new(start[0], start[1], yaw), goal, route));
         }
         None
     }

@@ -12,6 +12,7 @@ use navid_msgs::std_msgs::{Header, UInt32};
 use navid_msgs::tf2_msgs::TFMessage;
 use navid_ros::{require, NodeParameters, ParamError};
 use navid_sim::episode::{EpisodeConfig, WorldContext};
+use navid_sim::expert::{Tracker, TrackerConfig};
 use navid_sim::{messages, CameraConfig, Pose2, Randomisation, RobotConfig, SimConfig, Simulator, World};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
@@ -64,6 +65,9 @@ pub struct SimParams {
     /// Odometry drift: relative error of distance and of heading change (std per run).
     pub odom_drift: f64,
     pub publish_depth: bool,
+    /// Drive with the built-in expert to random goals (demos, recording logs through DDS);
+    /// /cmd_vel is ignored while it is on.
+    pub autopilot: bool,
     pub cmd_vel_type: CmdVelType,
     /// Realtime/fast: a /cmd_vel older than this (sim time) is replaced by a stop.
     pub cmd_timeout_s: f64,
@@ -100,6 +104,7 @@ impl Default for SimParams {
             robot_radius_m: 0.2,
             odom_drift: 0.0,
             publish_depth: true,
+            autopilot: false,
             cmd_vel_type: CmdVelType::Twist,
             cmd_timeout_s: 0.5,
             lockstep_on_frames: true,
@@ -196,6 +201,34 @@ pub struct SimCore {
     publish_depth: bool,
     camera: CameraConfig,
     start: Pose2,
+    autopilot: Option<Autopilot>,
+}
+
+/// The expert driving to one random goal after another.
+struct Autopilot {
+    world: WorldContext,
+    config: EpisodeConfig,
+    tracker: Option<Tracker>,
+    rng: rand_chacha::ChaCha8Rng,
+    goals: u32,
+}
+
+impl Autopilot {
+    fn command(&mut self, pose: Pose2, in_contact: bool, t_s: f64, dt_s: f64) -> (f64, f64) {
+        let done = self.tracker.as_ref().is_none_or(|t| t.reached(&pose));
+        if done {
+            self.tracker = (0..50)
+                .find_map(|_| self.world.route_from([pose.x, pose.y], &self.config, &mut self.rng))
+                .map(|(_, route)| {
+                    self.goals += 1;
+                    Tracker::new(route, TrackerConfig::default(), self.config.perturbations, self.goals as u64)
+                });
+        }
+        match &mut self.tracker {
+            Some(t) => t.command(&pose, in_contact, t_s, dt_s),
+            None => (0.0, 0.0),
+        }
+    }
 }
 
 impl SimCore {
@@ -226,6 +259,16 @@ impl SimCore {
             publish_depth: params.publish_depth,
             camera: config.camera,
             start,
+            autopilot: params.autopilot.then(|| {
+                let episode = EpisodeConfig { sim: config, ..EpisodeConfig::default() };
+                Autopilot {
+                    world: WorldContext::new(&world, &episode),
+                    config: episode,
+                    tracker: None,
+                    rng: rand_chacha::ChaCha8Rng::seed_from_u64(params.seed as u64 ^ 0xA070),
+                    goals: 0,
+                }
+            }),
         })
     }
 
@@ -281,7 +324,15 @@ impl SimCore {
     /// is a stop (except in lockstep, where the caller decides what the command is).
     pub fn advance(&mut self, enforce_timeout: bool) {
         let stale = enforce_timeout && self.sim.time_ns() - self.command_time_ns > self.cmd_timeout_ns;
-        let (v, w) = if stale { (0.0, 0.0) } else { self.command };
+        let (v, w) = if let Some(a) = &mut self.autopilot {
+            let r = &self.sim.robot;
+            let dt = self.steps_per_period as f64 * self.sim.step_s();
+            a.command(r.pose, r.in_contact, self.sim.steps() as f64 * self.sim.step_s(), dt)
+        } else if stale {
+            (0.0, 0.0)
+        } else {
+            self.command
+        };
         self.sim.advance(self.steps_per_period, v, w);
         self.periods += 1;
     }
@@ -310,6 +361,18 @@ mod tests {
         assert_eq!(frames, 5);
         assert!(core.simulator().robot.pose.distance(&start) > 0.1);
         assert_eq!(core.time_ns(), 1_000_000_000 + 1_000_000_000);
+    }
+
+    #[test]
+    fn the_autopilot_drives_to_goals_without_collisions() {
+        let mut core = SimCore::new(&SimParams { autopilot: true, ..params() }).unwrap();
+        let start = core.simulator().robot.pose;
+        for _ in 0..300 {
+            core.advance(true);
+        }
+        let r = &core.simulator().robot;
+        assert!(r.pose.distance(&start) > 1.0, "30 s of driving moved the robot: {:?}", r.pose);
+        assert_eq!(r.collisions, 0);
     }
 
     #[test]

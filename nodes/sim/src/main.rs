@@ -130,7 +130,10 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     let start = core.simulator().robot.pose;
     tracing::info!("{} in {:?} mode, robot at ({:.2}, {:.2}, {:.2})", p.world, p.mode, start.x, start.y, start.yaw);
 
-    if p.mode == Mode::Lockstep {
+    if p.autopilot {
+        tracing::info!("autopilot on: the built-in expert drives to random goals; /cmd_vel is ignored");
+    }
+    if p.mode == Mode::Lockstep && !p.autopilot {
         // The first frame must not be lost to discovery: wait for whoever answers it.
         let deadline = Instant::now() + Duration::from_secs_f64(p.wait_for_controller_s);
         while !node.discovered_publishers().iter().any(|d| d.topic == cmd_topic) && Instant::now() < deadline {
@@ -169,7 +172,7 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
             },
             Mode::Fast => tokio::task::yield_now().await,
             Mode::Lockstep => {
-                let must_wait = (framed || !p.lockstep_on_frames) && free_steps == 0;
+                let must_wait = !p.autopilot && (framed || !p.lockstep_on_frames) && free_steps == 0;
                 if must_wait {
                     let timeout = if p.lockstep_timeout_s > 0.0 { p.lockstep_timeout_s } else { f64::MAX / 4.0 };
                     tokio::select! {
