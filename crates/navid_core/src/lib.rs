@@ -1,0 +1,6 @@
+//! navid's algorithms, with no I/O and no DDS: pure functions and plain structs, so every node
+//! that uses them is deterministic for its inputs.
+
+pub mod ddpm;
+
+pub use ddpm::{DdpmConfig, DdpmError, DdpmScheduler, StepOutput};
