@@ -1,6 +1,8 @@
 //! navid's algorithms, with no I/O and no DDS: pure functions and plain structs, so every node
 //! that uses them is deterministic for its inputs.
 
+pub mod actions;
 pub mod ddpm;
 
+pub use actions::{waypoints_from_normalised, ActionStats};
 pub use ddpm::{DdpmConfig, DdpmError, DdpmScheduler, StepOutput};
