@@ -1,0 +1,16 @@
+//! navid's diffusion-policy networks in candle. Module trees and parameter names follow NoMaD's
+//! (diffusion_policy's ConditionalUnet1D, ...), so a converted NoMaD checkpoint and the weights
+//! exported by `training/` load without renaming; a missing or mis-shaped tensor is an error
+//! naming it.
+
+pub mod unet1d;
+
+pub use unet1d::{ConditionalUnet1D, UnetConfig};
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error(transparent)]
+    Candle(#[from] candle_core::Error),
+    #[error("model config: {0}")]
+    Config(String),
+}
