@@ -3,8 +3,10 @@
 //! exported by `training/` load without renaming; a missing or mis-shaped tensor is an error
 //! naming it.
 
+pub mod context;
 pub mod unet1d;
 
+pub use context::{ContextConfig, ContextTransformer, DistanceHead};
 pub use unet1d::{ConditionalUnet1D, UnetConfig};
 
 #[derive(Debug, thiserror::Error)]

@@ -34,7 +34,11 @@ impl UnetConfig {
 
     fn validate(&self) -> Result<(), ModelError> {
         let bad = |w: String| Err(ModelError::Config(w));
-        if self.down_dims.is_empty() || self.n_groups == 0 || self.kernel_size.is_multiple_of(2) || self.diffusion_step_embed_dim < 4 {
+        if self.down_dims.is_empty()
+            || self.n_groups == 0
+            || self.kernel_size.is_multiple_of(2)
+            || self.diffusion_step_embed_dim < 4
+        {
             return bad(format!("unet: need down_dims, an odd kernel and a step embedding >= 4 ({self:?})"));
         }
         if self.down_dims.iter().any(|d| !d.is_multiple_of(self.n_groups)) {
