@@ -4,9 +4,11 @@
 //! naming it.
 
 pub mod context;
+pub mod policy;
 pub mod unet1d;
 
 pub use context::{ContextConfig, ContextTransformer, DistanceHead};
+pub use policy::{Policy, PolicyConfig, SmallCnnEncoder};
 pub use unet1d::{ConditionalUnet1D, UnetConfig};
 
 #[derive(Debug, thiserror::Error)]

@@ -1,0 +1,102 @@
+//! navid's policy network in NoMaD's layout: `vision_encoder` (image encoders, token
+//! compression, context transformer), `noise_pred_net` and `dist_pred_net`.
+
+use candle_core::{Module, Tensor};
+use candle_nn::{conv2d, group_norm, linear, Conv2d, Conv2dConfig, GroupNorm, Linear, VarBuilder};
+
+use crate::context::{ContextConfig, ContextTransformer, DistanceHead};
+use crate::unet1d::{ConditionalUnet1D, UnetConfig};
+use crate::ModelError;
+
+/// Stride-2 3x3 convolutions with GroupNorm and SiLU, then a global average:
+/// (B, C, H, W) -> (B, widths.last()).
+pub struct SmallCnnEncoder {
+    layers: Vec<(Conv2d, GroupNorm)>,
+}
+
+impl SmallCnnEncoder {
+    /// Weights under `vb` as `layers.{3i}` (conv) and `layers.{3i+1}` (norm).
+    pub fn new(
+        in_channels: usize,
+        widths: &[usize],
+        groups: usize,
+        vb: VarBuilder,
+    ) -> Result<SmallCnnEncoder, ModelError> {
+        let mut layers = Vec::new();
+        let mut c = in_channels;
+        for (i, &w) in widths.iter().enumerate() {
+            let cfg = Conv2dConfig { padding: 1, stride: 2, ..Default::default() };
+            let conv = conv2d(c, w, 3, cfg, vb.pp(format!("layers.{}", 3 * i)))?;
+            let norm = group_norm(groups, w, 1e-5, vb.pp(format!("layers.{}", 3 * i + 1)))?;
+            layers.push((conv, norm));
+            c = w;
+        }
+        Ok(SmallCnnEncoder { layers })
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor, ModelError> {
+        let mut x = x.clone();
+        for (conv, norm) in &self.layers {
+            x = norm.forward(&conv.forward(&x)?)?.silu()?;
+        }
+        Ok(x.mean(3)?.mean(2)?)
+    }
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct PolicyConfig {
+    pub context: ContextConfig,
+    pub unet: UnetConfig,
+    /// Widths of the compact CNN encoders.
+    pub encoder_widths: Vec<usize>,
+    pub groups: usize,
+}
+
+pub struct Policy {
+    pub config: PolicyConfig,
+    obs_encoder: SmallCnnEncoder,
+    goal_encoder: SmallCnnEncoder,
+    compress_obs: Linear,
+    compress_goal: Linear,
+    context: ContextTransformer,
+    pub noise_pred_net: ConditionalUnet1D,
+    pub dist_pred_net: DistanceHead,
+}
+
+impl Policy {
+    pub fn new(config: PolicyConfig, vb: VarBuilder) -> Result<Policy, ModelError> {
+        let d = config.context.d_model;
+        let features =
+            *config.encoder_widths.last().ok_or_else(|| ModelError::Config("encoder_widths is empty".into()))?;
+        let ve = vb.pp("vision_encoder");
+        Ok(Policy {
+            obs_encoder: SmallCnnEncoder::new(3, &config.encoder_widths, config.groups, ve.pp("obs_encoder"))?,
+            goal_encoder: SmallCnnEncoder::new(6, &config.encoder_widths, config.groups, ve.pp("goal_encoder"))?,
+            compress_obs: linear(features, d, ve.pp("compress_obs_enc"))?,
+            compress_goal: linear(features, d, ve.pp("compress_goal_enc"))?,
+            context: ContextTransformer::new(config.context.clone(), ve.clone())?,
+            noise_pred_net: ConditionalUnet1D::new(config.unet.clone(), vb.pp("noise_pred_net"))?,
+            dist_pred_net: DistanceHead::new(d, vb.pp("dist_pred_net"))?,
+            config,
+        })
+    }
+
+    /// The condition (B, D) from `obs` (B, 3*(context+1), H, W, oldest frame first, normalised)
+    /// and `goal` (B, 3, H, W), the goal hidden where `goal_masked`.
+    pub fn encode(&self, obs: &Tensor, goal: &Tensor, goal_masked: &[bool]) -> Result<Tensor, ModelError> {
+        let ctx = self.config.context.context_size;
+        let (b, c, _, _) = obs.dims4()?;
+        if c != 3 * (ctx + 1) {
+            return Err(ModelError::Config(format!("obs has {c} channels; context {ctx} needs {}", 3 * (ctx + 1))));
+        }
+        let newest_and_goal = Tensor::cat(&[&obs.narrow(1, 3 * ctx, 3)?, goal], 1)?;
+        let goal_tok = self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?;
+        // Frame-major batch, as NoMaD: [frame 0 of every sample, frame 1, ...].
+        let frames: Vec<Tensor> = (0..=ctx).map(|i| obs.narrow(1, 3 * i, 3)).collect::<candle_core::Result<_>>()?;
+        let obs_tok = self.compress_obs.forward(&self.obs_encoder.forward(&Tensor::cat(&frames, 0)?)?)?;
+        let d = self.config.context.d_model;
+        let obs_tok = obs_tok.reshape((ctx + 1, b, d))?.transpose(0, 1)?;
+        let tokens = Tensor::cat(&[&obs_tok, &goal_tok], 1)?.contiguous()?;
+        self.context.forward(&tokens, goal_masked)
+    }
+}

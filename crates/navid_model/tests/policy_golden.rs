@@ -1,0 +1,42 @@
+//! The whole default policy in candle equals the PyTorch model of `training/` on the same
+//! weights and inputs: condition, one noise prediction and the distance (fixture from
+//! `tests/fixtures/generate_policy_fixture.py`).
+
+use candle_core::{DType, Device, Tensor};
+use candle_nn::VarBuilder;
+use navid_model::{ContextConfig, Policy, PolicyConfig, UnetConfig};
+
+fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
+    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
+}
+
+#[test]
+fn policy_matches_pytorch() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/policy_golden.safetensors");
+    let dev = Device::Cpu;
+    let tensors = candle_core::safetensors::load(path, &dev).unwrap();
+    let get = |name: &str| -> Tensor { tensors.get(name).unwrap_or_else(|| panic!("{name}")).clone() };
+    let config = PolicyConfig {
+        context: ContextConfig { d_model: 32, heads: 4, layers: 1, ff_dim: 128, context_size: 3 },
+        unet: UnetConfig {
+            global_cond_dim: 32,
+            diffusion_step_embed_dim: 32,
+            down_dims: vec![16, 32, 64],
+            ..UnetConfig::nomad()
+        },
+        encoder_widths: vec![8, 16, 16, 32],
+        groups: 8,
+    };
+    let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev).pp("weights");
+    let policy = Policy::new(config, vb).unwrap();
+    let condition = policy.encode(&get("input.obs"), &get("input.goal"), &[false, true]).unwrap();
+    let noise = policy.noise_pred_net.forward(&get("input.sample"), &get("input.timestep"), &condition).unwrap();
+    let distance = policy.dist_pred_net.forward(&condition).unwrap();
+    let (dc, dn, dd) = (
+        max_diff(&condition, &get("output.condition")),
+        max_diff(&noise, &get("output.noise")),
+        max_diff(&distance, &get("output.distance")),
+    );
+    eprintln!("max |candle - pytorch|: condition {dc:e}, noise {dn:e}, distance {dd:e}");
+    assert!(dc < 1e-4 && dn < 1e-4 && dd < 1e-4, "condition {dc}, noise {dn}, distance {dd}");
+}

@@ -1,0 +1,55 @@
+"""navid's policy network in NoMaD's layout: `vision_encoder` (image encoders, token
+compression, the context transformer), `noise_pred_net` (ConditionalUnet1D) and
+`dist_pred_net`. The default image encoder is a compact CNN; NoMaD's EfficientNet-B0 comes with
+checkpoint conversion."""
+import torch
+from torch import nn
+
+from .context import ContextTransformer, DenseNetwork
+from .unet1d import ConditionalUnet1D
+
+
+class SmallCnnEncoder(nn.Module):
+    """Stride-2 3x3 convolutions with GroupNorm and SiLU, then a global average: (B, C, H, W) -> (B, F)."""
+
+    def __init__(self, in_channels: int, widths=(32, 64, 128, 256), groups: int = 8):
+        super().__init__()
+        layers, c = [], in_channels
+        for w in widths:
+            layers += [nn.Conv2d(c, w, 3, stride=2, padding=1), nn.GroupNorm(groups, w), nn.SiLU()]
+            c = w
+        self.layers = nn.Sequential(*layers)
+        self.out_features = c
+
+    def forward(self, x):
+        return self.layers(x).mean(dim=(2, 3))
+
+
+class VisionEncoder(ContextTransformer):
+    """obs (B, 3*(context+1), H, W), oldest frame first; goal (B, 3, H, W); goal_mask (B,)."""
+
+    def __init__(self, d_model: int, context_size: int, heads: int, layers: int, ff_factor: int = 4,
+                 widths=(32, 64, 128, 256), groups: int = 8):
+        super().__init__(d_model, context_size, heads, layers, ff_factor)
+        self.obs_encoder = SmallCnnEncoder(3, widths, groups)
+        self.goal_encoder = SmallCnnEncoder(6, widths, groups)
+        self.compress_obs_enc = nn.Linear(self.obs_encoder.out_features, d_model)
+        self.compress_goal_enc = nn.Linear(self.goal_encoder.out_features, d_model)
+
+    def forward(self, obs, goal, goal_mask):
+        b = obs.shape[0]
+        newest_and_goal = torch.cat([obs[:, 3 * self.context_size:], goal], dim=1)
+        goal_tok = self.compress_goal_enc(self.goal_encoder(newest_and_goal)).unsqueeze(1)
+        frames = torch.cat(torch.split(obs, 3, dim=1), dim=0)  # frame-major, as NoMaD
+        obs_tok = self.compress_obs_enc(self.obs_encoder(frames))
+        obs_tok = obs_tok.reshape(self.context_size + 1, b, -1).transpose(0, 1)
+        return super().forward(torch.cat([obs_tok, goal_tok], dim=1), goal_mask)
+
+
+class Policy(nn.Module):
+    def __init__(self, d_model=256, context_size=3, heads=4, layers=4, ff_factor=4, widths=(32, 64, 128, 256),
+                 step_embed=256, down_dims=(64, 128, 256), kernel_size=3, groups=8):
+        super().__init__()
+        self.vision_encoder = VisionEncoder(d_model, context_size, heads, layers, ff_factor, widths, groups)
+        self.noise_pred_net = ConditionalUnet1D(2, d_model, step_embed, down_dims, kernel_size, groups)
+        self.dist_pred_net = DenseNetwork(d_model)
