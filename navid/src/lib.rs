@@ -5,4 +5,5 @@ pub mod bench;
 pub mod dataset;
 pub mod executables;
 pub mod launch;
+pub mod model_tools;
 pub mod world_tools;

@@ -33,6 +33,11 @@ enum Cmd {
         #[command(subcommand)]
         which: WorldCmd,
     },
+    /// Inspect policy models (a directory with model.yaml + model.safetensors).
+    Model {
+        #[command(subcommand)]
+        which: ModelCmd,
+    },
     /// Training datasets from the simulator's expert.
     Dataset {
         #[command(subcommand)]
@@ -155,6 +160,12 @@ enum WorldCmd {
         #[arg(long)]
         out: PathBuf,
     },
+}
+
+#[derive(Subcommand)]
+enum ModelCmd {
+    /// Config, parameter counts per module, and a check that the network builds.
+    Info { model: PathBuf },
 }
 
 #[derive(Subcommand)]
@@ -314,6 +325,10 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Cmd::Launch { config: None, .. } => anyhow::bail!("navid launch needs a launch config (or --list-kinds)"),
         Cmd::Bag { which } => bag(which),
         Cmd::World { which } => world(which),
+        Cmd::Model { which: ModelCmd::Info { model } } => {
+            print!("{}", navid::model_tools::info(&model)?);
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::Dataset { which } => dataset(which, std::env::args().collect::<Vec<_>>().join(" ")),
         Cmd::Bench { which: BenchCmd::Sim { worlds, frames, out } } => {
             let worlds = if worlds.is_empty() { vec![PathBuf::from("worlds/eval")] } else { worlds };

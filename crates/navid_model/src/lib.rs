@@ -3,11 +3,15 @@
 //! exported by `training/` load without renaming; a missing or mis-shaped tensor is an error
 //! naming it.
 
+pub mod config;
 pub mod context;
+pub mod load;
 pub mod policy;
 pub mod unet1d;
 
+pub use config::{EncoderConfig, ModelConfig};
 pub use context::{ContextConfig, ContextTransformer, DistanceHead};
+pub use load::{load_policy, load_tensors, parameter_count};
 pub use policy::{Policy, PolicyConfig, SmallCnnEncoder};
 pub use unet1d::{ConditionalUnet1D, UnetConfig};
 

@@ -1,0 +1,136 @@
+//! `model.yaml`: the architecture, input and action conventions stored next to the weights
+//! (`model.safetensors`), so that a model directory is self-describing.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::context::ContextConfig;
+use crate::policy::PolicyConfig;
+use crate::unet1d::UnetConfig;
+use crate::ModelError;
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum EncoderConfig {
+    /// navid's compact CNN (stride-2 3x3 conv + GroupNorm + SiLU per width).
+    SmallCnn { widths: Vec<usize> },
+    /// NoMaD's EfficientNet-B0 with GroupNorm.
+    EfficientnetB0,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct UnetSection {
+    pub step_embed_dim: usize,
+    pub down_dims: Vec<usize>,
+    pub kernel_size: usize,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ImageNormalisation {
+    pub mean: [f32; 3],
+    pub std: [f32; 3],
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    pub name: String,
+    /// Network input (width, height).
+    pub image_size: [usize; 2],
+    pub context_size: usize,
+    pub trajectory_length: usize,
+    pub encoder: EncoderConfig,
+    pub d_model: usize,
+    pub heads: usize,
+    pub layers: usize,
+    pub ff_dim: usize,
+    pub groups: usize,
+    pub unet: UnetSection,
+    pub action_stats: navid_action_stats::Stats,
+    /// Metres per unit of the un-normalised waypoint deltas.
+    pub metric_waypoint_spacing_m: f64,
+    pub normalisation: ImageNormalisation,
+    /// Free-form provenance (data, command), carried along.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub training: Option<serde_yaml::Value>,
+}
+
+/// Action statistics in the model config (kept local: navid_model does not depend on navid_core).
+pub mod navid_action_stats {
+    use serde::{Deserialize, Serialize};
+
+    #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
+    #[serde(deny_unknown_fields)]
+    pub struct Stats {
+        pub min: [f64; 2],
+        pub max: [f64; 2],
+    }
+}
+
+impl ModelConfig {
+    pub fn load(path: &Path) -> Result<ModelConfig, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
+        let config: ModelConfig =
+            serde_yaml::from_str(&text).map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
+        config.validate().map_err(|e| ModelError::Config(format!("{}: {e}", path.display())))?;
+        Ok(config)
+    }
+
+    pub fn validate(&self) -> Result<(), String> {
+        if self.image_size.iter().any(|&s| !(16..=1024).contains(&s)) {
+            return Err(format!("image_size {:?} must be within 16..1024", self.image_size));
+        }
+        if self.trajectory_length != 8 {
+            return Err(format!("trajectory_length {} is not supported (the UNet needs 8)", self.trajectory_length));
+        }
+        if !(self.metric_waypoint_spacing_m > 0.0 && self.metric_waypoint_spacing_m.is_finite()) {
+            return Err("metric_waypoint_spacing_m must be positive".into());
+        }
+        if self.normalisation.std.iter().any(|s| *s <= 0.0) {
+            return Err("normalisation std must be positive".into());
+        }
+        Ok(())
+    }
+
+    /// The network configuration; EfficientNet-B0 encoders are not implemented yet.
+    pub fn policy_config(&self) -> Result<PolicyConfig, ModelError> {
+        let widths = match &self.encoder {
+            EncoderConfig::SmallCnn { widths } => widths.clone(),
+            EncoderConfig::EfficientnetB0 => {
+                return Err(ModelError::Config("encoder kind efficientnet_b0 is not supported yet".into()))
+            }
+        };
+        Ok(PolicyConfig {
+            context: ContextConfig {
+                d_model: self.d_model,
+                heads: self.heads,
+                layers: self.layers,
+                ff_dim: self.ff_dim,
+                context_size: self.context_size,
+            },
+            unet: UnetConfig {
+                input_dim: 2,
+                global_cond_dim: self.d_model,
+                diffusion_step_embed_dim: self.unet.step_embed_dim,
+                down_dims: self.unet.down_dims.clone(),
+                kernel_size: self.unet.kernel_size,
+                n_groups: self.groups,
+            },
+            encoder_widths: widths,
+            groups: self.groups,
+        })
+    }
+}
+
+/// `model.yaml` and `model.safetensors` of a model directory (or the YAML given directly, with
+/// the weights beside it).
+pub fn model_files(path: &Path) -> (PathBuf, PathBuf) {
+    if path.is_dir() {
+        (path.join("model.yaml"), path.join("model.safetensors"))
+    } else {
+        (path.to_path_buf(), path.with_file_name("model.safetensors"))
+    }
+}
