@@ -49,25 +49,13 @@ pub struct ModelConfig {
     pub ff_dim: usize,
     pub groups: usize,
     pub unet: UnetSection,
-    pub action_stats: navid_action_stats::Stats,
+    pub action_stats: navid_core::ActionStats,
     /// Metres per unit of the un-normalised waypoint deltas.
     pub metric_waypoint_spacing_m: f64,
     pub normalisation: ImageNormalisation,
     /// Free-form provenance (data, command), carried along.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub training: Option<serde_yaml::Value>,
-}
-
-/// Action statistics in the model config (kept local: navid_model does not depend on navid_core).
-pub mod navid_action_stats {
-    use serde::{Deserialize, Serialize};
-
-    #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
-    #[serde(deny_unknown_fields)]
-    pub struct Stats {
-        pub min: [f64; 2],
-        pub max: [f64; 2],
-    }
 }
 
 impl ModelConfig {
@@ -89,6 +77,7 @@ impl ModelConfig {
         if !(self.metric_waypoint_spacing_m > 0.0 && self.metric_waypoint_spacing_m.is_finite()) {
             return Err("metric_waypoint_spacing_m must be positive".into());
         }
+        self.action_stats.validate()?;
         if self.normalisation.std.iter().any(|s| *s <= 0.0) {
             return Err("normalisation std must be positive".into());
         }
