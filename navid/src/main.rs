@@ -166,6 +166,15 @@ enum WorldCmd {
 enum ModelCmd {
     /// Config, parameter counts per module, and a check that the network builds.
     Info { model: PathBuf },
+    /// Encoders, one UNet noise prediction and the distance head on given tensors (safetensors:
+    /// obs, goal, goal_mask, sample, timestep -> condition, noise, distance).
+    Run {
+        model: PathBuf,
+        #[arg(long)]
+        inputs: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -327,6 +336,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Cmd::World { which } => world(which),
         Cmd::Model { which: ModelCmd::Info { model } } => {
             print!("{}", navid::model_tools::info(&model)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Model { which: ModelCmd::Run { model, inputs, out } } => {
+            navid::model_tools::run(&model, &inputs, &out)?;
+            println!("wrote {}", out.display());
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Dataset { which } => dataset(which, std::env::args().collect::<Vec<_>>().join(" ")),

@@ -45,3 +45,28 @@ pub fn info(path: &Path) -> Result<String> {
     out.push_str("network:    builds from these weights\n");
     Ok(out)
 }
+
+/// Run the network once on named inputs and write named outputs (safetensors both ways):
+/// inputs `obs` (B, 3*(context+1), H, W), `goal` (B, 3, H, W), `goal_mask` (B; 1 hides the
+/// goal), `sample` (B, 8, 2), `timestep` (B); outputs `condition`, `noise`, `distance`. For
+/// checking a converted checkpoint against one's own PyTorch run.
+pub fn run(model: &Path, inputs: &Path, out: &Path) -> Result<()> {
+    let device = candle_core::Device::Cpu;
+    let (_, policy) = load_policy(model, &device)?;
+    let tensors =
+        candle_core::safetensors::load(inputs, &device).with_context(|| format!("reading {}", inputs.display()))?;
+    let get = |name: &str| {
+        tensors.get(name).cloned().with_context(|| format!("{}: no input tensor '{name}'", inputs.display()))
+    };
+    let masks: Vec<bool> =
+        get("goal_mask")?.to_dtype(candle_core::DType::F32)?.to_vec1::<f32>()?.iter().map(|&m| m > 0.5).collect();
+    let condition = policy.encode(&get("obs")?, &get("goal")?, &masks)?;
+    let noise = policy.noise_pred_net.forward(&get("sample")?, &get("timestep")?, &condition)?;
+    let distance = policy.dist_pred_net.forward(&condition)?;
+    let outputs: std::collections::HashMap<String, candle_core::Tensor> =
+        [("condition", condition), ("noise", noise), ("distance", distance)]
+            .into_iter()
+            .map(|(k, v)| (k.to_string(), v))
+            .collect();
+    candle_core::safetensors::save(&outputs, out).with_context(|| format!("writing {}", out.display()))
+}

@@ -22,6 +22,35 @@ fn model_info_reports_config_and_parameters() {
     assert!(text.contains("model:      tiny") && text.contains(&format!("{total} parameters")), "{text}");
     assert!(text.contains("noise_pred_net") && text.contains("network:    builds"), "{text}");
 
+    // `navid model run` reproduces PyTorch's outputs from the fixture's inputs.
+    let inputs: HashMap<String, candle_core::Tensor> = ["obs", "goal", "goal_mask", "sample", "timestep"]
+        .iter()
+        .map(|n| (n.to_string(), all[&format!("input.{n}")].clone()))
+        .collect();
+    candle_core::safetensors::save(&inputs, dir.path().join("in.safetensors")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_navid"))
+        .args(["model", "run"])
+        .arg(dir.path())
+        .arg("--inputs")
+        .arg(dir.path().join("in.safetensors"))
+        .arg("--out")
+        .arg(dir.path().join("out.safetensors"))
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let got = candle_core::safetensors::load(dir.path().join("out.safetensors"), &dev).unwrap();
+    for name in ["condition", "noise", "distance"] {
+        let d = (&got[name] - &all[&format!("output.{name}")])
+            .unwrap()
+            .abs()
+            .unwrap()
+            .flatten_all()
+            .unwrap()
+            .max(0)
+            .unwrap();
+        assert!(d.to_scalar::<f32>().unwrap() < 1e-4, "{name}");
+    }
+
     // Weights that do not fit the config: the failing tensor is named.
     std::fs::write(dir.path().join("model.yaml"), yaml.replace("d_model: 32", "d_model: 64")).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_navid")).args(["model", "info"]).arg(dir.path()).output().unwrap();
