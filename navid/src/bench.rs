@@ -224,12 +224,12 @@ pub fn sim_benchmark(worlds: &[navid_sim::World], sizes: &[(u32, u32)], frames: 
     use navid_sim::*;
     let mut rows = Vec::new();
     for world in worlds {
-        let geometry = SceneGeometry::new(world);
         let config = navid_sim::episode::EpisodeConfig::default();
         let ctx = navid_sim::episode::WorldContext::new(world, &config);
+        let geometry = &ctx.geometry;
         let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
         let start = ctx.sample_task(&config, &mut rng).map(|t| t.0).unwrap_or_default();
-        let scene = Scene::new(&geometry, Appearance::randomised(&geometry, &Randomisation::default(), 1));
+        let scene = Scene::new(geometry, Appearance::randomised(geometry, &Randomisation::default(), 1));
         for &(width, height) in sizes {
             let mut renderer =
                 Renderer::new(CameraConfig { width, height, ..CameraConfig::default() }).map_err(anyhow::Error::msg)?;

@@ -5,7 +5,7 @@ use std::path::Path;
 
 use anyhow::{Context, Result};
 use navid_model::config::model_files;
-use navid_model::{load_policy, load_tensors, parameter_count, ModelConfig};
+use navid_model::{load_policy, load_tensors, parameter_count, policy_from_tensors, ModelConfig};
 
 /// A text summary: config, parameters per top-level module, and whether the network builds.
 pub fn info(path: &Path) -> Result<String> {
@@ -41,7 +41,8 @@ pub fn info(path: &Path) -> Result<String> {
     for (module, count) in &per_module {
         out.push_str(&format!("  {module:<16} {count} parameters\n"));
     }
-    load_policy(path, &device).with_context(|| format!("building the network from {}", weights.display()))?;
+    policy_from_tensors(&config, tensors, &device)
+        .with_context(|| format!("building the network from {}", weights.display()))?;
     out.push_str("network:    builds from these weights\n");
     Ok(out)
 }

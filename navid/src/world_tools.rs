@@ -70,10 +70,7 @@ pub fn render_view(world_path: &Path, pose: Pose2, camera: CameraConfig, seed: O
         .iter()
         .map(|d| if d.is_finite() { (255.0 * (1.0 - (d / 15.0).min(1.0))) as u8 } else { 0 })
         .collect();
-    let depth_path = out.with_file_name(format!(
-        "{}_depth.png",
-        out.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default()
-    ));
+    let depth_path = sibling(out, "_depth.png");
     image::GrayImage::from_raw(frame.width, frame.height, grey)
         .context("depth size")?
         .save(&depth_path)
@@ -86,9 +83,7 @@ pub fn episode_track(bag_path: &Path) -> Result<Vec<[f64; 2]>> {
     let mut track = Vec::new();
     let report = bag.scan(|channel, msg| {
         if channel.topic == "/sim/pose" {
-            if let Ok(p) = from_cdr::<PoseStamped>(msg.data) {
-                track.push([p.pose.position.x, p.pose.position.y]);
-            }
+            track.extend(pose_xy(msg.data));
         }
     });
     if track.len() < 2 {
@@ -134,9 +129,9 @@ pub fn draw_episode(bag_path: &Path, world_path: &Path, out: &Path) -> Result<()
     let mut frames: Vec<(Time, PixelBuffer)> = Vec::new();
     let mut depths: Vec<Image> = Vec::new();
     let report = bag.scan(|channel, msg| match channel.topic.as_str() {
-        "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
-            Ok(p) => track.push([p.pose.position.x, p.pose.position.y]),
-            Err(_) => bad += 1,
+        "/sim/pose" => match pose_xy(msg.data) {
+            Some(p) => track.push(p),
+            None => bad += 1,
         },
         "/camera/image_raw/compressed" => frames
             .extend(from_cdr::<CompressedImage>(msg.data).ok().and_then(|c| Some((c.header.stamp, c.decode().ok()?)))),
@@ -166,6 +161,12 @@ pub fn draw_episode(bag_path: &Path, world_path: &Path, out: &Path) -> Result<()
     Ok(())
 }
 
+/// The (x, y) of a geometry_msgs/PoseStamped in CDR.
+fn pose_xy(cdr: &[u8]) -> Option<[f64; 2]> {
+    from_cdr::<PoseStamped>(cdr).ok().map(|p| [p.pose.position.x, p.pose.position.y])
+}
+
+/// `out` with its extension replaced by `suffix` (`view.png` -> `view_depth.png`).
 fn sibling(path: &Path, suffix: &str) -> std::path::PathBuf {
     let stem = path.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
     path.with_file_name(format!("{stem}{suffix}"))

@@ -11,7 +11,7 @@ pub mod unet1d;
 
 pub use config::{EncoderConfig, ModelConfig};
 pub use context::{ContextConfig, ContextTransformer, DistanceHead};
-pub use load::{load_policy, load_tensors, parameter_count};
+pub use load::{load_policy, load_tensors, parameter_count, policy_from_tensors};
 pub use policy::{Policy, PolicyConfig, SmallCnnEncoder};
 pub use unet1d::{ConditionalUnet1D, UnetConfig};
 

@@ -27,10 +27,17 @@ pub fn load_tensors(path: &Path, device: &Device) -> Result<HashMap<String, Tens
 pub fn load_policy(path: &Path, device: &Device) -> Result<(ModelConfig, Policy), ModelError> {
     let (yaml, weights) = model_files(path);
     let config = ModelConfig::load(&yaml)?;
-    let tensors = load_tensors(&weights, device)?;
-    let vb = VarBuilder::from_tensors(tensors, DType::F32, device);
-    let policy = Policy::new(config.policy_config()?, vb)?;
+    let policy = policy_from_tensors(&config, load_tensors(&weights, device)?, device)?;
     Ok((config, policy))
+}
+
+/// The policy `config` describes, built from tensors already loaded (see [`load_tensors`]).
+pub fn policy_from_tensors(
+    config: &ModelConfig,
+    tensors: HashMap<String, Tensor>,
+    device: &Device,
+) -> Result<Policy, ModelError> {
+    Policy::new(config.policy_config()?, VarBuilder::from_tensors(tensors, DType::F32, device))
 }
 
 /// Number of parameters in a tensor map.

@@ -2,20 +2,18 @@
 //! the same weights and tokens, with the goal seen and hidden (fixture from
 //! `tests/fixtures/generate_context_fixture.py`).
 
-use candle_core::{DType, Device, Tensor};
-use candle_nn::VarBuilder;
-use navid_model::{ContextConfig, ContextTransformer, DistanceHead};
+mod common;
 
-fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
-    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
-}
+use candle_core::{DType, Device};
+use candle_nn::VarBuilder;
+use common::{fixture, max_diff};
+use navid_model::{ContextConfig, ContextTransformer, DistanceHead};
 
 #[test]
 fn context_and_distance_match_pytorch() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/context_golden.safetensors");
     let dev = Device::Cpu;
-    let tensors = candle_core::safetensors::load(path, &dev).unwrap();
-    let get = |name: &str| -> Tensor { tensors.get(name).unwrap_or_else(|| panic!("{name}")).clone() };
+    let tensors = fixture("context_golden.safetensors");
+    let get = |name: &str| common::get(&tensors, name);
     let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev).pp("weights");
     let config = ContextConfig { d_model: 64, heads: 4, layers: 2, ff_dim: 256, context_size: 3 };
     let ctx = ContextTransformer::new(config, vb.pp("vision_encoder")).unwrap();

@@ -1,6 +1,8 @@
 //! A model directory (`model.yaml` + `model.safetensors`) loads with `module.` prefixes stripped
 //! and NoMaD's orphan `sa_layer.*` ignored, and gives the golden outputs.
 
+mod common;
+
 use std::collections::HashMap;
 
 use candle_core::{Device, Tensor};
@@ -26,8 +28,7 @@ normalisation: {mean: [0.485, 0.456, 0.406], std: [0.229, 0.224, 0.225]}
 #[test]
 fn a_model_directory_loads_like_a_dataparallel_nomad_checkpoint() {
     let dev = Device::Cpu;
-    let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/policy_golden.safetensors");
-    let all = candle_core::safetensors::load(fixture, &dev).unwrap();
+    let all = common::fixture("policy_golden.safetensors");
     let mut weights: HashMap<String, Tensor> = all
         .iter()
         .filter_map(|(k, v)| k.strip_prefix("weights.").map(|n| (format!("module.{n}"), v.clone())))
@@ -44,8 +45,7 @@ fn a_model_directory_loads_like_a_dataparallel_nomad_checkpoint() {
     let (config, policy) = load_policy(dir.path(), &dev).unwrap();
     assert_eq!(config.name, "golden");
     let condition = policy.encode(&all["input.obs"], &all["input.goal"], &[false, true]).unwrap();
-    let diff = (condition - &all["output.condition"]).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap();
-    assert!(diff.to_scalar::<f32>().unwrap() < 1e-4);
+    assert!(common::max_diff(&condition, &all["output.condition"]) < 1e-4);
 }
 
 #[test]

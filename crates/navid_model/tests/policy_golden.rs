@@ -2,20 +2,18 @@
 //! weights and inputs: condition, one noise prediction and the distance (fixture from
 //! `tests/fixtures/generate_policy_fixture.py`).
 
-use candle_core::{DType, Device, Tensor};
-use candle_nn::VarBuilder;
-use navid_model::{ContextConfig, Policy, PolicyConfig, UnetConfig};
+mod common;
 
-fn max_diff(a: &Tensor, b: &Tensor) -> f32 {
-    (a - b).unwrap().abs().unwrap().flatten_all().unwrap().max(0).unwrap().to_scalar::<f32>().unwrap()
-}
+use candle_core::{DType, Device};
+use candle_nn::VarBuilder;
+use common::{fixture, max_diff};
+use navid_model::{ContextConfig, Policy, PolicyConfig, UnetConfig};
 
 #[test]
 fn policy_matches_pytorch() {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/fixtures/policy_golden.safetensors");
     let dev = Device::Cpu;
-    let tensors = candle_core::safetensors::load(path, &dev).unwrap();
-    let get = |name: &str| -> Tensor { tensors.get(name).unwrap_or_else(|| panic!("{name}")).clone() };
+    let tensors = fixture("policy_golden.safetensors");
+    let get = |name: &str| common::get(&tensors, name);
     let config = PolicyConfig {
         context: ContextConfig { d_model: 32, heads: 4, layers: 1, ff_dim: 128, context_size: 3 },
         unet: UnetConfig {

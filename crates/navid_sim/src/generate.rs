@@ -39,6 +39,11 @@ fn material(rng: &mut ChaCha8Rng, kind: Pattern, lo: f32, hi: f32, scale: (f32, 
     m
 }
 
+/// A mapped (not injected) cylinder; arguments in field order, so seeded draws keep their order.
+fn cylinder(center: [f32; 2], radius: f32, height: f32, bottom: f32, material: &str) -> Cylinder {
+    Cylinder { center, radius, height, bottom, material: material.to_string(), injected: false }
+}
+
 fn rect(x0: f32, y0: f32, x1: f32, y1: f32) -> Vec<[f32; 2]> {
     vec![[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
 }
@@ -177,14 +182,7 @@ fn indoor(seed: u64, name: &str) -> World {
         let c = [round2(x), round2(y)];
         let clear_of_doors = keep_out[1..].iter().all(|k| !overlaps(&[c[0] - r, c[1] - r, c[0] + r, c[1] + r], k, 0.3));
         if clear_of_doors && corridor_w - 2.0 * r > 1.3 {
-            cylinders.push(Cylinder {
-                center: c,
-                radius: r,
-                height: round2(rng.random_range(0.5..1.1)),
-                bottom: 0.0,
-                material: "bin".into(),
-                injected: false,
-            });
+            cylinders.push(cylinder(c, r, round2(rng.random_range(0.5..1.1)), 0.0, "bin"));
         }
         x += rng.random_range(4.0..9.0);
     }
@@ -326,42 +324,32 @@ fn outdoor(seed: u64, name: &str) -> World {
                 if !on_crossing {
                     let p = [round2(p[0]), round2(p[1])];
                     match rng.random_range(0..4) {
-                        0 => cylinders.push(Cylinder {
-                            center: p,
-                            radius: round2(rng.random_range(0.06..0.12)),
-                            height: round2(rng.random_range(3.0..5.5)),
-                            bottom: 0.0,
-                            material: "pole".into(),
-                            injected: false,
-                        }),
+                        0 => cylinders.push(cylinder(
+                            p,
+                            round2(rng.random_range(0.06..0.12)),
+                            round2(rng.random_range(3.0..5.5)),
+                            0.0,
+                            "pole",
+                        )),
                         1 => {
                             let trunk = round2(rng.random_range(0.12..0.25));
                             let h = round2(rng.random_range(3.0..6.0));
-                            cylinders.push(Cylinder {
-                                center: p,
-                                radius: trunk,
-                                height: h,
-                                bottom: 0.0,
-                                material: "bark".into(),
-                                injected: false,
-                            });
-                            cylinders.push(Cylinder {
-                                center: p,
-                                radius: round2(rng.random_range(0.9..1.6)),
-                                height: round2(h + rng.random_range(0.5..1.5)),
-                                bottom: round2(rng.random_range(2.2..2.8)),
-                                material: "leaves".into(),
-                                injected: false,
-                            });
+                            cylinders.push(cylinder(p, trunk, h, 0.0, "bark"));
+                            cylinders.push(cylinder(
+                                p,
+                                round2(rng.random_range(0.9..1.6)),
+                                round2(h + rng.random_range(0.5..1.5)),
+                                round2(rng.random_range(2.2..2.8)),
+                                "leaves",
+                            ));
                         }
-                        2 => cylinders.push(Cylinder {
-                            center: p,
-                            radius: round2(rng.random_range(0.25..0.35)),
-                            height: round2(rng.random_range(0.8..1.1)),
-                            bottom: 0.0,
-                            material: "bin".into(),
-                            injected: false,
-                        }),
+                        2 => cylinders.push(cylinder(
+                            p,
+                            round2(rng.random_range(0.25..0.35)),
+                            round2(rng.random_range(0.8..1.1)),
+                            0.0,
+                            "bin",
+                        )),
                         _ => {
                             let (w, d) = if along_x { (0.5, 1.6) } else { (1.6, 0.5) };
                             blocks.push(Block {

@@ -105,10 +105,6 @@ pub fn depth_image(stamp: Time, frame: &Frame) -> Image {
     }
 }
 
-pub fn point(x: f64, y: f64) -> Point {
-    Point { x, y, z: 0.0 }
-}
-
 /// map -> odom: odometry starts at the robot's start pose in the world (drift aside).
 pub fn map_to_odom(stamp: Time, start: Pose2) -> TransformStamped {
     TransformStamped {

@@ -2,6 +2,7 @@
 //! cylinder with its height range, the floor regions become a material grid, and the solids the
 //! robot can hit become one parry2d compound shape.
 
+use std::borrow::Cow;
 use std::collections::BTreeMap;
 
 use parry2d::math::{Isometry, Point, Real};
@@ -260,14 +261,7 @@ impl SceneGeometry {
     pub fn clearance(&self, x: f32, y: f32) -> f32 {
         let b = &self.world.bounds;
         let to_bounds = (x - b.min[0]).min(y - b.min[1]).min(b.max[0] - x).min(b.max[1] - y);
-        match &self.obstacles {
-            None => to_bounds,
-            Some(c) => {
-                let probe = Ball::new(1e-3);
-                let d = query::distance(&Isometry::translation(x, y), &probe, &Isometry::identity(), c).unwrap_or(0.0);
-                d.min(to_bounds)
-            }
-        }
+        self.footprint_distance(&Ball::new(1e-3), x, y, 0.0).min(to_bounds)
     }
 
     /// The first solid along a 2-D ray through parry2d (reference for tests, and for tools).
@@ -361,20 +355,29 @@ pub fn footprint_shape(footprint: &crate::robot::FootprintConfig) -> Box<dyn Sha
     }
 }
 
-/// Geometry plus one episode's appearance: what the renderer draws.
+/// Geometry plus one episode's appearance: what the renderer draws. The appearance is owned or
+/// borrowed, so a simulator can render every frame without copying its materials.
 pub struct Scene<'g> {
     pub geometry: &'g SceneGeometry,
-    pub appearance: Appearance,
+    pub appearance: Cow<'g, Appearance>,
 }
 
 impl<'g> Scene<'g> {
+    pub fn new(geometry: &'g SceneGeometry, appearance: Appearance) -> Scene<'g> {
+        Scene::checked(geometry, Cow::Owned(appearance))
+    }
+
+    pub fn borrowed(geometry: &'g SceneGeometry, appearance: &'g Appearance) -> Scene<'g> {
+        Scene::checked(geometry, Cow::Borrowed(appearance))
+    }
+
     /// An appearance made for another world (a different material count) is replaced by this
     /// world's nominal look rather than indexing out of range while rendering.
-    pub fn new(geometry: &'g SceneGeometry, appearance: Appearance) -> Scene<'g> {
+    fn checked(geometry: &'g SceneGeometry, appearance: Cow<'g, Appearance>) -> Scene<'g> {
         let appearance = if appearance.materials.len() == geometry.material_names.len() {
             appearance
         } else {
-            Appearance::nominal(geometry)
+            Cow::Owned(Appearance::nominal(geometry))
         };
         Scene { geometry, appearance }
     }

@@ -101,7 +101,7 @@ impl Simulator {
 
     /// The camera view now; noise and exposure depend on the seed and the step only.
     pub fn render(&mut self) -> Frame {
-        let scene = Scene::new(&self.geometry, self.appearance.clone());
+        let scene = Scene::borrowed(&self.geometry, &self.appearance);
         let frame_seed = self.seed.rotate_left(17) ^ self.steps;
         self.renderer.render(&scene, self.robot.pose, frame_seed)
     }

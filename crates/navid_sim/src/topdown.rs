@@ -43,8 +43,8 @@ impl TopDown {
             let c = mean_colour(world, &r.material);
             t.fill_polygon(&r.polygon, c);
         }
-        // Tallest last, so a building covers the bench in front of it... but lower solids must
-        // stay visible under canopies: draw canopies (solids the robot passes under) as rings.
+        // Walls, then blocks, then cylinders; canopies (solids the robot passes under) are drawn
+        // as rings so that what lies beneath them stays visible.
         for wall in &world.walls {
             let c = shade(mean_colour(world, &wall.material), 0.55);
             for seg in wall.points.windows(2) {

@@ -235,16 +235,24 @@ impl SimCore {
     pub fn new(params: &SimParams) -> Result<SimCore, String> {
         let world = World::load(&params.world).map_err(|e| e.to_string())?;
         let config = params.sim_config();
-        let start = match params.start.as_slice() {
-            [x, y, yaw] => Pose2::new(*x, *y, *yaw),
-            _ => {
-                let episode = EpisodeConfig { sim: config, ..EpisodeConfig::default() };
-                let ctx = WorldContext::new(&world, &episode);
+        let episode = EpisodeConfig { sim: config, ..EpisodeConfig::default() };
+        // The planning grid is built once, and only when a start must be drawn or the autopilot drives.
+        let needs_grid = params.start.len() != 3 || params.autopilot;
+        let ctx = needs_grid.then(|| WorldContext::new(&world, &episode));
+        let start = match (params.start.as_slice(), &ctx) {
+            ([x, y, yaw], _) => Pose2::new(*x, *y, *yaw),
+            (_, ctx) => {
                 let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(params.seed as u64);
-                ctx.sample_task(&episode, &mut rng).map(|t| t.0).ok_or("no free start pose in this world")?
+                ctx.as_ref()
+                    .and_then(|ctx| ctx.sample_task(&episode, &mut rng))
+                    .map(|t| t.0)
+                    .ok_or("no free start pose in this world")?
             }
         };
-        let geometry = Arc::new(navid_sim::SceneGeometry::new(&world));
+        let geometry = match &ctx {
+            Some(ctx) => ctx.geometry.clone(),
+            None => Arc::new(navid_sim::SceneGeometry::new(&world)),
+        };
         let sim = Simulator::new(geometry, &config, start, params.seed as u64)?;
         let steps_per_period = (params.control_period_s / config.robot.step_s).round().max(1.0) as u64;
         let periods_per_frame = (1.0 / (params.camera_rate_hz * params.control_period_s)).round().max(1.0) as u64;
@@ -259,15 +267,12 @@ impl SimCore {
             publish_depth: params.publish_depth,
             camera: config.camera,
             start,
-            autopilot: params.autopilot.then(|| {
-                let episode = EpisodeConfig { sim: config, ..EpisodeConfig::default() };
-                Autopilot {
-                    world: WorldContext::new(&world, &episode),
-                    config: episode,
-                    tracker: None,
-                    rng: rand_chacha::ChaCha8Rng::seed_from_u64(params.seed as u64 ^ 0xA070),
-                    goals: 0,
-                }
+            autopilot: ctx.filter(|_| params.autopilot).map(|world| Autopilot {
+                world,
+                config: episode,
+                tracker: None,
+                rng: rand_chacha::ChaCha8Rng::seed_from_u64(params.seed as u64 ^ 0xA070),
+                goals: 0,
             }),
         })
     }

@@ -174,7 +174,8 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
             Mode::Lockstep => {
                 let must_wait = !p.autopilot && (framed || !p.lockstep_on_frames) && free_steps == 0;
                 if must_wait {
-                    let timeout = if p.lockstep_timeout_s > 0.0 { p.lockstep_timeout_s } else { f64::MAX / 4.0 };
+                    // lockstep_timeout_s 0 means wait for good (a billion seconds).
+                    let timeout_s = if p.lockstep_timeout_s > 0.0 { p.lockstep_timeout_s } else { 1e9 };
                     tokio::select! {
                         got = cmd.answer(core.time_ns()) => {
                             let (v, w) = got?;
@@ -184,7 +185,7 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
                             let (n, _) = got?;
                             free_steps += n.data as u64;
                         }
-                        _ = tokio::time::sleep(Duration::from_secs_f64(timeout.min(1e9))) => {
+                        _ = tokio::time::sleep(Duration::from_secs_f64(timeout_s)) => {
                             tracing::warn!("no /cmd_vel within {} s of the frame; advancing with a stop", p.lockstep_timeout_s);
                             core.command(0.0, 0.0);
                         }
