@@ -6,6 +6,7 @@ import torch
 from torch import nn
 
 from .context import ContextTransformer, DenseNetwork
+from .efficientnet import EfficientNetB0
 from .unet1d import ConditionalUnet1D
 
 
@@ -29,10 +30,15 @@ class VisionEncoder(ContextTransformer):
     """obs (B, 3*(context+1), H, W), oldest frame first; goal (B, 3, H, W); goal_mask (B,)."""
 
     def __init__(self, d_model: int, context_size: int, heads: int, layers: int, ff_factor: int = 4,
-                 widths=(32, 64, 128, 256), groups: int = 8):
+                 widths=(32, 64, 128, 256), groups: int = 8, encoder: str = "small_cnn"):
         super().__init__(d_model, context_size, heads, layers, ff_factor)
-        self.obs_encoder = SmallCnnEncoder(3, widths, groups)
-        self.goal_encoder = SmallCnnEncoder(6, widths, groups)
+        if encoder == "efficientnet_b0":
+            self.obs_encoder, self.goal_encoder = EfficientNetB0(3), EfficientNetB0(6)
+        elif encoder == "small_cnn":
+            self.obs_encoder = SmallCnnEncoder(3, widths, groups)
+            self.goal_encoder = SmallCnnEncoder(6, widths, groups)
+        else:
+            raise ValueError(f"unknown encoder {encoder!r}")
         self.compress_obs_enc = nn.Linear(self.obs_encoder.out_features, d_model)
         self.compress_goal_enc = nn.Linear(self.goal_encoder.out_features, d_model)
 
@@ -48,8 +54,8 @@ class VisionEncoder(ContextTransformer):
 
 class Policy(nn.Module):
     def __init__(self, d_model=256, context_size=3, heads=4, layers=4, ff_factor=4, widths=(32, 64, 128, 256),
-                 step_embed=256, down_dims=(64, 128, 256), kernel_size=3, groups=8):
+                 step_embed=256, down_dims=(64, 128, 256), kernel_size=3, groups=8, encoder="small_cnn"):
         super().__init__()
-        self.vision_encoder = VisionEncoder(d_model, context_size, heads, layers, ff_factor, widths, groups)
+        self.vision_encoder = VisionEncoder(d_model, context_size, heads, layers, ff_factor, widths, groups, encoder)
         self.noise_pred_net = ConditionalUnet1D(2, d_model, step_embed, down_dims, kernel_size, groups)
         self.dist_pred_net = DenseNetwork(d_model)

@@ -84,14 +84,8 @@ impl ModelConfig {
         Ok(())
     }
 
-    /// The network configuration; EfficientNet-B0 encoders are not implemented yet.
+    /// The network configuration.
     pub fn policy_config(&self) -> Result<PolicyConfig, ModelError> {
-        let widths = match &self.encoder {
-            EncoderConfig::SmallCnn { widths } => widths.clone(),
-            EncoderConfig::EfficientnetB0 => {
-                return Err(ModelError::Config("encoder kind efficientnet_b0 is not supported yet".into()))
-            }
-        };
         Ok(PolicyConfig {
             context: ContextConfig {
                 d_model: self.d_model,
@@ -108,7 +102,7 @@ impl ModelConfig {
                 kernel_size: self.unet.kernel_size,
                 n_groups: self.groups,
             },
-            encoder_widths: widths,
+            encoder: self.encoder.clone(),
             groups: self.groups,
         })
     }

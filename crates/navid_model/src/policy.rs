@@ -4,7 +4,9 @@
 use candle_core::{Module, Tensor};
 use candle_nn::{conv2d, group_norm, linear, Conv2d, Conv2dConfig, GroupNorm, Linear, VarBuilder};
 
+use crate::config::EncoderConfig;
 use crate::context::{ContextConfig, ContextTransformer, DistanceHead};
+use crate::efficientnet::{EfficientNetB0, EFFICIENTNET_B0_FEATURES};
 use crate::unet1d::{ConditionalUnet1D, UnetConfig};
 use crate::ModelError;
 
@@ -43,19 +45,59 @@ impl SmallCnnEncoder {
     }
 }
 
+/// The image encoder of either kind: (B, C, H, W) → (B, features).
+pub enum ImageEncoder {
+    SmallCnn(SmallCnnEncoder),
+    EfficientNetB0(Box<EfficientNetB0>),
+}
+
+impl ImageEncoder {
+    pub fn new(
+        config: &EncoderConfig,
+        in_channels: usize,
+        groups: usize,
+        vb: VarBuilder,
+    ) -> Result<ImageEncoder, ModelError> {
+        Ok(match config {
+            EncoderConfig::SmallCnn { widths } => {
+                ImageEncoder::SmallCnn(SmallCnnEncoder::new(in_channels, widths, groups, vb)?)
+            }
+            EncoderConfig::EfficientnetB0 => {
+                ImageEncoder::EfficientNetB0(Box::new(EfficientNetB0::new(in_channels, vb)?))
+            }
+        })
+    }
+
+    pub fn features(config: &EncoderConfig) -> Result<usize, ModelError> {
+        match config {
+            EncoderConfig::SmallCnn { widths } => {
+                widths.last().copied().ok_or_else(|| ModelError::Config("encoder widths are empty".into()))
+            }
+            EncoderConfig::EfficientnetB0 => Ok(EFFICIENTNET_B0_FEATURES),
+        }
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor, ModelError> {
+        match self {
+            ImageEncoder::SmallCnn(e) => e.forward(x),
+            ImageEncoder::EfficientNetB0(e) => e.forward(x),
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct PolicyConfig {
     pub context: ContextConfig,
     pub unet: UnetConfig,
-    /// Widths of the compact CNN encoders.
-    pub encoder_widths: Vec<usize>,
+    pub encoder: EncoderConfig,
+    /// GroupNorm groups of the compact CNN and the UNet.
     pub groups: usize,
 }
 
 pub struct Policy {
     pub config: PolicyConfig,
-    obs_encoder: SmallCnnEncoder,
-    goal_encoder: SmallCnnEncoder,
+    obs_encoder: ImageEncoder,
+    goal_encoder: ImageEncoder,
     compress_obs: Linear,
     compress_goal: Linear,
     context: ContextTransformer,
@@ -66,12 +108,11 @@ pub struct Policy {
 impl Policy {
     pub fn new(config: PolicyConfig, vb: VarBuilder) -> Result<Policy, ModelError> {
         let d = config.context.d_model;
-        let features =
-            *config.encoder_widths.last().ok_or_else(|| ModelError::Config("encoder_widths is empty".into()))?;
+        let features = ImageEncoder::features(&config.encoder)?;
         let ve = vb.pp("vision_encoder");
         Ok(Policy {
-            obs_encoder: SmallCnnEncoder::new(3, &config.encoder_widths, config.groups, ve.pp("obs_encoder"))?,
-            goal_encoder: SmallCnnEncoder::new(6, &config.encoder_widths, config.groups, ve.pp("goal_encoder"))?,
+            obs_encoder: ImageEncoder::new(&config.encoder, 3, config.groups, ve.pp("obs_encoder"))?,
+            goal_encoder: ImageEncoder::new(&config.encoder, 6, config.groups, ve.pp("goal_encoder"))?,
             compress_obs: linear(features, d, ve.pp("compress_obs_enc"))?,
             compress_goal: linear(features, d, ve.pp("compress_goal_enc"))?,
             context: ContextTransformer::new(config.context.clone(), ve.clone())?,
@@ -79,6 +120,16 @@ impl Policy {
             dist_pred_net: DistanceHead::new(d, vb.pp("dist_pred_net"))?,
             config,
         })
+    }
+
+    /// Features of the observation encoder (`goal` false; (B, 3, H, W)) or of the goal encoder
+    /// (`goal` true; (B, 6, H, W): newest observation then goal), before compression.
+    pub fn encode_images(&self, images: &Tensor, goal: bool) -> Result<Tensor, ModelError> {
+        if goal {
+            self.goal_encoder.forward(images)
+        } else {
+            self.obs_encoder.forward(images)
+        }
     }
 
     /// The condition (B, D) from `obs` (B, 3*(context+1), H, W, oldest frame first, normalised)

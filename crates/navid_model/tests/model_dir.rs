@@ -55,11 +55,26 @@ fn config_errors_are_clear() {
     std::fs::write(&path, YAML.replace("d_model: 32", "d_modle: 32")).unwrap();
     let e = ModelConfig::load(&path).unwrap_err().to_string();
     assert!(e.contains("model.yaml") && e.contains("d_modle"), "{e}");
-    std::fs::write(&path, YAML.replace("{kind: small_cnn, widths: [8, 16, 16, 32]}", "{kind: efficientnet_b0}"))
-        .unwrap();
-    let e = ModelConfig::load(&path).unwrap().policy_config().err().unwrap().to_string();
-    assert!(e.contains("efficientnet_b0"), "{e}");
     std::fs::write(&path, YAML).unwrap();
     let e = load_policy(dir.path(), &Device::Cpu).err().unwrap().to_string();
     assert!(e.contains("model.safetensors"), "a missing weights file is named: {e}");
+}
+
+#[test]
+fn weights_of_another_architecture_name_the_missing_tensor() {
+    let dir = tempfile::tempdir().unwrap();
+    let all = common::fixture("policy_golden.safetensors");
+    let weights: HashMap<String, Tensor> =
+        all.iter().filter_map(|(k, v)| k.strip_prefix("weights.").map(|n| (n.to_string(), v.clone()))).collect();
+    candle_core::safetensors::save(&weights, dir.path().join("model.safetensors")).unwrap();
+    let efficientnet = YAML.replace("{kind: small_cnn, widths: [8, 16, 16, 32]}", "{kind: efficientnet_b0}");
+    std::fs::write(dir.path().join("model.yaml"), efficientnet).unwrap();
+    let e = load_policy(dir.path(), &Device::Cpu).err().unwrap().to_string();
+    assert!(e.contains("vision_encoder.obs_encoder._conv_stem.weight"), "{e}");
+    std::fs::write(dir.path().join("model.yaml"), YAML.replace("layers: 1", "layers: 2")).unwrap();
+    let e = load_policy(dir.path(), &Device::Cpu).err().unwrap().to_string();
+    assert!(e.contains("sa_encoder.layers.1"), "{e}");
+    std::fs::write(dir.path().join("model.yaml"), YAML.replace("ff_dim: 128", "ff_dim: 64")).unwrap();
+    let e = load_policy(dir.path(), &Device::Cpu).err().unwrap().to_string();
+    assert!(e.contains("shape") && e.contains("linear1"), "a mis-shaped tensor is named: {e}");
 }

@@ -22,7 +22,7 @@ fn policy_matches_pytorch() {
             down_dims: vec![16, 32, 64],
             ..UnetConfig::nomad()
         },
-        encoder_widths: vec![8, 16, 16, 32],
+        encoder: navid_model::EncoderConfig::SmallCnn { widths: vec![8, 16, 16, 32] },
         groups: 8,
     };
     let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev).pp("weights");

@@ -1,0 +1,128 @@
+"""Training samples as NoMaD draws them, from cached episodes.
+
+For frame i of an episode: the context frames i-C..i (oldest first), the next `horizon` robot
+positions in the robot frame at i divided by the metric waypoint spacing, a goal frame 0..max_goal
+steps ahead on the same episode (the label is that step count) or, with `negative_prob`, a frame
+of another episode (label `max_goal`), and a goal mask drawn with `goal_mask_prob`. Positions past
+the end of an episode repeat the last one: the robot stopped there.
+
+Batches are gathered with numpy fancy indexing from one array of all frames, so no worker
+processes compete with the two training threads.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+IMAGENET_MEAN = (0.485, 0.456, 0.406)
+IMAGENET_STD = (0.229, 0.224, 0.225)
+
+
+@dataclass
+class SamplingConfig:
+    context_size: int = 3
+    horizon: int = 8
+    max_goal: int = 20
+    negative_prob: float = 0.1
+    goal_mask_prob: float = 0.5
+    metric_spacing_m: float = 0.1
+    action_min: tuple = (-2.5, -4.0)
+    action_max: tuple = (5.0, 4.0)
+
+
+def normalised_deltas(waypoints: np.ndarray, amin, amax) -> np.ndarray:
+    """(..., T, 2) waypoints in spacing units → deltas from the origin scaled to [-1, 1]."""
+    zero = np.zeros_like(waypoints[..., :1, :])
+    deltas = np.diff(np.concatenate([zero, waypoints], axis=-2), axis=-2)
+    amin, amax = np.asarray(amin), np.asarray(amax)
+    return (deltas - amin) / (amax - amin) * 2.0 - 1.0
+
+
+class EpisodeSet:
+    """All frames of a list of cached episodes, concatenated."""
+
+    def __init__(self, npz_paths: list[Path]):
+        if not npz_paths:
+            raise ValueError("no episodes")
+        frames, poses, starts, names = [], [], [0], []
+        for p in npz_paths:
+            with np.load(p) as z:
+                frames.append(z["frames"])
+                poses.append(z["poses"])
+            starts.append(starts[-1] + len(frames[-1]))
+            names.append(Path(p).name.rsplit("-", 1)[0])
+        self.frames = np.concatenate(frames)
+        self.poses = np.concatenate(poses)
+        self.starts = np.asarray(starts[:-1])
+        self.ends = np.asarray(starts[1:])
+        self.names = names
+
+    def __len__(self):
+        return len(self.names)
+
+
+class Sampler:
+    def __init__(self, episodes: EpisodeSet, cfg: SamplingConfig):
+        self.ep, self.cfg = episodes, cfg
+        idx, owner = [], []
+        for e, (s, t) in enumerate(zip(episodes.starts, episodes.ends)):
+            frames = np.arange(s + cfg.context_size, t - 1)  # at least one future frame
+            idx.append(frames)
+            owner.append(np.full(len(frames), e))
+        self.index = np.concatenate(idx)
+        self.owner = np.concatenate(owner)
+        if len(self.index) == 0:
+            raise ValueError("episodes are too short for the context size")
+
+    def __len__(self):
+        return len(self.index)
+
+    def batch(self, rng: np.random.Generator, size: int, choice: np.ndarray | None = None):
+        cfg, ep = self.cfg, self.ep
+        pick = rng.integers(0, len(self.index), size) if choice is None else choice
+        cur = self.index[pick]
+        own = self.owner[pick]
+        start, end = ep.starts[own], ep.ends[own]
+
+        ctx = cur[:, None] + np.arange(-cfg.context_size, 1)[None, :]
+        fut = np.minimum(cur[:, None] + np.arange(1, cfg.horizon + 1)[None, :], (end - 1)[:, None])
+        p0 = ep.poses[cur]
+        d = ep.poses[fut][..., :2] - p0[:, None, :2]
+        c, s = np.cos(p0[:, 2])[:, None], np.sin(p0[:, 2])[:, None]
+        local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+        actions = normalised_deltas(local / cfg.metric_spacing_m, cfg.action_min, cfg.action_max)
+
+        ahead = np.minimum(cfg.max_goal, end - 1 - cur)
+        offset = np.floor(rng.random(size) * (ahead + 1)).astype(np.int64)
+        goal = cur + offset
+        distance = offset.astype(np.float32)
+        negative = rng.random(size) < cfg.negative_prob if len(ep) > 1 else np.zeros(size, bool)
+        for k in np.flatnonzero(negative):
+            other = rng.integers(0, len(ep) - 1)
+            other += other >= own[k]
+            goal[k] = rng.integers(ep.starts[other], ep.ends[other])
+            distance[k] = cfg.max_goal
+        goal_mask = rng.random(size) < cfg.goal_mask_prob
+        # A hidden goal cannot be wrong, so negatives still teach exploration.
+        action_valid = ~negative | goal_mask
+        return {
+            "obs": ep.frames[ctx],  # (B, C+1, H, W, 3) uint8
+            "goal": ep.frames[goal],  # (B, H, W, 3)
+            "actions": actions.astype(np.float32),
+            "distance": distance,
+            "goal_mask": goal_mask,
+            "action_valid": action_valid,
+        }
+
+
+def images_to_tensor(frames: np.ndarray, mean=IMAGENET_MEAN, std=IMAGENET_STD) -> torch.Tensor:
+    """(..., H, W, 3) uint8 → (B, 3*k, H, W) float, ImageNet-normalised, frames stacked on channels."""
+    x = torch.from_numpy(frames).float().div_(255.0)
+    x = (x - torch.tensor(mean)) / torch.tensor(std)
+    if x.dim() == 5:  # (B, k, H, W, 3)
+        b, k, h, w, _ = x.shape
+        return x.permute(0, 1, 4, 2, 3).reshape(b, 3 * k, h, w).contiguous()
+    return x.permute(0, 3, 1, 2).contiguous()

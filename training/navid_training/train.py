@@ -1,0 +1,230 @@
+"""Train navid's diffusion policy on MCAP episode logs and export a model directory.
+
+    python -m navid_training.train --data /tmp/dataset --out models/navid_default --steps 12000
+
+Resumable: `<out>/checkpoint.pt` is written every `--checkpoint-every` steps and picked up by
+the same command. The model directory (`model.safetensors` with the EMA weights and
+`model.yaml`) is exported at every checkpoint, so an interrupted run still leaves a usable model.
+Multi-GPU users can wrap this module with `torchrun`; see training/README.md.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from .data import is_validation, prepare
+from .ddpm import NoiseSchedule
+from .export import export_model
+from .model import Policy
+from .samples import EpisodeSet, Sampler, SamplingConfig, images_to_tensor
+
+PRESETS = {
+    # navid's bundled default: compact CNN encoders, a narrower transformer and UNet (≤ 10 MB).
+    "default": dict(d_model=128, heads=4, layers=3, ff_factor=4, widths=(16, 32, 64, 128), step_embed=128,
+                    down_dims=(32, 64, 128), kernel_size=3, groups=8),
+    # A few thousand parameters, for tests of the training loop itself.
+    "tiny": dict(d_model=32, heads=4, layers=1, ff_factor=4, widths=(8, 16, 16, 32), step_embed=32,
+                 down_dims=(16, 32, 64), kernel_size=3, groups=8),
+}
+
+
+def parse_args(argv=None):
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", type=Path, nargs="+", required=True, help="folders of .mcap logs (or log files)")
+    p.add_argument("--out", type=Path, required=True, help="model directory to write")
+    p.add_argument("--cache", type=Path, help="decoded-frame cache (default: <out>/cache)")
+    p.add_argument("--preset", choices=sorted(PRESETS), default="default")
+    p.add_argument("--steps", type=int, default=12000)
+    p.add_argument("--batch", type=int, default=64)
+    p.add_argument("--lr", type=float, default=1e-4)
+    p.add_argument("--weight-decay", type=float, default=1e-2)
+    p.add_argument("--warmup", type=int, default=500)
+    p.add_argument("--alpha", type=float, default=1e-4, help="weight of the distance loss")
+    p.add_argument("--ema-max", type=float, default=0.9999)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--image-size", type=int, nargs=2, default=(96, 96), metavar=("W", "H"))
+    p.add_argument("--rate-hz", type=float, default=4.0, help="training frame rate")
+    p.add_argument("--metric-spacing", type=float, default=0.1, help="metres per waypoint unit")
+    p.add_argument("--odom-topic", default="/odom")
+    p.add_argument("--val-fraction", type=float, default=0.05)
+    p.add_argument("--val-every", type=int, default=500)
+    p.add_argument("--val-batches", type=int, default=16)
+    p.add_argument("--checkpoint-every", type=int, default=500)
+    p.add_argument("--threads", type=int, default=0, help="torch threads (0: all cores)")
+    p.add_argument("--name", default="navid_default")
+    return p.parse_args(argv)
+
+
+class Ema:
+    """Exponential moving average of the weights, decay 1 - (1 + step)^-0.75 capped (NoMaD's)."""
+
+    def __init__(self, model: torch.nn.Module, max_decay: float):
+        self.shadow = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        self.max_decay = max_decay
+
+    @torch.no_grad()
+    def update(self, model, step: int):
+        decay = min(self.max_decay, 1.0 - (1.0 + step) ** -0.75)
+        for k, v in model.state_dict().items():
+            if v.dtype.is_floating_point:
+                self.shadow[k].mul_(decay).add_(v.detach(), alpha=1.0 - decay)
+            else:
+                self.shadow[k].copy_(v)
+
+
+def lr_factor(step: int, warmup: int, total: int) -> float:
+    if step < warmup:
+        return (step + 1) / warmup
+    progress = (step - warmup) / max(1, total - warmup)
+    return 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
+
+
+def losses(model, schedule, batch, generator, alpha):
+    obs = images_to_tensor(batch["obs"])
+    goal = images_to_tensor(batch["goal"])
+    goal_mask = torch.from_numpy(batch["goal_mask"])
+    actions = torch.from_numpy(batch["actions"])
+    valid = torch.from_numpy(batch["action_valid"]).float()
+    seen = 1.0 - goal_mask.float()
+    condition = model.vision_encoder(obs, goal, goal_mask)
+    dist = model.dist_pred_net(condition).squeeze(-1)
+    dist_loss = ((dist - torch.from_numpy(batch["distance"])) ** 2 * seen).sum() / seen.sum().clamp(min=1.0)
+    noise = torch.randn(actions.shape, generator=generator)
+    t = torch.randint(0, schedule.steps, (actions.shape[0],), generator=generator)
+    noisy = schedule.add_noise(actions, noise, t)
+    pred = model.noise_pred_net(noisy, t, condition)
+    per_sample = F.mse_loss(pred, noise, reduction="none").mean(dim=(1, 2))
+    diffusion_loss = (per_sample * valid).sum() / valid.sum().clamp(min=1.0)
+    return alpha * dist_loss + (1 - alpha) * diffusion_loss, dist_loss, diffusion_loss
+
+
+@torch.no_grad()
+def validate(model, schedule, sampler, args):
+    """Fixed samples, noise and timesteps, so numbers compare across steps and runs."""
+    rng = np.random.default_rng(12345)
+    g = torch.Generator().manual_seed(12345)
+    totals = np.zeros(2)
+    for _ in range(args.val_batches):
+        _, d, m = losses(model, schedule, sampler.batch(rng, args.batch), g, args.alpha)
+        totals += (d.item(), m.item())
+    return totals / args.val_batches
+
+
+def main(argv=None):
+    args = parse_args(argv)
+    torch.set_flush_denormal(True)  # denormals make CPU training several times slower
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    args.out.mkdir(parents=True, exist_ok=True)
+    cache = args.cache or args.out / "cache"
+    size = tuple(args.image_size)
+    cached, skipped = prepare(args.data, cache, size, args.rate_hz, args.odom_topic)
+    for log, why in skipped:
+        print(f"skipped {log}: {why}", file=sys.stderr)
+    train_paths = [p for p in cached if not is_validation(p.name.rsplit("-", 1)[0], args.val_fraction)]
+    val_paths = [p for p in cached if is_validation(p.name.rsplit("-", 1)[0], args.val_fraction)]
+    if not train_paths or not val_paths:
+        raise SystemExit(f"need logs for both splits: {len(train_paths)} train, {len(val_paths)} validation")
+    sampling = SamplingConfig(metric_spacing_m=args.metric_spacing)
+    train = Sampler(EpisodeSet(train_paths), sampling)
+    val = Sampler(EpisodeSet(val_paths), sampling)
+    print(f"{len(train_paths)} training logs ({len(train)} samples), {len(val_paths)} validation logs "
+          f"({len(val)} samples)", file=sys.stderr)
+
+    torch.manual_seed(args.seed)
+    arch = PRESETS[args.preset]
+    model = Policy(**arch)
+    schedule = NoiseSchedule()
+    opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
+    sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, args.warmup, args.steps))
+    ema = Ema(model, args.ema_max)
+    rng = np.random.default_rng(args.seed)
+    gen = torch.Generator().manual_seed(args.seed)
+    step, log_rows, train_time = 0, [], 0.0
+    ckpt_path = args.out / "checkpoint.pt"
+    if ckpt_path.exists():
+        ckpt = torch.load(ckpt_path, weights_only=False)
+        if ckpt["arch"] != arch or ckpt["sampling"] != asdict(sampling):
+            raise SystemExit(f"{ckpt_path} was trained with another configuration; move it away to start over")
+        model.load_state_dict(ckpt["model"])
+        ema.shadow = ckpt["ema"]
+        opt.load_state_dict(ckpt["opt"])
+        sched.load_state_dict(ckpt["sched"])
+        rng.bit_generator.state = ckpt["rng"]
+        gen.set_state(ckpt["gen"])
+        step, log_rows, train_time = ckpt["step"], ckpt["log"], ckpt["train_time_s"]
+        print(f"resumed from {ckpt_path} at step {step}", file=sys.stderr)
+
+    from tqdm import tqdm
+
+    def save():
+        torch.save({"arch": arch, "sampling": asdict(sampling), "model": model.state_dict(), "ema": ema.shadow,
+                    "opt": opt.state_dict(), "sched": sched.state_dict(), "rng": rng.bit_generator.state,
+                    "gen": gen.get_state(), "step": step, "log": log_rows, "train_time_s": train_time},
+                   ckpt_path.with_suffix(".partial"))
+        ckpt_path.with_suffix(".partial").rename(ckpt_path)
+        write_log(args.out / "train_log.csv", log_rows)
+        export_model(args.out, args.name, ema.shadow, arch, sampling, size, training={
+            "command": "python -m navid_training.train " + " ".join(sys.argv[1:] if argv is None else argv),
+            "data": [str(d) for d in args.data], "logs": {"train": len(train_paths), "validation": len(val_paths)},
+            "steps": step, "batch": args.batch, "seed": args.seed, "train_time_s": round(train_time, 1),
+            "validation": log_rows[-1] if log_rows else None,
+        })
+
+    bar = tqdm(total=args.steps, initial=step, desc="train", unit="step", mininterval=1 if sys.stderr.isatty() else 30)
+    model.train()
+    window = []
+    while step < args.steps:
+        t0 = time.perf_counter()
+        loss, dist_loss, diff_loss = losses(model, schedule, train.batch(rng, args.batch), gen, args.alpha)
+        opt.zero_grad(set_to_none=True)
+        loss.backward()
+        opt.step()
+        sched.step()
+        ema.update(model, step)
+        step += 1
+        train_time += time.perf_counter() - t0
+        window.append((diff_loss.item(), dist_loss.item()))
+        bar.update(1)
+        bar.set_postfix(diffusion=f"{np.mean([w[0] for w in window[-50:]]):.4f}",
+                        distance=f"{np.mean([w[1] for w in window[-50:]]):.2f}", refresh=False)
+        if step % args.val_every == 0 or step == args.steps:
+            shadow_model = Policy(**arch)
+            shadow_model.load_state_dict(ema.shadow)
+            shadow_model.eval()
+            vd, vm = validate(shadow_model, schedule, val, args)
+            log_rows.append({"step": step, "train_diffusion": float(np.mean([w[0] for w in window])),
+                             "train_distance": float(np.mean([w[1] for w in window])), "val_diffusion": float(vm),
+                             "val_distance": float(vd), "lr": sched.get_last_lr()[0],
+                             "train_time_s": round(train_time, 1)})
+            window = []
+            bar.write(json.dumps(log_rows[-1]))
+        if step % args.checkpoint_every == 0 or step == args.steps:
+            save()
+    bar.close()
+    if step == args.steps and not (args.out / "model.safetensors").exists():
+        save()
+    print(f"model written to {args.out}", file=sys.stderr)
+
+
+def write_log(path: Path, rows):
+    if not rows:
+        return
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+if __name__ == "__main__":
+    main()
