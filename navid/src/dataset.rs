@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
-use indicatif::{ProgressBar, ProgressStyle};
 use navid_sim::episode::{run_episode, EpisodeConfig, EpisodeSummary, WorldContext};
 use navid_sim::World;
 use rayon::prelude::*;
@@ -13,27 +12,36 @@ use serde::Serialize;
 
 /// World files named by the arguments: YAML files, or folders searched (not recursively) for them.
 pub fn world_files(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    files_named(args, &["yaml", "yml"], "world", "--worlds FILE_OR_FOLDER ...")
+}
+
+/// MCAP logs named by the arguments: files, or folders searched (not recursively) for `*.mcap`.
+pub fn mcap_files(args: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    files_named(args, &["mcap"], "log", "--data FILE_OR_FOLDER ...")
+}
+
+fn files_named(args: &[PathBuf], extensions: &[&str], what: &str, usage: &str) -> Result<Vec<PathBuf>> {
     let mut out = Vec::new();
     for a in args {
         if a.is_dir() {
             let mut found: Vec<PathBuf> = std::fs::read_dir(a)
                 .with_context(|| format!("reading {}", a.display()))?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.extension().is_some_and(|x| x == "yaml" || x == "yml"))
+                .filter(|p| p.extension().is_some_and(|x| extensions.iter().any(|e| x == *e)))
                 .collect();
             found.sort();
             if found.is_empty() {
-                bail!("{}: no world files (*.yaml) in this folder", a.display());
+                bail!("{}: no {what} files (*.{}) in this folder", a.display(), extensions[0]);
             }
             out.extend(found);
         } else if a.is_file() {
             out.push(a.clone());
         } else {
-            bail!("{}: no such world file or folder", a.display());
+            bail!("{}: no such {what} file or folder", a.display());
         }
     }
     if out.is_empty() {
-        bail!("no worlds given (--worlds FILE_OR_FOLDER ...)");
+        bail!("no {what}s given ({usage})");
     }
     Ok(out)
 }
@@ -86,12 +94,7 @@ pub fn generate(args: GenerateArgs) -> Result<DatasetReport> {
     let contexts: Vec<WorldContext> =
         pool.install(|| worlds.par_iter().map(|w| WorldContext::new(w, &args.config)).collect());
 
-    let bar = ProgressBar::new(args.episodes);
-    bar.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} episodes  eta {eta}  {msg}")
-            .unwrap_or_else(|_| ProgressStyle::default_bar())
-            .progress_chars("=> "),
-    );
+    let bar = crate::progress_bar(args.episodes, "episodes");
     let results: Vec<Result<(EpisodeSummary, bool)>> = pool.install(|| {
         (0..args.episodes)
             .into_par_iter()

@@ -5,5 +5,19 @@ pub mod bench;
 pub mod dataset;
 pub mod executables;
 pub mod launch;
+pub mod model_eval;
 pub mod model_tools;
 pub mod world_tools;
+
+/// A progress bar in navid's style: elapsed, bar, count of `unit`, ETA and a message.
+pub fn progress_bar(len: u64, unit: &str) -> indicatif::ProgressBar {
+    let bar = indicatif::ProgressBar::new(len);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template(&format!(
+            "{{elapsed_precise}} [{{bar:40}}] {{pos}}/{{len}} {unit}  eta {{eta}}  {{msg}}"
+        ))
+        .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
+        .progress_chars("=> "),
+    );
+    bar
+}

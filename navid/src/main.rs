@@ -175,6 +175,34 @@ enum ModelCmd {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Offline score on episode logs: unguided samples (goal hidden and seen) against the
+    /// expert's future: endpoint error, best of N, share colliding with the true geometry.
+    Eval {
+        model: PathBuf,
+        /// Episode logs or folders of them (from `navid dataset generate`).
+        #[arg(long = "data", required = true, num_args = 1..)]
+        data: Vec<PathBuf>,
+        /// Folder holding the logs' worlds (`<world>.yaml`).
+        #[arg(long, default_value = "worlds/eval")]
+        worlds: PathBuf,
+        /// Score every n-th camera frame.
+        #[arg(long, default_value_t = 4)]
+        every: usize,
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        /// The seen goal is this many frames ahead.
+        #[arg(long, default_value_t = 8)]
+        goal_offset: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 0.2)]
+        robot_radius: f32,
+        #[arg(long)]
+        max_episodes: Option<usize>,
+        /// Also write the report as JSON here.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
 }
 
 #[derive(Subcommand)]
@@ -341,6 +369,26 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Cmd::Model { which: ModelCmd::Run { model, inputs, out } } => {
             navid::model_tools::run(&model, &inputs, &out)?;
             println!("wrote {}", out.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Model {
+            which:
+                ModelCmd::Eval { model, data, worlds, every, samples, goal_offset, seed, robot_radius, max_episodes, json },
+        } => {
+            let opts = navid::model_eval::EvalOptions {
+                every,
+                samples,
+                goal_offset,
+                seed,
+                robot_radius_m: robot_radius,
+                max_episodes,
+            };
+            let report = navid::model_eval::evaluate(&model, &data, &worlds, &opts)?;
+            print!("{}", navid::model_eval::markdown(&report));
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Dataset { which } => dataset(which, std::env::args().collect::<Vec<_>>().join(" ")),

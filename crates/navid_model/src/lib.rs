@@ -5,9 +5,12 @@
 
 pub mod config;
 pub mod context;
+pub mod denormals;
 pub mod efficientnet;
 pub mod load;
 pub mod policy;
+pub mod preprocess;
+pub mod sampling;
 pub mod unet1d;
 
 pub use config::{EncoderConfig, ModelConfig};
@@ -21,6 +24,8 @@ pub use unet1d::{ConditionalUnet1D, UnetConfig};
 pub enum ModelError {
     #[error(transparent)]
     Candle(#[from] candle_core::Error),
+    #[error(transparent)]
+    Ddpm(#[from] navid_core::ddpm::DdpmError),
     #[error("model config: {0}")]
     Config(String),
 }

@@ -1,0 +1,55 @@
+//! The reverse loop is a pure function of the condition and the seed, runs every scheduler step
+//! once, and lets a hook change the sample between steps.
+
+mod common;
+
+use candle_core::{DType, Device};
+use candle_nn::VarBuilder;
+use navid_core::ddpm::DdpmScheduler;
+use navid_model::sampling::sample_actions;
+use navid_model::{ContextConfig, EncoderConfig, Policy, PolicyConfig, UnetConfig};
+use rand::SeedableRng;
+
+fn policy() -> Policy {
+    let config = PolicyConfig {
+        context: ContextConfig { d_model: 32, heads: 4, layers: 1, ff_dim: 128, context_size: 3 },
+        unet: UnetConfig {
+            global_cond_dim: 32,
+            diffusion_step_embed_dim: 32,
+            down_dims: vec![16, 32, 64],
+            ..UnetConfig::nomad()
+        },
+        encoder: EncoderConfig::SmallCnn { widths: vec![8, 16, 16, 32] },
+        groups: 8,
+    };
+    let tensors = common::fixture("policy_golden.safetensors");
+    Policy::new(config, VarBuilder::from_tensors(tensors, DType::F32, &Device::Cpu).pp("weights")).unwrap()
+}
+
+#[test]
+fn same_seed_same_samples_and_the_hook_sees_every_step() {
+    let policy = policy();
+    let scheduler = DdpmScheduler::nomad();
+    let tensors = common::fixture("policy_golden.safetensors");
+    let condition = common::get(&tensors, "output.condition").narrow(0, 0, 1).unwrap();
+    let run = |seed: u64, shift: f32| {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut steps = Vec::new();
+        let out = sample_actions(&policy, &scheduler, &condition, 8, 8, &mut rng, |v| {
+            steps.push(v.t);
+            v.sample.iter_mut().for_each(|x| *x += shift);
+        })
+        .unwrap();
+        (out, steps)
+    };
+    let (a, steps) = run(7, 0.0);
+    assert_eq!(steps, (0..10).rev().collect::<Vec<_>>());
+    assert_eq!(a.len(), 8 * 8 * 2);
+    assert!(a.iter().all(|v| v.is_finite()));
+    assert_eq!(run(7, 0.0).0, a, "a seed fixes the samples");
+    assert_ne!(run(8, 0.0).0, a, "another seed gives other samples");
+    let (shifted, _) = run(7, 0.05);
+    assert_ne!(shifted, a, "the hook's change carries into the result");
+    // Samples differ from each other (multimodal draws, not one copied 8 times).
+    assert_ne!(a[..16], a[16..32]);
+}

@@ -1,0 +1,317 @@
+//! `navid model eval`: an offline score of a policy on episode logs of known worlds. At every
+//! `every`-th camera frame it draws unguided samples — goal hidden (exploration) and goal seen
+//! (the frame `goal_offset` steps ahead) — and compares them with what the expert did next:
+//! endpoint error to the true future position, best of N, and the share of samples whose
+//! footprint would hit the true geometry. The expert's own future is scored the same way as a
+//! reference.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use candle_core::{Device, Tensor};
+use navid_bag::Bag;
+use navid_core::ddpm::DdpmScheduler;
+use navid_model::preprocess::{frames_to_tensor, resize_rgb};
+use navid_model::sampling::sample_actions;
+use navid_model::{load_policy, ModelConfig};
+use navid_msgs::cdr::from_cdr;
+use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::image::PixelEncoding;
+use navid_msgs::sensor_msgs::CompressedImage;
+use navid_sim::{SceneGeometry, World};
+use rand::SeedableRng;
+use serde::Serialize;
+
+pub struct EvalOptions {
+    pub every: usize,
+    pub samples: usize,
+    pub goal_offset: usize,
+    pub seed: u64,
+    pub robot_radius_m: f32,
+    pub max_episodes: Option<usize>,
+}
+
+/// Scores of one kind of sample (explore, goal, or the expert's own future).
+#[derive(Serialize, Default, Clone, Debug)]
+pub struct Score {
+    pub samples: usize,
+    pub endpoint_error_m: f64,
+    pub best_of_n_endpoint_error_m: f64,
+    pub collision_share: f64,
+}
+
+#[derive(Serialize, Debug)]
+pub struct EvalReport {
+    pub model: String,
+    pub episodes: usize,
+    pub cycles: usize,
+    pub samples_per_cycle: usize,
+    pub explore: Score,
+    pub goal: Score,
+    pub expert: Score,
+    /// Mean |predicted - true| temporal distance (steps) to the seen goal.
+    pub distance_mae_steps: f64,
+    pub network_ms_per_cycle: f64,
+    pub wall_s: f64,
+}
+
+struct Episode {
+    world: String,
+    /// (stamp, resized RGB8) in stamp order.
+    frames: Vec<(f64, Vec<u8>)>,
+    /// (stamp, [x, y, yaw]) ground truth, yaw unwrapped.
+    poses: Vec<(f64, [f64; 3])>,
+}
+
+fn stamp_s(t: &navid_msgs::builtin_interfaces::Time) -> f64 {
+    t.sec as f64 + t.nanosec as f64 * 1e-9
+}
+
+fn read_episode(path: &Path, size: [usize; 2]) -> Result<Episode> {
+    let bag = Bag::open(path)?;
+    let mut frames = Vec::new();
+    let mut poses = Vec::new();
+    let mut errors = Vec::new();
+    let report = bag.scan(|channel, msg| match channel.topic.as_str() {
+        "/camera/image_raw/compressed" => match from_cdr::<CompressedImage>(msg.data)
+            .map_err(|e| e.to_string())
+            .and_then(|c| Ok((stamp_s(&c.header.stamp), c.decode().map_err(|e| e.to_string())?)))
+        {
+            Ok((t, px)) if px.encoding == PixelEncoding::Rgb8 => {
+                match resize_rgb(&px.data, px.width as usize, px.height as usize, size[0], size[1]) {
+                    Ok(small) => frames.push((t, small)),
+                    Err(e) => errors.push(e.to_string()),
+                }
+            }
+            Ok(_) => errors.push("camera frame is not RGB".into()),
+            Err(e) => errors.push(e),
+        },
+        "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
+            Ok(p) => {
+                poses.push((stamp_s(&p.header.stamp), [p.pose.position.x, p.pose.position.y, p.pose.orientation.yaw()]))
+            }
+            Err(e) => errors.push(e.to_string()),
+        },
+        _ => {}
+    });
+    if let Some(e) = errors.first() {
+        bail!("{}: {} undecodable messages, first: {e}", path.display(), errors.len());
+    }
+    let world = report
+        .metadata
+        .iter()
+        .find(|(n, _)| n == "navid_episode")
+        .and_then(|(_, m)| m.get("world").cloned())
+        .with_context(|| format!("{}: no navid_episode metadata naming the world", path.display()))?;
+    frames.sort_by(|a, b| a.0.total_cmp(&b.0));
+    poses.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for i in 1..poses.len() {
+        let d = poses[i].1[2] - poses[i - 1].1[2];
+        poses[i].1[2] -= (d / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+    }
+    if frames.len() < 2 || poses.len() < 2 {
+        bail!("{}: needs camera frames and /sim/pose", path.display());
+    }
+    Ok(Episode { world, frames, poses })
+}
+
+fn pose_at(poses: &[(f64, [f64; 3])], t: f64) -> [f64; 3] {
+    let i = poses.partition_point(|p| p.0 < t);
+    if i == 0 {
+        return poses[0].1;
+    }
+    if i >= poses.len() {
+        return poses[poses.len() - 1].1;
+    }
+    let (a, b) = (&poses[i - 1], &poses[i]);
+    let u = if b.0 > a.0 { (t - a.0) / (b.0 - a.0) } else { 0.0 };
+    [0, 1, 2].map(|k| a.1[k] + u * (b.1[k] - a.1[k]))
+}
+
+fn to_world(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
+    let (s, c) = pose[2].sin_cos();
+    [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]]
+}
+
+fn to_local(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
+    let (s, c) = pose[2].sin_cos();
+    let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);
+    [c * dx + s * dy, -s * dx + c * dy]
+}
+
+/// Does the footprint hit anything along the path (waypoints and midpoints between them)?
+fn path_collides(
+    geometry: &SceneGeometry,
+    footprint: &dyn parry2d::shape::Shape,
+    pose: [f64; 3],
+    path: &[[f64; 2]],
+) -> bool {
+    let mut prev = [0.0, 0.0];
+    path.iter().any(|&p| {
+        let mid = [(prev[0] + p[0]) / 2.0, (prev[1] + p[1]) / 2.0];
+        prev = p;
+        [mid, p].iter().any(|&q| {
+            let w = to_world(pose, q);
+            geometry.collides(footprint, w[0] as f32, w[1] as f32, 0.0)
+        })
+    })
+}
+
+#[derive(Default)]
+struct Tally {
+    samples: usize,
+    cycles: usize,
+    err: f64,
+    best: f64,
+    hits: usize,
+}
+
+impl Tally {
+    fn add(&mut self, paths: &[Vec<[f64; 2]>], truth: [f64; 2], hits: usize) {
+        let errs: Vec<f64> = paths
+            .iter()
+            .map(|p| p.last().map(|e| ((e[0] - truth[0]).powi(2) + (e[1] - truth[1]).powi(2)).sqrt()).unwrap_or(0.0))
+            .collect();
+        self.samples += paths.len();
+        self.cycles += 1;
+        self.err += errs.iter().sum::<f64>();
+        self.best += errs.iter().copied().fold(f64::INFINITY, f64::min);
+        self.hits += hits;
+    }
+
+    fn score(&self) -> Score {
+        let n = self.samples.max(1) as f64;
+        Score {
+            samples: self.samples,
+            endpoint_error_m: self.err / n,
+            best_of_n_endpoint_error_m: self.best / self.cycles.max(1) as f64,
+            collision_share: self.hits as f64 / n,
+        }
+    }
+}
+
+/// Normalised samples (flat (n, horizon, 2)) → paths in metres in base_link.
+fn paths(config: &ModelConfig, normalised: &[f32], n: usize) -> Vec<Vec<[f64; 2]>> {
+    let h = config.trajectory_length;
+    (0..n)
+        .map(|k| {
+            let pts: Vec<[f32; 2]> =
+                (0..h).map(|j| [normalised[(k * h + j) * 2], normalised[(k * h + j) * 2 + 1]]).collect();
+            navid_core::waypoints_from_normalised(&pts, &config.action_stats, config.metric_waypoint_spacing_m)
+        })
+        .collect()
+}
+
+/// Evaluate `model` on every episode log under `data` (worlds looked up by name in `worlds`).
+pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOptions) -> Result<EvalReport> {
+    let started = Instant::now();
+    navid_model::denormals::flush_denormals();
+    let device = Device::Cpu;
+    let (config, policy) = load_policy(model, &device).with_context(|| format!("loading {}", model.display()))?;
+    let mut logs = crate::dataset::mcap_files(data)?;
+    if let Some(n) = opts.max_episodes {
+        logs.truncate(n);
+    }
+    let scheduler = DdpmScheduler::nomad();
+    let footprint = parry2d::shape::Ball::new(opts.robot_radius_m);
+    let ctx = config.context_size;
+    let h = config.trajectory_length;
+    let (mut explore, mut goal, mut expert) = (Tally::default(), Tally::default(), Tally::default());
+    let (mut dist_err, mut dist_n, mut net_s, mut cycles) = (0.0, 0usize, 0.0, 0usize);
+    let bar = crate::progress_bar(logs.len() as u64, "episodes");
+    let mut geometries: std::collections::BTreeMap<String, SceneGeometry> = Default::default();
+    for (e, log) in logs.iter().enumerate() {
+        let ep = read_episode(log, config.image_size)?;
+        if !geometries.contains_key(&ep.world) {
+            let path = worlds.join(format!("{}.yaml", ep.world));
+            let world = World::load(&path).with_context(|| format!("world {} of {}", ep.world, log.display()))?;
+            geometries.insert(ep.world.clone(), SceneGeometry::new(&world));
+        }
+        let geometry = &geometries[&ep.world];
+        let n = ep.frames.len();
+        for i in (ctx..n.saturating_sub(1)).step_by(opts.every.max(1)) {
+            let pose = pose_at(&ep.poses, ep.frames[i].0);
+            let truth: Vec<[f64; 2]> = (1..=h)
+                .map(|j| {
+                    to_local(pose, {
+                        let p = pose_at(&ep.poses, ep.frames[(i + j).min(n - 1)].0);
+                        [p[0], p[1]]
+                    })
+                })
+                .collect();
+            let goal_index = (i + opts.goal_offset).min(n - 1);
+            let obs_frames: Vec<&[u8]> = (i - ctx..=i).map(|k| ep.frames[k].1.as_slice()).collect();
+            let obs = frames_to_tensor(&obs_frames, config.image_size, &config.normalisation, &device)?;
+            let goal_img =
+                frames_to_tensor(&[&ep.frames[goal_index].1], config.image_size, &config.normalisation, &device)?;
+            let t0 = Instant::now();
+            let obs2 = Tensor::cat(&[&obs, &obs], 0)?;
+            let goal2 = Tensor::cat(&[&goal_img, &goal_img], 0)?;
+            let condition = policy.encode(&obs2, &goal2, &[true, false])?;
+            let distance: Vec<f32> =
+                policy.dist_pred_net.forward(&condition.narrow(0, 1, 1)?)?.flatten_all()?.to_vec1()?;
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(
+                opts.seed
+                    ^ (e as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                    ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9),
+            );
+            let explore_s =
+                sample_actions(&policy, &scheduler, &condition.narrow(0, 0, 1)?, opts.samples, h, &mut rng, |_| {})?;
+            let goal_s =
+                sample_actions(&policy, &scheduler, &condition.narrow(0, 1, 1)?, opts.samples, h, &mut rng, |_| {})?;
+            net_s += t0.elapsed().as_secs_f64();
+            cycles += 1;
+            let end = truth[h - 1];
+            for (tally, s) in [(&mut explore, &explore_s), (&mut goal, &goal_s)] {
+                let paths = paths(&config, s, opts.samples);
+                let hits = paths.iter().filter(|p| path_collides(geometry, &footprint, pose, p)).count();
+                tally.add(&paths, end, hits);
+            }
+            let hit = usize::from(path_collides(geometry, &footprint, pose, &truth));
+            expert.add(&[truth.clone()], end, hit);
+            dist_err += (distance[0] as f64 - (goal_index - i) as f64).abs();
+            dist_n += 1;
+        }
+        bar.inc(1);
+    }
+    bar.finish_and_clear();
+    Ok(EvalReport {
+        model: config.name.clone(),
+        episodes: logs.len(),
+        cycles,
+        samples_per_cycle: opts.samples,
+        explore: explore.score(),
+        goal: goal.score(),
+        expert: expert.score(),
+        distance_mae_steps: dist_err / dist_n.max(1) as f64,
+        network_ms_per_cycle: 1e3 * net_s / cycles.max(1) as f64,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+/// The report as a Markdown table.
+pub fn markdown(r: &EvalReport) -> String {
+    let row = |name: &str, s: &Score| {
+        format!(
+            "| {name} | {} | {:.3} | {:.3} | {:.1} % |\n",
+            s.samples,
+            s.endpoint_error_m,
+            s.best_of_n_endpoint_error_m,
+            100.0 * s.collision_share
+        )
+    };
+    let mut out = format!(
+        "{} on {} episodes, {} cycles, {} samples per cycle and goal mode\n\n\
+         | samples | count | endpoint error (m) | best of N (m) | collide with the true geometry |\n|---|---|---|---|---|\n",
+        r.model, r.episodes, r.cycles, r.samples_per_cycle
+    );
+    out += &row("unguided, goal hidden", &r.explore);
+    out += &row("unguided, goal seen", &r.goal);
+    out += &row("expert's own future", &r.expert);
+    out += &format!(
+        "\ndistance head: mean absolute error {:.2} steps; network {:.1} ms per cycle (2 x {} samples); {:.0} s in all\n",
+        r.distance_mae_steps, r.network_ms_per_cycle, r.samples_per_cycle, r.wall_s
+    );
+    out
+}
