@@ -269,7 +269,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                 tally.add(&paths, end, hits);
             }
             let hit = usize::from(path_collides(geometry, &footprint, pose, &truth));
-            expert.add(&[truth.clone()], end, hit);
+            expert.add(std::slice::from_ref(&truth), end, hit);
             dist_err += (distance[0] as f64 - (goal_index - i) as f64).abs();
             dist_n += 1;
         }
