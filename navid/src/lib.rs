@@ -5,6 +5,7 @@ pub mod bench;
 pub mod dataset;
 pub mod executables;
 pub mod launch;
+pub mod model_bench;
 pub mod model_eval;
 pub mod model_tools;
 pub mod world_tools;

@@ -238,6 +238,18 @@ enum DatasetCmd {
 
 #[derive(Subcommand)]
 enum BenchCmd {
+    /// One planning cycle's network work in candle (encode, 10 UNet steps at batch N, distance
+    /// head); prints one JSON line (scripts/bench_model adds PyTorch beside it).
+    Model {
+        model: PathBuf,
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        #[arg(long, default_value_t = 20)]
+        repeats: usize,
+        /// Leave denormal floats on (to measure what flush-to-zero saves).
+        #[arg(long)]
+        no_ftz: bool,
+    },
     /// Renderer frames per second on one core, per world and image size.
     Sim {
         /// Worlds to render (files or folders); default: the bundled evaluation worlds.
@@ -392,6 +404,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Dataset { which } => dataset(which, std::env::args().collect::<Vec<_>>().join(" ")),
+        Cmd::Bench { which: BenchCmd::Model { model, samples, repeats, no_ftz } } => {
+            let r = navid::model_bench::bench_model(&model, samples, repeats, !no_ftz)?;
+            println!("{}", serde_json::to_string(&r)?);
+            Ok(ExitCode::SUCCESS)
+        }
         Cmd::Bench { which: BenchCmd::Sim { worlds, frames, out } } => {
             let worlds = if worlds.is_empty() { vec![PathBuf::from("worlds/eval")] } else { worlds };
             let files = navid::dataset::world_files(&worlds)?;

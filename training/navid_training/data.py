@@ -12,6 +12,7 @@ import hashlib
 import io
 import json
 import math
+import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -128,7 +129,7 @@ def _prepare_one(args):
         ep = read_episode(path, size, rate_hz, odom_topic)
     except DataError as e:
         return None, str(e)
-    tmp = out.with_suffix(".partial.npz")
+    tmp = out.with_name(f"{out.stem}.{os.getpid()}.partial.npz")  # ranks of torchrun may race
     np.savez(tmp, frames=ep.frames, poses=ep.poses, stamps=ep.stamps)
     tmp.rename(out)
     return str(out), None

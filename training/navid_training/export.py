@@ -34,8 +34,38 @@ def model_yaml(name, arch, sampling, size, training=None) -> dict:
 
 
 def export_model(out: Path, name, state_dict, arch, sampling, size, training=None):
-    tensors = {k: v.detach().float().contiguous() for k, v in state_dict.items() if v.dtype.is_floating_point}
+    tensors = {k: v.detach().float().cpu().contiguous() for k, v in state_dict.items() if v.dtype.is_floating_point}
     tmp = out / "model.safetensors.partial"
     save_file(tensors, str(tmp))
     tmp.rename(out / "model.safetensors")
     (out / "model.yaml").write_text(yaml.safe_dump(model_yaml(name, arch, sampling, size, training), sort_keys=False, default_flow_style=None))
+
+
+def arch_from_yaml(doc: dict) -> dict:
+    """Policy(**arch) keyword arguments for a model.yaml document (the inverse of model_yaml)."""
+    enc = doc["encoder"]
+    arch = dict(d_model=doc["d_model"], heads=doc["heads"], layers=doc["layers"],
+                ff_factor=doc["ff_dim"] // doc["d_model"], step_embed=doc["unet"]["step_embed_dim"],
+                down_dims=tuple(doc["unet"]["down_dims"]), kernel_size=doc["unet"]["kernel_size"],
+                groups=doc["groups"], context_size=doc["context_size"])
+    if enc["kind"] == "small_cnn":
+        arch.update(widths=tuple(enc["widths"]), encoder="small_cnn")
+    else:
+        arch.update(encoder=enc["kind"])
+    return arch
+
+
+def load_model_dir(path: Path):
+    """(model.yaml document, Policy with the directory's weights, in eval mode)."""
+    from safetensors.torch import load_file
+
+    from .model import Policy
+
+    doc = yaml.safe_load((path / "model.yaml").read_text())
+    net = Policy(**arch_from_yaml(doc))
+    state = {k.removeprefix("module."): v for k, v in load_file(str(path / "model.safetensors")).items()}
+    missing, _unexpected = net.load_state_dict(state, strict=False)
+    missing = [m for m in missing if not m.endswith("pos_enc")]
+    if missing:
+        raise SystemExit(f"{path}: weights lack {missing[:5]}")
+    return doc, net.eval()

@@ -59,3 +59,9 @@ class Policy(nn.Module):
         self.vision_encoder = VisionEncoder(d_model, context_size, heads, layers, ff_factor, widths, groups, encoder)
         self.noise_pred_net = ConditionalUnet1D(2, d_model, step_embed, down_dims, kernel_size, groups)
         self.dist_pred_net = DenseNetwork(d_model)
+
+    def forward(self, obs, goal, goal_mask, noisy_actions, timesteps):
+        """The training pass in one call (so DistributedDataParallel sees it): the predicted
+        temporal distance (B,) and the predicted noise (B, T, 2)."""
+        condition = self.vision_encoder(obs, goal, goal_mask)
+        return self.dist_pred_net(condition).squeeze(-1), self.noise_pred_net(noisy_actions, timesteps, condition)

@@ -13,6 +13,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import asdict
@@ -61,7 +62,10 @@ def parse_args(argv=None):
     p.add_argument("--val-batches", type=int, default=16)
     p.add_argument("--checkpoint-every", type=int, default=500)
     p.add_argument("--threads", type=int, default=0, help="torch threads (0: all cores)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or cuda:N (under torchrun: each rank's GPU)")
     p.add_argument("--name", default="navid_default")
+    p.add_argument("--stop-after", type=int, default=0,
+                   help="checkpoint and stop after this many steps of this run (resume later with the same command)")
     return p.parse_args(argv)
 
 
@@ -89,33 +93,35 @@ def lr_factor(step: int, warmup: int, total: int) -> float:
     return 0.5 * (1.0 + math.cos(math.pi * min(1.0, progress)))
 
 
-def losses(model, schedule, batch, generator, alpha):
-    obs = images_to_tensor(batch["obs"])
-    goal = images_to_tensor(batch["goal"])
-    goal_mask = torch.from_numpy(batch["goal_mask"])
+def losses(model, schedule, batch, generator, alpha, device=torch.device("cpu")):
+    def dev(x):
+        return x.to(device, non_blocking=True)
+
+    obs = dev(images_to_tensor(batch["obs"]))
+    goal = dev(images_to_tensor(batch["goal"]))
+    goal_mask = dev(torch.from_numpy(batch["goal_mask"]))
     actions = torch.from_numpy(batch["actions"])
-    valid = torch.from_numpy(batch["action_valid"]).float()
+    valid = dev(torch.from_numpy(batch["action_valid"]).float())
     seen = 1.0 - goal_mask.float()
-    condition = model.vision_encoder(obs, goal, goal_mask)
-    dist = model.dist_pred_net(condition).squeeze(-1)
-    dist_loss = ((dist - torch.from_numpy(batch["distance"])) ** 2 * seen).sum() / seen.sum().clamp(min=1.0)
+    # Noise and timesteps come from the CPU generator, so a seed fixes them on any device.
     noise = torch.randn(actions.shape, generator=generator)
     t = torch.randint(0, schedule.steps, (actions.shape[0],), generator=generator)
-    noisy = schedule.add_noise(actions, noise, t)
-    pred = model.noise_pred_net(noisy, t, condition)
-    per_sample = F.mse_loss(pred, noise, reduction="none").mean(dim=(1, 2))
+    noisy = dev(schedule.add_noise(actions, noise, t))
+    dist, pred = model(obs, goal, goal_mask, noisy, dev(t))
+    dist_loss = ((dist - dev(torch.from_numpy(batch["distance"]))) ** 2 * seen).sum() / seen.sum().clamp(min=1.0)
+    per_sample = F.mse_loss(pred, dev(noise), reduction="none").mean(dim=(1, 2))
     diffusion_loss = (per_sample * valid).sum() / valid.sum().clamp(min=1.0)
     return alpha * dist_loss + (1 - alpha) * diffusion_loss, dist_loss, diffusion_loss
 
 
 @torch.no_grad()
-def validate(model, schedule, sampler, args):
+def validate(model, schedule, sampler, args, device):
     """Fixed samples, noise and timesteps, so numbers compare across steps and runs."""
     rng = np.random.default_rng(12345)
     g = torch.Generator().manual_seed(12345)
     totals = np.zeros(2)
     for _ in range(args.val_batches):
-        _, d, m = losses(model, schedule, sampler.batch(rng, args.batch), g, args.alpha)
+        _, d, m = losses(model, schedule, sampler.batch(rng, args.batch), g, args.alpha, device)
         totals += (d.item(), m.item())
     return totals / args.val_batches
 
@@ -125,6 +131,17 @@ def main(argv=None):
     torch.set_flush_denormal(True)  # denormals make CPU training several times slower
     if args.threads:
         torch.set_num_threads(args.threads)
+    # Under torchrun (WORLD_SIZE > 1) every rank trains on its own draws and DDP averages the
+    # gradients; rank 0 alone writes checkpoints, logs and the model.
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    rank = int(os.environ.get("RANK", "0"))
+    device = torch.device(args.device)
+    if world > 1:
+        if device.type == "cuda":
+            device = torch.device("cuda", int(os.environ.get("LOCAL_RANK", "0")))
+            torch.cuda.set_device(device)
+        torch.distributed.init_process_group("nccl" if device.type == "cuda" else "gloo")
+    main_rank = rank == 0
     args.out.mkdir(parents=True, exist_ok=True)
     cache = args.cache or args.out / "cache"
     size = tuple(args.image_size)
@@ -143,31 +160,34 @@ def main(argv=None):
 
     torch.manual_seed(args.seed)
     arch = PRESETS[args.preset]
-    model = Policy(**arch)
+    model = Policy(**arch).to(device)
     schedule = NoiseSchedule()
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, args.warmup, args.steps))
     ema = Ema(model, args.ema_max)
-    rng = np.random.default_rng(args.seed)
-    gen = torch.Generator().manual_seed(args.seed)
+    rng = np.random.default_rng(args.seed + rank)
+    gen = torch.Generator().manual_seed(args.seed + rank)
     step, log_rows, train_time = 0, [], 0.0
     ckpt_path = args.out / "checkpoint.pt"
     if ckpt_path.exists():
-        ckpt = torch.load(ckpt_path, weights_only=False)
+        ckpt = torch.load(ckpt_path, weights_only=False, map_location=device)
         if ckpt["arch"] != arch or ckpt["sampling"] != asdict(sampling):
             raise SystemExit(f"{ckpt_path} was trained with another configuration; move it away to start over")
         model.load_state_dict(ckpt["model"])
         ema.shadow = ckpt["ema"]
         opt.load_state_dict(ckpt["opt"])
         sched.load_state_dict(ckpt["sched"])
-        rng.bit_generator.state = ckpt["rng"]
-        gen.set_state(ckpt["gen"])
+        if world == 1:  # ranks draw their own streams; a single process resumes its exactly
+            rng.bit_generator.state = ckpt["rng"]
+            gen.set_state(ckpt["gen"].cpu())
         step, log_rows, train_time = ckpt["step"], ckpt["log"], ckpt["train_time_s"]
         print(f"resumed from {ckpt_path} at step {step}", file=sys.stderr)
 
     from tqdm import tqdm
 
     def save():
+        if not main_rank:
+            return
         torch.save({"arch": arch, "sampling": asdict(sampling), "model": model.state_dict(), "ema": ema.shadow,
                     "opt": opt.state_dict(), "sched": sched.state_dict(), "rng": rng.bit_generator.state,
                     "gen": gen.get_state(), "step": step, "log": log_rows, "train_time_s": train_time},
@@ -181,12 +201,19 @@ def main(argv=None):
             "validation": log_rows[-1] if log_rows else None,
         })
 
-    bar = tqdm(total=args.steps, initial=step, desc="train", unit="step", mininterval=1 if sys.stderr.isatty() else 30)
+    bar = tqdm(total=args.steps, initial=step, desc="train", unit="step", disable=not main_rank,
+               mininterval=1 if sys.stderr.isatty() else 30)
     model.train()
+    trained = model
+    if world > 1:
+        from torch.nn.parallel import DistributedDataParallel
+
+        trained = DistributedDataParallel(model, device_ids=[device.index] if device.type == "cuda" else None)
     window = []
-    while step < args.steps:
+    last = min(args.steps, step + args.stop_after) if args.stop_after else args.steps
+    while step < last:
         t0 = time.perf_counter()
-        loss, dist_loss, diff_loss = losses(model, schedule, train.batch(rng, args.batch), gen, args.alpha)
+        loss, dist_loss, diff_loss = losses(trained, schedule, train.batch(rng, args.batch), gen, args.alpha, device)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         opt.step()
@@ -198,23 +225,26 @@ def main(argv=None):
         bar.update(1)
         bar.set_postfix(diffusion=f"{np.mean([w[0] for w in window[-50:]]):.4f}",
                         distance=f"{np.mean([w[1] for w in window[-50:]]):.2f}", refresh=False)
-        if step % args.val_every == 0 or step == args.steps:
-            shadow_model = Policy(**arch)
+        if main_rank and (step % args.val_every == 0 or step == args.steps):
+            shadow_model = Policy(**arch).to(device)
             shadow_model.load_state_dict(ema.shadow)
             shadow_model.eval()
-            vd, vm = validate(shadow_model, schedule, val, args)
+            vd, vm = validate(shadow_model, schedule, val, args, device)
             log_rows.append({"step": step, "train_diffusion": float(np.mean([w[0] for w in window])),
                              "train_distance": float(np.mean([w[1] for w in window])), "val_diffusion": float(vm),
                              "val_distance": float(vd), "lr": sched.get_last_lr()[0],
                              "train_time_s": round(train_time, 1)})
             window = []
             bar.write(json.dumps(log_rows[-1]))
-        if step % args.checkpoint_every == 0 or step == args.steps:
+        if step % args.checkpoint_every == 0 or step in (args.steps, last):
             save()
     bar.close()
-    if step == args.steps and not (args.out / "model.safetensors").exists():
+    if not (args.out / "model.safetensors").exists():
         save()
-    print(f"model written to {args.out}", file=sys.stderr)
+    if world > 1:
+        torch.distributed.destroy_process_group()
+    if main_rank:
+        print(f"model written to {args.out} (step {step} of {args.steps})", file=sys.stderr)
 
 
 def write_log(path: Path, rows):

@@ -1,0 +1,113 @@
+"""Tests of the training package (needs torch; run with `python3 -m unittest discover training/tests`)."""
+import shutil
+import tempfile
+import unittest
+from pathlib import Path
+
+import numpy as np
+
+from navid_training.data import DataError, is_validation, read_episode
+from navid_training.samples import EpisodeSet, Sampler, SamplingConfig, normalised_deltas
+
+ROOT = Path(__file__).resolve().parents[2]
+BAG = ROOT / "bags" / "sim_indoor_episode.mcap"
+
+
+class EpisodeReading(unittest.TestCase):
+    def test_bundled_bag_gives_frames_and_poses(self):
+        ep = read_episode(BAG, (96, 96), 4.0)
+        self.assertEqual(ep.frames.shape, (142, 96, 96, 3))
+        self.assertEqual(ep.poses.shape, (142, 3))
+        self.assertTrue(np.all(np.diff(ep.stamps) > 0.2))
+        self.assertLess(np.abs(ep.poses[0, :2]).max(), 0.05, "odometry starts at the origin")
+
+    def test_resampling_to_a_lower_rate(self):
+        ep = read_episode(BAG, (32, 32), 2.0)
+        self.assertEqual(len(ep.frames), 71)
+        self.assertTrue(np.allclose(np.diff(ep.stamps), 0.5))
+
+    def test_a_corrupt_log_is_a_clear_error(self):
+        with tempfile.TemporaryDirectory() as d:
+            bad = Path(d) / "bad.mcap"
+            bad.write_bytes(BAG.read_bytes()[:5000])
+            with self.assertRaises(DataError) as e:
+                read_episode(bad, (32, 32), 4.0)
+            self.assertIn("bad.mcap", str(e.exception))
+
+
+class Sampling(unittest.TestCase):
+    def episode_set(self, tmp: Path):
+        # Robot drives along +y (yaw pi/2) at 0.1 m per frame: straight ahead in its own frame.
+        n = 40
+        poses = np.stack([np.zeros(n), 0.1 * np.arange(n), np.full(n, np.pi / 2)], axis=1)
+        frames = np.arange(n, dtype=np.uint8)[:, None, None, None] * np.ones((1, 4, 4, 3), np.uint8)
+        for name in ("a-0", "b-0"):
+            np.savez(tmp / f"{name}.npz", frames=frames, poses=poses, stamps=np.arange(n) * 0.25)
+        return EpisodeSet(sorted(tmp.glob("*.npz")))
+
+    def test_labels_are_in_the_robot_frame_and_goals_ahead(self):
+        with tempfile.TemporaryDirectory() as d:
+            cfg = SamplingConfig(metric_spacing_m=0.1, negative_prob=0.0)
+            s = Sampler(self.episode_set(Path(d)), cfg)
+            b = s.batch(np.random.default_rng(0), 64)
+            amin, amax = np.array(cfg.action_min), np.array(cfg.action_max)
+            deltas = (b["actions"] + 1) / 2 * (amax - amin) + amin
+            cur = b["obs"][:, -1, 0, 0, 0].astype(int)
+            full = cur + 8 <= 39
+            self.assertTrue(np.allclose(deltas[full, :, 0], 1.0, atol=1e-5), "one unit forward per step")
+            self.assertTrue(np.allclose(deltas[:, :, 1], 0.0, atol=1e-5), "nothing sideways")
+            goal = b["goal"][:, 0, 0, 0].astype(int)
+            self.assertTrue(np.array_equal(goal - cur, b["distance"].astype(int)))
+            self.assertTrue(np.all((b["distance"] >= 0) & (b["distance"] <= 20)))
+            ctx = b["obs"][:, :, 0, 0, 0].astype(int)
+            self.assertTrue(np.array_equal(ctx - cur[:, None], np.tile(np.arange(-3, 1), (64, 1))), "oldest first")
+
+    def test_negatives_come_from_other_episodes(self):
+        with tempfile.TemporaryDirectory() as d:
+            s = Sampler(self.episode_set(Path(d)), SamplingConfig(negative_prob=1.0, goal_mask_prob=0.0))
+            b = s.batch(np.random.default_rng(1), 32)
+            self.assertTrue(np.all(b["distance"] == 20))
+            self.assertFalse(b["action_valid"].any(), "a wrong goal seen teaches no actions")
+
+    def test_normalisation_inverts(self):
+        wp = np.cumsum(np.random.default_rng(2).uniform(-1, 1, (5, 8, 2)), axis=1)
+        n = normalised_deltas(wp, (-2.5, -4), (5, 4))
+        back = np.cumsum((n + 1) / 2 * (np.array([5, 4]) - np.array([-2.5, -4])) + np.array([-2.5, -4]), axis=1)
+        self.assertTrue(np.allclose(back, wp))
+
+    def test_validation_split_is_stable(self):
+        names = [f"episode_{i:05d}" for i in range(1000)]
+        held = [n for n in names if is_validation(n, 0.05)]
+        self.assertTrue(20 < len(held) < 80)
+        self.assertEqual(held, [n for n in names if is_validation(n, 0.05)])
+
+
+class Training(unittest.TestCase):
+    def test_an_interrupted_run_resumes_to_the_same_weights(self):
+        from navid_training.train import main
+
+        with tempfile.TemporaryDirectory() as d:
+            d = Path(d)
+            data = d / "data"
+            data.mkdir()
+            # Names that land in both splits at a fraction of 0.5.
+            names = [f"log_{i}" for i in range(40)]
+            train = next(n for n in names if not is_validation(n, 0.5))
+            val = next(n for n in names if is_validation(n, 0.5))
+            for n in (train, val):
+                shutil.copy(BAG, data / f"{n}.mcap")
+            common = ["--data", str(data), "--cache", str(d / "cache"), "--preset", "tiny", "--steps", "6",
+                      "--val-fraction", "0.5", "--val-every", "3", "--val-batches", "1", "--batch", "8",
+                      "--checkpoint-every", "100", "--threads", "1"]
+            main(common + ["--out", str(d / "straight")])
+            main(common + ["--out", str(d / "resumed"), "--stop-after", "4"])
+            main(common + ["--out", str(d / "resumed")])
+            a = (d / "straight" / "model.safetensors").read_bytes()
+            b = (d / "resumed" / "model.safetensors").read_bytes()
+            self.assertEqual(a, b)
+            log = (d / "resumed" / "train_log.csv").read_text().splitlines()
+            self.assertEqual(len(log), 3, "header + validations at steps 3 and 6")
+
+
+if __name__ == "__main__":
+    unittest.main()
