@@ -315,3 +315,39 @@ pub fn markdown(r: &EvalReport) -> String {
     );
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn local_and_world_frames_invert() {
+        let pose = [1.5, -2.0, 2.3];
+        let p = [0.7, -0.4];
+        let back = to_local(pose, to_world(pose, p));
+        assert!((back[0] - p[0]).abs() < 1e-12 && (back[1] - p[1]).abs() < 1e-12);
+        // Straight ahead of a robot facing +y is +y in the world.
+        let w = to_world([0.0, 0.0, std::f64::consts::FRAC_PI_2], [1.0, 0.0]);
+        assert!(w[0].abs() < 1e-12 && (w[1] - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn poses_interpolate_and_clamp() {
+        let poses = vec![(0.0, [0.0, 0.0, 0.0]), (1.0, [1.0, 2.0, 0.5])];
+        assert_eq!(pose_at(&poses, 0.5), [0.5, 1.0, 0.25]);
+        assert_eq!(pose_at(&poses, -1.0), [0.0, 0.0, 0.0]);
+        assert_eq!(pose_at(&poses, 9.0), [1.0, 2.0, 0.5]);
+    }
+
+    #[test]
+    fn scores_average_over_samples_and_cycles() {
+        let mut t = Tally::default();
+        t.add(&[vec![[1.0, 0.0]], vec![[3.0, 0.0]]], [1.0, 0.0], 1);
+        t.add(&[vec![[0.0, 0.0]], vec![[0.0, 2.0]]], [0.0, 1.0], 0);
+        let s = t.score();
+        assert_eq!(s.samples, 4);
+        assert!((s.endpoint_error_m - (0.0 + 2.0 + 1.0 + 1.0) / 4.0).abs() < 1e-12);
+        assert!((s.best_of_n_endpoint_error_m - (0.0 + 1.0) / 2.0).abs() < 1e-12);
+        assert_eq!(s.collision_share, 0.25);
+    }
+}

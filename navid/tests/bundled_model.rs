@@ -1,0 +1,44 @@
+//! The bundled default model loads, stays within its size budget, and has learnt the task: on
+//! the bundled episode its unguided samples end near where the expert went and rarely touch
+//! the true geometry (an untrained network of the same shape ends about 1.3 m off and collides
+//! in about a quarter of its samples).
+
+use std::path::{Path, PathBuf};
+
+use navid::model_eval::{evaluate, EvalOptions};
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+#[test]
+fn bundled_model_is_small_and_documented() {
+    let dir = repo().join("models/navid_default");
+    let weights = std::fs::metadata(dir.join("model.safetensors")).unwrap().len();
+    assert!(weights <= 10_000_000, "model.safetensors is {weights} bytes");
+    let card = std::fs::read_to_string(dir.join("MODEL_CARD.md")).unwrap();
+    for needle in ["## Training", "## Offline score on the evaluation worlds", "steps at batch"] {
+        assert!(card.contains(needle), "MODEL_CARD.md lacks {needle:?}");
+    }
+    navid_model::ModelConfig::load(&dir.join("model.yaml")).unwrap();
+}
+
+#[test]
+fn bundled_model_follows_the_expert_on_the_bundled_episode() {
+    let root = repo();
+    let opts = EvalOptions { every: 8, samples: 4, goal_offset: 8, seed: 0, robot_radius_m: 0.2, max_episodes: None };
+    let r = evaluate(
+        &root.join("models/navid_default"),
+        &[root.join("bags/sim_indoor_episode.mcap")],
+        &root.join("worlds/train"),
+        &opts,
+    )
+    .unwrap();
+    eprintln!("{}", navid::model_eval::markdown(&r));
+    assert!(r.cycles >= 15, "{} cycles", r.cycles);
+    assert_eq!(r.expert.collision_share, 0.0, "the expert's own path is free");
+    assert!(r.goal.endpoint_error_m < 0.6, "goal-seen endpoint error {}", r.goal.endpoint_error_m);
+    assert!(r.explore.endpoint_error_m < 0.6, "explore endpoint error {}", r.explore.endpoint_error_m);
+    assert!(r.goal.collision_share < 0.1, "goal-seen collision share {}", r.goal.collision_share);
+    assert!(r.distance_mae_steps < 5.0, "distance head error {}", r.distance_mae_steps);
+}
