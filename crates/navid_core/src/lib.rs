@@ -2,7 +2,9 @@
 //! that uses them is deterministic for its inputs.
 
 pub mod actions;
+pub mod costgrid;
 pub mod ddpm;
 
 pub use actions::{waypoints_from_normalised, ActionStats};
+pub use costgrid::{CostGrid, CostGridError};
 pub use ddpm::{DdpmConfig, DdpmError, DdpmScheduler, StepOutput};
