@@ -36,8 +36,18 @@ pub struct CostGrid {
 fn catmull_rom(t: f64) -> ([f64; 4], [f64; 4]) {
     let (t2, t3) = (t * t, t * t * t);
     (
-        [(-t3 + 2.0 * t2 - t) / 2.0, (3.0 * t3 - 5.0 * t2 + 2.0) / 2.0, (-3.0 * t3 + 4.0 * t2 + t) / 2.0, (t3 - t2) / 2.0],
-        [(-3.0 * t2 + 4.0 * t - 1.0) / 2.0, (9.0 * t2 - 10.0 * t) / 2.0, (-9.0 * t2 + 8.0 * t + 1.0) / 2.0, (3.0 * t2 - 2.0 * t) / 2.0],
+        [
+            (-t3 + 2.0 * t2 - t) / 2.0,
+            (3.0 * t3 - 5.0 * t2 + 2.0) / 2.0,
+            (-3.0 * t3 + 4.0 * t2 + t) / 2.0,
+            (t3 - t2) / 2.0,
+        ],
+        [
+            (-3.0 * t2 + 4.0 * t - 1.0) / 2.0,
+            (9.0 * t2 - 10.0 * t) / 2.0,
+            (-9.0 * t2 + 8.0 * t + 1.0) / 2.0,
+            (3.0 * t2 - 2.0 * t) / 2.0,
+        ],
     )
 }
 
@@ -64,17 +74,15 @@ impl CostGrid {
 
     /// Metric centre of cell (i, j).
     pub fn cell_center(&self, i: usize, j: usize) -> [f64; 2] {
-        [
-            self.origin[0] + (i as f64 + 0.5) * self.resolution_m,
-            self.origin[1] + (j as f64 + 0.5) * self.resolution_m,
-        ]
+        [self.origin[0] + (i as f64 + 0.5) * self.resolution_m, self.origin[1] + (j as f64 + 0.5) * self.resolution_m]
     }
 
     /// The cell holding a metric point, if inside the grid.
     pub fn cell_of(&self, p: [f64; 2]) -> Option<(usize, usize)> {
         let u = ((p[0] - self.origin[0]) / self.resolution_m).floor();
         let v = ((p[1] - self.origin[1]) / self.resolution_m).floor();
-        (u >= 0.0 && v >= 0.0 && (u as usize) < self.width && (v as usize) < self.height).then(|| (u as usize, v as usize))
+        (u >= 0.0 && v >= 0.0 && (u as usize) < self.width && (v as usize) < self.height)
+            .then(|| (u as usize, v as usize))
     }
 
     fn value(&self, i: i64, j: i64) -> f64 {

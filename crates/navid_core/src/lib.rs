@@ -2,9 +2,13 @@
 //! that uses them is deterministic for its inputs.
 
 pub mod actions;
+pub mod camera;
 pub mod costgrid;
 pub mod ddpm;
+pub mod tsdf;
 
 pub use actions::{waypoints_from_normalised, ActionStats};
+pub use camera::{CameraError, PinholeCamera};
 pub use costgrid::{CostGrid, CostGridError};
 pub use ddpm::{DdpmConfig, DdpmError, DdpmScheduler, StepOutput};
+pub use tsdf::{IntegrationStats, Tsdf, TsdfConfig};
