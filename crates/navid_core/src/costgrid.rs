@@ -82,7 +82,7 @@ impl CostGrid {
         let u = ((p[0] - self.origin[0]) / self.resolution_m).floor();
         let v = ((p[1] - self.origin[1]) / self.resolution_m).floor();
         (u >= 0.0 && v >= 0.0 && (u as usize) < self.width && (v as usize) < self.height)
-            .then(|| (u as usize, v as usize))
+            .then_some((u as usize, v as usize))
     }
 
     fn value(&self, i: i64, j: i64) -> f64 {

@@ -59,7 +59,7 @@ impl TsdfConfig {
         if self.z_max_m <= self.z_min_m || self.max_range_m <= self.min_range_m || self.min_range_m < 0.0 {
             return Err("need z_min_m < z_max_m and 0 <= min_range_m < max_range_m".into());
         }
-        if !(self.max_weight >= 1.0) {
+        if self.max_weight.is_nan() || self.max_weight < 1.0 {
             return Err("max_weight must be at least 1".into());
         }
         if self.half_extent_m / self.voxel_m > 2000.0 || (self.z_max_m - self.z_min_m) / self.voxel_m > 400.0 {
