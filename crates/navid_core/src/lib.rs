@@ -4,11 +4,13 @@
 pub mod actions;
 pub mod camera;
 pub mod costgrid;
+pub mod costmap;
 pub mod ddpm;
 pub mod tsdf;
 
 pub use actions::{waypoints_from_normalised, ActionStats};
 pub use camera::{CameraError, PinholeCamera};
 pub use costgrid::{CostGrid, CostGridError};
+pub use costmap::{cost_grid, CostmapConfig};
 pub use ddpm::{DdpmConfig, DdpmError, DdpmScheduler, StepOutput};
 pub use tsdf::{IntegrationStats, Tsdf, TsdfConfig};

@@ -1,0 +1,283 @@
+//! The collision cost grid from a TSDF: obstacle cells hold a surface (or the inside of one)
+//! between `ground_clearance_m` and `robot_height_m`; observed cells hold any fused voxel. The
+//! cost is a smooth, non-negative function of the Euclidean distance to the nearest obstacle —
+//! `obstacle_cost · (1 - d / safety_distance)²` inside the safety distance, 0 beyond, so value
+//! and slope are continuous — raised to `unobserved_cost` where nothing was seen, then Gaussian
+//! smoothed so that its interpolation (navid_core::costgrid) has a useful gradient.
+
+use serde::{Deserialize, Serialize};
+
+use crate::costgrid::CostGrid;
+use crate::tsdf::Tsdf;
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct CostmapConfig {
+    /// The grid spans ±this around the robot in odom x and y.
+    pub half_extent_m: f64,
+    pub ground_clearance_m: f64,
+    pub robot_height_m: f64,
+    pub safety_distance_m: f64,
+    pub obstacle_cost: f32,
+    pub unobserved_cost: f32,
+    pub smoothing_sigma_m: f64,
+    /// Voxels with less fused weight are ignored.
+    pub min_weight: f32,
+}
+
+impl Default for CostmapConfig {
+    fn default() -> Self {
+        CostmapConfig {
+            half_extent_m: 6.0,
+            ground_clearance_m: 0.1,
+            robot_height_m: 0.8,
+            safety_distance_m: 0.6,
+            obstacle_cost: 1.0,
+            unobserved_cost: 0.3,
+            smoothing_sigma_m: 0.1,
+            min_weight: 1.0,
+        }
+    }
+}
+
+impl CostmapConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.half_extent_m > 0.0 && self.safety_distance_m > 0.0 && self.smoothing_sigma_m >= 0.0) {
+            return Err("half_extent_m and safety_distance_m must be positive, smoothing_sigma_m non-negative".into());
+        }
+        if self.robot_height_m <= self.ground_clearance_m {
+            return Err("robot_height_m must be above ground_clearance_m".into());
+        }
+        if !(self.obstacle_cost >= 0.0 && self.unobserved_cost >= 0.0) {
+            return Err("costs must be non-negative".into());
+        }
+        Ok(())
+    }
+}
+
+/// Per-cell masks of a grid (row-major like the cost grid).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Occupancy {
+    pub obstacle: Vec<bool>,
+    pub observed: Vec<bool>,
+}
+
+/// Stands for "no obstacle" in the squared transform; finite so the lower envelope stays exact.
+const FAR: f64 = 1e18;
+
+/// Squared Euclidean distance transform in one dimension (Felzenszwalb & Huttenlocher's lower
+/// envelope of parabolas).
+fn edt_1d(f: &[f64], out: &mut [f64], v: &mut [usize], z: &mut [f64]) {
+    let n = f.len();
+    let mut k = 0usize;
+    v[0] = 0;
+    z[0] = f64::NEG_INFINITY;
+    z[1] = f64::INFINITY;
+    for q in 1..n {
+        let mut s;
+        loop {
+            let p = v[k];
+            s = ((f[q] + (q * q) as f64) - (f[p] + (p * p) as f64)) / (2.0 * (q as f64 - p as f64));
+            if s <= z[k] && k > 0 {
+                k -= 1;
+            } else {
+                break;
+            }
+        }
+        if s <= z[k] {
+            v[k] = q; // only when k == 0: q's parabola covers everything so far
+        } else {
+            k += 1;
+            v[k] = q;
+            z[k] = s;
+        }
+        z[k + 1] = f64::INFINITY;
+    }
+    k = 0;
+    for (q, o) in out.iter_mut().enumerate() {
+        while z[k + 1] < q as f64 {
+            k += 1;
+        }
+        let d = q as f64 - v[k] as f64;
+        *o = d * d + f[v[k]];
+    }
+}
+
+/// Distance (in cells) from every cell to the nearest `true` cell; +inf when there is none.
+pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64> {
+    let n = width.max(height);
+    let (mut v, mut z) = (vec![0usize; n], vec![0.0; n + 1]);
+    let mut grid: Vec<f64> = mask.iter().map(|&m| if m { 0.0 } else { FAR }).collect();
+    let (mut col, mut out) = (vec![0.0; height], vec![0.0; height]);
+    for i in 0..width {
+        for j in 0..height {
+            col[j] = grid[j * width + i];
+        }
+        edt_1d(&col, &mut out, &mut v, &mut z);
+        for j in 0..height {
+            grid[j * width + i] = out[j];
+        }
+    }
+    let mut row_out = vec![0.0; width];
+    for j in 0..height {
+        let row = grid[j * width..(j + 1) * width].to_vec();
+        edt_1d(&row, &mut row_out, &mut v, &mut z);
+        grid[j * width..(j + 1) * width].copy_from_slice(&row_out);
+    }
+    grid.iter().map(|&d| if d >= FAR / 2.0 { f64::INFINITY } else { d.sqrt() }).collect()
+}
+
+/// Separable Gaussian blur with edge values replicated.
+pub fn gaussian_blur(values: &mut [f32], width: usize, height: usize, sigma_cells: f64) {
+    if sigma_cells <= 0.0 {
+        return;
+    }
+    let r = (3.0 * sigma_cells).ceil() as i64;
+    let mut kernel: Vec<f64> = (-r..=r).map(|k| (-(k * k) as f64 / (2.0 * sigma_cells * sigma_cells)).exp()).collect();
+    let sum: f64 = kernel.iter().sum();
+    kernel.iter_mut().for_each(|k| *k /= sum);
+    let mut tmp = vec![0f32; values.len()];
+    for j in 0..height {
+        for i in 0..width {
+            let mut acc = 0.0;
+            for (k, w) in kernel.iter().enumerate() {
+                let ii = (i as i64 + k as i64 - r).clamp(0, width as i64 - 1) as usize;
+                acc += w * values[j * width + ii] as f64;
+            }
+            tmp[j * width + i] = acc as f32;
+        }
+    }
+    for j in 0..height {
+        for i in 0..width {
+            let mut acc = 0.0;
+            for (k, w) in kernel.iter().enumerate() {
+                let jj = (j as i64 + k as i64 - r).clamp(0, height as i64 - 1) as usize;
+                acc += w * tmp[jj * width + i] as f64;
+            }
+            values[j * width + i] = acc as f32;
+        }
+    }
+}
+
+/// Obstacle and observed masks of the square grid around `robot`, at the TSDF's voxel size,
+/// aligned with its columns. Returns (origin of cell (0, 0)'s corner, cells per side, masks).
+pub fn occupancy(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> ([f64; 2], usize, Occupancy) {
+    let v = tsdf.config().voxel_m;
+    let n = (2.0 * config.half_extent_m / v).ceil() as usize;
+    let corner = robot.map(|c| (c / v).floor() as i64 - (n / 2) as i64);
+    let origin = corner.map(|c| c as f64 * v);
+    let t_origin = tsdf.origin();
+    let t_corner = t_origin.map(|c| (c / v).round() as i64);
+    let (tn, _) = tsdf.dims();
+    let mut obstacle = vec![false; n * n];
+    let mut observed = vec![false; n * n];
+    for j in 0..n {
+        let tj = corner[1] + j as i64 - t_corner[1];
+        if !(0..tn as i64).contains(&tj) {
+            continue;
+        }
+        for i in 0..n {
+            let ti = corner[0] + i as i64 - t_corner[0];
+            if !(0..tn as i64).contains(&ti) {
+                continue;
+            }
+            for (z, sdf, w) in tsdf.column(ti as usize, tj as usize) {
+                if w < config.min_weight {
+                    continue;
+                }
+                observed[j * n + i] = true;
+                if z >= config.ground_clearance_m && z <= config.robot_height_m && (sdf as f64) < 0.5 * v {
+                    obstacle[j * n + i] = true;
+                    break;
+                }
+            }
+        }
+    }
+    (origin, n, Occupancy { obstacle, observed })
+}
+
+/// The smoothed cost grid (odom frame) around `robot`.
+pub fn cost_grid(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> CostGrid {
+    let v = tsdf.config().voxel_m;
+    let (origin, n, occ) = occupancy(tsdf, robot, config);
+    cost_from_occupancy(&occ, origin, n, v, config)
+}
+
+/// The cost grid of given masks (exposed for tests and for ground-truth maps).
+pub fn cost_from_occupancy(
+    occ: &Occupancy,
+    origin: [f64; 2],
+    n: usize,
+    resolution_m: f64,
+    config: &CostmapConfig,
+) -> CostGrid {
+    let dist = distance_transform(&occ.obstacle, n, n);
+    let mut cells: Vec<f32> = dist
+        .iter()
+        .zip(&occ.observed)
+        .map(|(&d_cells, &seen)| {
+            let d = d_cells * resolution_m;
+            let near = if d < config.safety_distance_m { (1.0 - d / config.safety_distance_m).powi(2) } else { 0.0 };
+            let c = config.obstacle_cost * near as f32;
+            if seen {
+                c
+            } else {
+                c.max(config.unobserved_cost)
+            }
+        })
+        .collect();
+    gaussian_blur(&mut cells, n, n, config.smoothing_sigma_m / resolution_m);
+    CostGrid { resolution_m, origin, width: n, height: n, cells, outside_cost: config.unobserved_cost }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distance_transform_is_euclidean() {
+        let (w, h) = (9, 7);
+        let mut mask = vec![false; w * h];
+        mask[3 * w + 4] = true;
+        mask[6 * w] = true;
+        let d = distance_transform(&mask, w, h);
+        for j in 0..h {
+            for i in 0..w {
+                let a = (((i as f64) - 4.0).powi(2) + ((j as f64) - 3.0).powi(2)).sqrt();
+                let b = ((i as f64).powi(2) + ((j as f64) - 6.0).powi(2)).sqrt();
+                assert!((d[j * w + i] - a.min(b)).abs() < 1e-9, "({i}, {j})");
+            }
+        }
+        assert!(distance_transform(&[false; 6], 3, 2).iter().all(|d| d.is_infinite()));
+    }
+
+    #[test]
+    fn blur_keeps_constants_and_mass_in_the_middle() {
+        let mut flat = vec![2.0f32; 100];
+        gaussian_blur(&mut flat, 10, 10, 1.5);
+        assert!(flat.iter().all(|v| (v - 2.0).abs() < 1e-5));
+        let mut spike = vec![0.0f32; 21 * 21];
+        spike[10 * 21 + 10] = 1.0;
+        gaussian_blur(&mut spike, 21, 21, 1.0);
+        assert!((spike.iter().sum::<f32>() - 1.0).abs() < 1e-4);
+        assert!(spike[10 * 21 + 10] > spike[10 * 21 + 11] && spike[10 * 21 + 11] > spike[10 * 21 + 12]);
+    }
+
+    #[test]
+    fn cost_falls_from_obstacles_and_unseen_space_costs() {
+        let n = 40;
+        let mut occ = Occupancy { obstacle: vec![false; n * n], observed: vec![true; n * n] };
+        occ.obstacle[20 * n + 20] = true;
+        for j in 0..n {
+            occ.observed[j * n] = false;
+        }
+        let cfg = CostmapConfig { smoothing_sigma_m: 0.0, ..CostmapConfig::default() };
+        let g = cost_from_occupancy(&occ, [0.0, 0.0], n, 0.05, &cfg);
+        let at = |i: usize, j: usize| g.cells[j * n + i];
+        assert_eq!(at(20, 20), 1.0);
+        assert!(at(22, 20) < at(21, 20) && at(21, 20) < 1.0);
+        assert_eq!(at(20 + 12, 20), 0.0, "beyond the safety distance");
+        assert_eq!(at(0, 5), cfg.unobserved_cost);
+        assert!(g.cells.iter().all(|c| *c >= 0.0));
+    }
+}

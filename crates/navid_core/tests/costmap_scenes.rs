@@ -1,0 +1,53 @@
+//! Cost grids from a TSDF of analytic scenes: high on the box, zero on observed floor away from
+//! it, the unobserved cost behind it and outside the view, and a valid grid from an empty view.
+
+mod scenes;
+
+use navid_core::costmap::{cost_grid, occupancy};
+use navid_core::{CostmapConfig, Tsdf, TsdfConfig};
+use scenes::{camera, camera_pose, render, Aabb};
+
+#[test]
+fn a_box_on_the_floor_becomes_a_cost_peak() {
+    let cam = camera();
+    let b = Aabb { min: [2.5, -0.3, 0.0], max: [3.1, 0.3, 0.7] };
+    let mut tsdf = Tsdf::new(TsdfConfig::default(), [0.0, 0.0]).unwrap();
+    for x in [0.0, 0.2, 0.4] {
+        let pose = camera_pose(x, 0.0, 0.0);
+        tsdf.integrate(&render(&cam, &pose, &[Aabb { ..b }], true), &cam, &pose).unwrap();
+    }
+    let cfg = CostmapConfig::default();
+    let (_, n, occ) = occupancy(&tsdf, [0.4, 0.0], &cfg);
+    let grid = cost_grid(&tsdf, [0.4, 0.0], &cfg);
+    assert_eq!(grid.width, n);
+    let cost = |x: f64, y: f64| grid.sample([x, y]).0;
+    assert!(cost(2.55, 0.0) > 0.5, "front face of the box: {}", cost(2.55, 0.0));
+    assert!(cost(1.5, 0.0) < 0.02, "observed floor 1 m before the box: {}", cost(1.5, 0.0));
+    assert!(cost(2.2, 0.0) > cost(1.9, 0.0), "cost rises towards the box");
+    let behind = cost(3.6, 0.0);
+    assert!((behind - cfg.unobserved_cost as f64).abs() < 0.05, "occluded behind the box: {behind}");
+    assert!((cost(-3.0, 0.0) - cfg.unobserved_cost as f64).abs() < 1e-3, "behind the camera: never seen");
+    // The obstacle cells are where the box is and nowhere on the open floor.
+    let cell = |x: f64, y: f64| grid.cell_of([x, y]).map(|(i, j)| j * n + i).unwrap();
+    assert!(occ.obstacle[cell(2.52, 0.0)]);
+    assert!(!occ.obstacle[cell(1.5, 0.0)] && occ.observed[cell(1.5, 0.0)]);
+    let (_, grad) = grid.sample([2.3, 0.0]);
+    assert!(grad[0] > 0.0, "the gradient points into the box: {grad:?}");
+}
+
+#[test]
+fn an_empty_view_gives_a_valid_grid_of_unobserved_cost() {
+    let tsdf = Tsdf::new(TsdfConfig::default(), [0.0, 0.0]).unwrap();
+    let cfg = CostmapConfig::default();
+    let grid = cost_grid(&tsdf, [0.0, 0.0], &cfg);
+    assert!(grid.cells.iter().all(|c| (c - cfg.unobserved_cost).abs() < 1e-5));
+    assert!(navid_core::CostGrid::new(
+        grid.resolution_m,
+        grid.origin,
+        grid.width,
+        grid.height,
+        grid.cells.clone(),
+        0.3
+    )
+    .is_ok());
+}
