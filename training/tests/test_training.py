@@ -109,5 +109,31 @@ class Training(unittest.TestCase):
             self.assertEqual(len(log), 3, "header + validations at steps 3 and 6")
 
 
+
+class DepthModel(unittest.TestCase):
+    def test_depth_pairs_from_the_bundled_bag(self):
+        from navid_training.depth import MAX_DEPTH_M, read_depth_pairs
+
+        rgb, depth = read_depth_pairs(BAG, 10)
+        self.assertEqual(rgb.shape, (15, 120, 160, 3))
+        self.assertEqual(depth.shape, (15, 120, 160))
+        self.assertTrue(np.all(np.isfinite(depth.astype(np.float32))))
+        self.assertLessEqual(float(depth.max()), MAX_DEPTH_M)
+
+    def test_metrics_of_a_perfect_and_a_wrong_model(self):
+        import torch
+
+        from navid_training.depth import metrics
+
+        depth = np.full((2, 8, 8), 2.0, np.float16)
+        rgb = np.zeros((2, 8, 8, 3), np.uint8)
+        perfect = lambda x: torch.full((x.shape[0], 1, 8, 8), 2.0)  # noqa: E731
+        m = metrics(perfect, rgb, depth)
+        self.assertEqual((m["abs_rel"], m["delta_1_25"], m["pixels"]), (0.0, 1.0, 128))
+        m = metrics(lambda x: torch.full((x.shape[0], 1, 8, 8), 3.0), rgb, depth)
+        self.assertAlmostEqual(m["abs_rel"], 0.5)
+        self.assertEqual(m["delta_1_25"], 0.0)
+
+
 if __name__ == "__main__":
     unittest.main()
