@@ -34,6 +34,11 @@ enum Cmd {
         which: WorldCmd,
     },
     /// Inspect policy models (a directory with model.yaml + model.safetensors).
+    /// Cost maps offline: a log's depth and odometry through the TSDF and cost grid.
+    Costmap {
+        #[command(subcommand)]
+        which: CostmapCmd,
+    },
     Model {
         #[command(subcommand)]
         which: ModelCmd,
@@ -159,6 +164,32 @@ enum WorldCmd {
         world: PathBuf,
         #[arg(long)]
         out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum CostmapCmd {
+    /// Integrate every depth image of a log (to --until), write the final cost grid as a PNG,
+    /// and with --world score its obstacles against the true geometry.
+    Replay {
+        bag: PathBuf,
+        #[arg(long, default_value = "/sim/depth")]
+        depth_topic: String,
+        #[arg(long, default_value = "/camera/camera_info")]
+        camera_info_topic: String,
+        /// The world the log was recorded in (for the score and the outline of true obstacles).
+        #[arg(long)]
+        world: Option<PathBuf>,
+        /// Seconds of log to integrate.
+        #[arg(long)]
+        until: Option<f64>,
+        /// Integrate each frame alone (the reference's per-frame map) instead of fusing.
+        #[arg(long)]
+        single_frame: bool,
+        #[arg(long, default_value = "costmap.png")]
+        out: PathBuf,
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
@@ -400,6 +431,56 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&report)?)
                     .with_context(|| format!("writing {}", path.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Costmap {
+            which: CostmapCmd::Replay { bag, depth_topic, camera_info_topic, world, until, single_frame, out, json },
+        } => {
+            let opts = navid::costmap_tools::ReplayOptions {
+                depth_topic,
+                camera_info_topic,
+                tsdf: navid_core::TsdfConfig::default(),
+                costmap: navid_core::CostmapConfig::default(),
+                until_s: until,
+                single_frame,
+            };
+            let r = navid::costmap_tools::replay(&bag, &opts)?;
+            let geometry = match &world {
+                Some(w) => Some(navid_sim::SceneGeometry::new(&navid_sim::World::load(w)?)),
+                None => None,
+            };
+            navid::costmap_tools::picture(&r, geometry.as_ref(), opts.costmap.obstacle_cost)
+                .save(&out)
+                .with_context(|| format!("writing {}", out.display()))?;
+            let median = |v: &[f64]| {
+                let mut v = v.to_vec();
+                v.sort_by(f64::total_cmp);
+                v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+            };
+            println!(
+                "{} depth frames ({} invalid pixels); integrate p50 {:.2} ms, cost grid p50 {:.2} ms; grid {}x{} at {} m -> {}",
+                r.frames,
+                r.invalid_pixels,
+                median(&r.integrate_ms),
+                median(&r.grid_ms),
+                r.grid.width,
+                r.grid.height,
+                r.grid.resolution_m,
+                out.display()
+            );
+            if let Some(geo) = &geometry {
+                let s = navid::costmap_tools::score(&r, geo);
+                println!(
+                    "true obstacle cells near observed space: {}, detected within 2 cells: {:.1} %; obstacle cells: {}, in truly free space: {:.1} %",
+                    s.true_obstacle_cells,
+                    100.0 * s.detected_share,
+                    s.obstacle_cells,
+                    100.0 * s.false_share
+                );
+                if let Some(path) = json {
+                    std::fs::write(&path, serde_json::to_string_pretty(&s)?)?;
+                }
             }
             Ok(ExitCode::SUCCESS)
         }

@@ -1,0 +1,285 @@
+//! `navid costmap replay`: a log's depth images (ground-truth `/sim/depth`, or a depth node's
+//! `/depth/image`) and odometry through navid_core's TSDF and cost grid, offline, with a picture
+//! and a score against the world's true geometry. The camera mounting comes from the log's
+//! `/tf_static` (base_link → … → the depth image's frame), the robot pose from `/odom`.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use navid_bag::Bag;
+use navid_core::camera::planar;
+use navid_core::costmap::{cost_from_occupancy, occupancy, Occupancy};
+use navid_core::{CostGrid, CostmapConfig, PinholeCamera, Tsdf, TsdfConfig};
+use navid_msgs::cdr::from_cdr;
+use navid_msgs::geometry_msgs::TransformStamped;
+use navid_msgs::nav_msgs::Odometry;
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_sim::SceneGeometry;
+use serde::Serialize;
+
+pub struct ReplayOptions {
+    pub depth_topic: String,
+    pub camera_info_topic: String,
+    pub tsdf: TsdfConfig,
+    pub costmap: CostmapConfig,
+    /// Stop after the depth frame at or after this log time (seconds from the first).
+    pub until_s: Option<f64>,
+    /// A fresh TSDF for every frame (the reference implementation's per-frame map).
+    pub single_frame: bool,
+}
+
+pub struct ReplayResult {
+    pub grid: CostGrid,
+    pub occupancy: Occupancy,
+    /// Pose of the odom frame in the map (from `/tf_static`), for comparing with the world.
+    pub map_from_odom: Isometry3<f64>,
+    /// Robot (x, y, yaw) in odom at the last frame.
+    pub robot: [f64; 3],
+    pub frames: usize,
+    pub invalid_pixels: usize,
+    pub integrate_ms: Vec<f64>,
+    pub grid_ms: Vec<f64>,
+}
+
+pub fn isometry(t: &navid_msgs::geometry_msgs::Transform) -> Isometry3<f64> {
+    let q = UnitQuaternion::from_quaternion(Quaternion::new(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z));
+    Isometry3::from_parts(Translation3::new(t.translation.x, t.translation.y, t.translation.z), q)
+}
+
+/// parent_from_child of `child` relative to `root`, chaining static transforms.
+fn chain(edges: &HashMap<String, (String, Isometry3<f64>)>, root: &str, child: &str) -> Option<Isometry3<f64>> {
+    let mut acc = Isometry3::identity();
+    let mut frame = child.to_string();
+    for _ in 0..32 {
+        if frame == root {
+            return Some(acc);
+        }
+        let (parent, t) = edges.get(&frame)?;
+        acc = t * acc;
+        frame = parent.clone();
+    }
+    None
+}
+
+struct Odom {
+    stamps: Vec<f64>,
+    poses: Vec<[f64; 3]>,
+}
+
+impl Odom {
+    fn at(&self, t: f64) -> Option<[f64; 3]> {
+        let i = self.stamps.partition_point(|s| *s < t);
+        if i == 0 || i >= self.stamps.len() {
+            return (i < self.stamps.len() && (self.stamps[i] - t).abs() < 0.06).then(|| self.poses[i]);
+        }
+        let (a, b) = (i - 1, i);
+        let u = (t - self.stamps[a]) / (self.stamps[b] - self.stamps[a]).max(1e-9);
+        let mut dyaw = self.poses[b][2] - self.poses[a][2];
+        dyaw -= (dyaw / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+        Some([
+            self.poses[a][0] + u * (self.poses[b][0] - self.poses[a][0]),
+            self.poses[a][1] + u * (self.poses[b][1] - self.poses[a][1]),
+            self.poses[a][2] + u * dyaw,
+        ])
+    }
+}
+
+fn seconds(t: &navid_msgs::builtin_interfaces::Time) -> f64 {
+    t.sec as f64 + t.nanosec as f64 * 1e-9
+}
+
+pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
+    opts.costmap.validate().map_err(anyhow::Error::msg)?;
+    let bag = Bag::open(bag_path)?;
+    let mut depth: Vec<(f64, Image)> = Vec::new();
+    let mut info: Option<CameraInfo> = None;
+    let mut odom = Odom { stamps: vec![], poses: vec![] };
+    let mut statics: Vec<TransformStamped> = Vec::new();
+    let mut undecodable = 0usize;
+    bag.scan(|channel, msg| {
+        let topic = channel.topic.as_str();
+        if topic == opts.depth_topic {
+            match from_cdr::<Image>(msg.data) {
+                Ok(img) => depth.push((seconds(&img.header.stamp), img)),
+                Err(_) => undecodable += 1,
+            }
+        } else if topic == opts.camera_info_topic {
+            if info.is_none() {
+                info = from_cdr::<CameraInfo>(msg.data).ok();
+            }
+        } else if topic == "/odom" {
+            match from_cdr::<Odometry>(msg.data) {
+                Ok(o) => {
+                    let p = &o.pose.pose;
+                    odom.stamps.push(seconds(&o.header.stamp));
+                    odom.poses.push([p.position.x, p.position.y, p.orientation.yaw()]);
+                }
+                Err(_) => undecodable += 1,
+            }
+        } else if topic == "/tf_static" {
+            match from_cdr::<TFMessage>(msg.data) {
+                Ok(m) => statics.extend(m.transforms),
+                Err(_) => undecodable += 1,
+            }
+        }
+    });
+    if depth.is_empty() {
+        bail!("{}: no depth images on {}", bag_path.display(), opts.depth_topic);
+    }
+    let info = info.with_context(|| format!("{}: no CameraInfo on {}", bag_path.display(), opts.camera_info_topic))?;
+    if odom.stamps.len() < 2 {
+        bail!("{}: needs /odom", bag_path.display());
+    }
+    let edges: HashMap<String, (String, Isometry3<f64>)> = statics
+        .iter()
+        .map(|t| (t.child_frame_id.clone(), (t.header.frame_id.clone(), isometry(&t.transform))))
+        .collect();
+    let depth_frame = depth[0].1.header.frame_id.clone();
+    let base_from_optical = chain(&edges, "base_link", &depth_frame)
+        .with_context(|| format!("{}: /tf_static does not connect base_link to {depth_frame}", bag_path.display()))?;
+    let map_from_odom = chain(&edges, "map", "odom").unwrap_or_else(Isometry3::identity);
+    let cam = PinholeCamera::from_k(&info.k, info.width, info.height)?;
+    depth.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let t0 = depth[0].0;
+    let mut tsdf = Tsdf::new(opts.tsdf.clone(), [0.0, 0.0]).map_err(anyhow::Error::msg)?;
+    let (mut frames, mut invalid, mut robot) = (0usize, 0usize, [0.0; 3]);
+    let (mut integrate_ms, mut grid_ms) = (Vec::new(), Vec::new());
+    let mut last_grid = None;
+    for (t, img) in &depth {
+        if opts.until_s.is_some_and(|u| t - t0 > u + 1e-9) {
+            break;
+        }
+        let Some(pose) = odom.at(*t) else { continue };
+        if img.encoding != "32FC1" {
+            bail!("{}: depth encoding {} (expected 32FC1)", bag_path.display(), img.encoding);
+        }
+        let values = img
+            .to_pixel_buffer()
+            .and_then(|b| b.to_f32())
+            .with_context(|| format!("{}: the depth image at {t:.2} s", bag_path.display()))?;
+        let cam_here =
+            if img.width != cam.width || img.height != cam.height { cam.scaled_to(img.width, img.height) } else { cam };
+        let started = std::time::Instant::now();
+        if opts.single_frame {
+            tsdf = Tsdf::new(opts.tsdf.clone(), [pose[0], pose[1]]).map_err(anyhow::Error::msg)?;
+        }
+        tsdf.follow([pose[0], pose[1]]);
+        let stats = tsdf
+            .integrate(&values, &cam_here, &(planar(pose[0], pose[1], pose[2]) * base_from_optical))
+            .map_err(anyhow::Error::msg)?;
+        integrate_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        let started = std::time::Instant::now();
+        let (origin, n, occ) = occupancy(&tsdf, [pose[0], pose[1]], &opts.costmap);
+        let grid = cost_from_occupancy(&occ, origin, n, tsdf.config().voxel_m, &opts.costmap);
+        grid_ms.push(started.elapsed().as_secs_f64() * 1e3);
+        last_grid = Some((grid, occ));
+        invalid += stats.invalid;
+        frames += 1;
+        robot = pose;
+    }
+    let (grid, occupancy) = last_grid.context("no depth frame had odometry around its stamp")?;
+    Ok(ReplayResult { grid, occupancy, map_from_odom, robot, frames, invalid_pixels: invalid, integrate_ms, grid_ms })
+}
+
+/// How the obstacle cells of a replay compare with the world's geometry.
+#[derive(Serialize, Debug, Clone, PartialEq)]
+pub struct GeometryScore {
+    /// Truly occupied cells with an observed cell within 2 cells.
+    pub true_obstacle_cells: usize,
+    /// Share of those with an obstacle cell within 2 cells.
+    pub detected_share: f64,
+    /// Obstacle cells of the map.
+    pub obstacle_cells: usize,
+    /// Share of those whose centre is truly free by more than 2 cells.
+    pub false_share: f64,
+}
+
+fn near(mask: &[bool], n: usize, i: usize, j: usize, r: i64) -> bool {
+    (-r..=r).any(|dj| {
+        (-r..=r).any(|di| {
+            let (a, b) = (i as i64 + di, j as i64 + dj);
+            a >= 0 && b >= 0 && (a as usize) < n && (b as usize) < n && mask[b as usize * n + a as usize]
+        })
+    })
+}
+
+pub fn score(result: &ReplayResult, geometry: &SceneGeometry) -> GeometryScore {
+    let g = &result.grid;
+    let n = g.width;
+    let mut truth = vec![false; n * n];
+    let mut clearance = vec![0.0f32; n * n];
+    for j in 0..n {
+        for i in 0..n {
+            let c = g.cell_center(i, j);
+            let p = result.map_from_odom * nalgebra::Point3::new(c[0], c[1], 0.0);
+            let d = geometry.clearance(p.x as f32, p.y as f32);
+            clearance[j * n + i] = d;
+            truth[j * n + i] = d <= 0.0;
+        }
+    }
+    let two = 2.0 * g.resolution_m as f32;
+    let occ = &result.occupancy;
+    let (mut true_cells, mut detected, mut obstacle_cells, mut false_cells) = (0, 0, 0, 0);
+    for j in 0..n {
+        for i in 0..n {
+            let k = j * n + i;
+            if truth[k] && near(&occ.observed, n, i, j, 2) {
+                true_cells += 1;
+                detected += usize::from(near(&occ.obstacle, n, i, j, 2));
+            }
+            if occ.obstacle[k] {
+                obstacle_cells += 1;
+                false_cells += usize::from(clearance[k] > two);
+            }
+        }
+    }
+    GeometryScore {
+        true_obstacle_cells: true_cells,
+        detected_share: detected as f64 / true_cells.max(1) as f64,
+        obstacle_cells,
+        false_share: false_cells as f64 / obstacle_cells.max(1) as f64,
+    }
+}
+
+/// The cost grid as a picture: cost from white (0) to dark red (max), unobserved in grey,
+/// true obstacles (when given) outlined in blue, the robot as a green dot; north up.
+pub fn picture(result: &ReplayResult, geometry: Option<&SceneGeometry>, max_cost: f32) -> image::RgbImage {
+    let g = &result.grid;
+    let n = g.width;
+    let mut img = image::RgbImage::new(n as u32, n as u32);
+    for j in 0..n {
+        for i in 0..n {
+            let k = j * n + i;
+            let c = (g.cells[k] / max_cost.max(1e-6)).clamp(0.0, 1.0);
+            let mut px = if result.occupancy.observed[k] {
+                [255, (255.0 * (1.0 - c)) as u8, (255.0 * (1.0 - c)) as u8]
+            } else {
+                let v = (200.0 - 80.0 * c) as u8;
+                [v, v, v]
+            };
+            if let Some(geo) = geometry {
+                let ctr = g.cell_center(i, j);
+                let p = result.map_from_odom * nalgebra::Point3::new(ctr[0], ctr[1], 0.0);
+                let d = geo.clearance(p.x as f32, p.y as f32);
+                if d <= 0.0 && d > -(g.resolution_m as f32) * 1.5 {
+                    px = [40, 80, 230];
+                }
+            }
+            img.put_pixel(i as u32, (n - 1 - j) as u32, image::Rgb(px));
+        }
+    }
+    if let Some((ri, rj)) = g.cell_of([result.robot[0], result.robot[1]]) {
+        for dj in -3i64..=3 {
+            for di in -3i64..=3 {
+                let (a, b) = (ri as i64 + di, rj as i64 + dj);
+                if di * di + dj * dj <= 9 && a >= 0 && b >= 0 && (a as usize) < n && (b as usize) < n {
+                    img.put_pixel(a as u32, (n - 1 - b as usize) as u32, image::Rgb([20, 160, 60]));
+                }
+            }
+        }
+    }
+    img
+}
