@@ -188,6 +188,9 @@ enum CostmapCmd {
         single_frame: bool,
         #[arg(long, default_value = "costmap.png")]
         out: PathBuf,
+        /// Pixels per cell in the picture.
+        #[arg(long, default_value_t = 2)]
+        scale: u32,
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -435,7 +438,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Costmap {
-            which: CostmapCmd::Replay { bag, depth_topic, camera_info_topic, world, until, single_frame, out, json },
+            which:
+                CostmapCmd::Replay { bag, depth_topic, camera_info_topic, world, until, single_frame, out, scale, json },
         } => {
             let opts = navid::costmap_tools::ReplayOptions {
                 depth_topic,
@@ -450,7 +454,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 Some(w) => Some(navid_sim::SceneGeometry::new(&navid_sim::World::load(w)?)),
                 None => None,
             };
-            navid::costmap_tools::picture(&r, geometry.as_ref(), opts.costmap.obstacle_cost)
+            let pic = navid::costmap_tools::picture(&r, geometry.as_ref(), opts.costmap.obstacle_cost);
+            let (w, h) = (pic.width() * scale.max(1), pic.height() * scale.max(1));
+            image::imageops::resize(&pic, w, h, image::imageops::FilterType::Nearest)
                 .save(&out)
                 .with_context(|| format!("writing {}", out.display()))?;
             let median = |v: &[f64]| {

@@ -137,24 +137,24 @@ pub fn gaussian_blur(values: &mut [f32], width: usize, height: usize, sigma_cell
     let sum: f64 = kernel.iter().sum();
     kernel.iter_mut().for_each(|k| *k /= sum);
     let mut tmp = vec![0f32; values.len()];
-    for j in 0..height {
-        for i in 0..width {
-            let mut acc = 0.0;
-            for (k, w) in kernel.iter().enumerate() {
-                let ii = (i as i64 + k as i64 - r).clamp(0, width as i64 - 1) as usize;
-                acc += w * values[j * width + ii] as f64;
-            }
-            tmp[j * width + i] = acc as f32;
-        }
-    }
-    for j in 0..height {
-        for i in 0..width {
-            let mut acc = 0.0;
-            for (k, w) in kernel.iter().enumerate() {
-                let jj = (j as i64 + k as i64 - r).clamp(0, height as i64 - 1) as usize;
-                acc += w * tmp[jj * width + i] as f64;
-            }
-            values[j * width + i] = acc as f32;
+    // Along x (stride 1 within rows of `width`), then along y (stride `width`).
+    blur_pass(values, &mut tmp, width, height, 1, width, &kernel);
+    blur_pass(&tmp, values, height, width, width, 1, &kernel);
+}
+
+/// One 1-D pass: `lines` lines of `len` values, `step` apart within a line, `line_step` between lines.
+fn blur_pass(src: &[f32], dst: &mut [f32], len: usize, lines: usize, step: usize, line_step: usize, kernel: &[f64]) {
+    let r = (kernel.len() / 2) as i64;
+    for l in 0..lines {
+        for i in 0..len {
+            let acc: f64 = kernel
+                .iter()
+                .enumerate()
+                .map(|(k, w)| {
+                    w * src[l * line_step + (i as i64 + k as i64 - r).clamp(0, len as i64 - 1) as usize * step] as f64
+                })
+                .sum();
+            dst[l * line_step + i * step] = acc as f32;
         }
     }
 }

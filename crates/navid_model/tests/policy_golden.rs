@@ -7,24 +7,14 @@ mod common;
 use candle_core::{DType, Device};
 use candle_nn::VarBuilder;
 use common::{fixture, max_diff};
-use navid_model::{ContextConfig, Policy, PolicyConfig, UnetConfig};
+use navid_model::Policy;
 
 #[test]
 fn policy_matches_pytorch() {
     let dev = Device::Cpu;
     let tensors = fixture("policy_golden.safetensors");
     let get = |name: &str| common::get(&tensors, name);
-    let config = PolicyConfig {
-        context: ContextConfig { d_model: 32, heads: 4, layers: 1, ff_dim: 128, context_size: 3 },
-        unet: UnetConfig {
-            global_cond_dim: 32,
-            diffusion_step_embed_dim: 32,
-            down_dims: vec![16, 32, 64],
-            ..UnetConfig::nomad()
-        },
-        encoder: navid_model::EncoderConfig::SmallCnn { widths: vec![8, 16, 16, 32] },
-        groups: 8,
-    };
+    let config = common::small_policy_config();
     let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev).pp("weights");
     let policy = Policy::new(config, vb).unwrap();
     let condition = policy.encode(&get("input.obs"), &get("input.goal"), &[false, true]).unwrap();

@@ -7,21 +7,11 @@ use candle_core::{DType, Device};
 use candle_nn::VarBuilder;
 use navid_core::ddpm::DdpmScheduler;
 use navid_model::sampling::sample_actions;
-use navid_model::{ContextConfig, EncoderConfig, Policy, PolicyConfig, UnetConfig};
+use navid_model::Policy;
 use rand::SeedableRng;
 
 fn policy() -> Policy {
-    let config = PolicyConfig {
-        context: ContextConfig { d_model: 32, heads: 4, layers: 1, ff_dim: 128, context_size: 3 },
-        unet: UnetConfig {
-            global_cond_dim: 32,
-            diffusion_step_embed_dim: 32,
-            down_dims: vec![16, 32, 64],
-            ..UnetConfig::nomad()
-        },
-        encoder: EncoderConfig::SmallCnn { widths: vec![8, 16, 16, 32] },
-        groups: 8,
-    };
+    let config = common::small_policy_config();
     let tensors = common::fixture("policy_golden.safetensors");
     Policy::new(config, VarBuilder::from_tensors(tensors, DType::F32, &Device::Cpu).pp("weights")).unwrap()
 }

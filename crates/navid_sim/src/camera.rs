@@ -1,5 +1,6 @@
 //! The simulated pinhole camera: intrinsics, mounting on the robot and image effects.
 
+use navid_core::PinholeCamera;
 use serde::{Deserialize, Serialize};
 
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq)]
@@ -42,18 +43,6 @@ impl Default for CameraConfig {
     }
 }
 
-/// Pinhole intrinsics in the ROS / OpenCV convention: pixel (u, v) has its centre at integer
-/// coordinates, so a symmetric image has cx = (width - 1) / 2.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Intrinsics {
-    pub fx: f64,
-    pub fy: f64,
-    pub cx: f64,
-    pub cy: f64,
-    pub width: u32,
-    pub height: u32,
-}
-
 impl CameraConfig {
     pub fn validate(&self) -> Result<(), String> {
         if !(8..=4096).contains(&self.width) || !(8..=4096).contains(&self.height) {
@@ -81,9 +70,11 @@ impl CameraConfig {
         Ok(())
     }
 
-    pub fn intrinsics(&self) -> Intrinsics {
+    /// Pinhole intrinsics in the ROS / OpenCV convention: pixel (u, v) has its centre at integer
+    /// coordinates, so a symmetric image has cx = (width - 1) / 2.
+    pub fn intrinsics(&self) -> PinholeCamera {
         let f = (self.width as f64 * 0.5) / (self.hfov_deg as f64 * 0.5).to_radians().tan();
-        Intrinsics {
+        PinholeCamera {
             fx: f,
             fy: f,
             cx: (self.width as f64 - 1.0) * 0.5,
@@ -99,24 +90,17 @@ impl CameraConfig {
     }
 }
 
-impl Intrinsics {
-    /// sensor_msgs/CameraInfo for these intrinsics (no distortion).
-    pub fn camera_info(&self, header: navid_msgs::std_msgs::Header) -> navid_msgs::sensor_msgs::CameraInfo {
-        navid_msgs::sensor_msgs::CameraInfo {
-            header,
-            height: self.height,
-            width: self.width,
-            distortion_model: "plumb_bob".into(),
-            d: vec![0.0; 5],
-            k: [self.fx, 0.0, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0],
-            r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-            p: [self.fx, 0.0, self.cx, 0.0, 0.0, self.fy, self.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
-            ..Default::default()
-        }
-    }
-
-    /// Pixel where a point in the optical frame (x right, y down, z forward) projects.
-    pub fn project(&self, p: [f64; 3]) -> Option<[f64; 2]> {
-        (p[2] > 1e-9).then(|| [self.fx * p[0] / p[2] + self.cx, self.fy * p[1] / p[2] + self.cy])
+/// sensor_msgs/CameraInfo for a pinhole camera (no distortion).
+pub fn camera_info(cam: &PinholeCamera, header: navid_msgs::std_msgs::Header) -> navid_msgs::sensor_msgs::CameraInfo {
+    navid_msgs::sensor_msgs::CameraInfo {
+        header,
+        height: cam.height,
+        width: cam.width,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [cam.fx, 0.0, cam.cx, 0.0, cam.fy, cam.cy, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [cam.fx, 0.0, cam.cx, 0.0, 0.0, cam.fy, cam.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ..Default::default()
     }
 }

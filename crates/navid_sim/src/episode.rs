@@ -252,7 +252,12 @@ pub fn run_episode(
                 }
                 ImageFormat::Raw => bag.write(ch.image, now, now, &messages::rgb_image(stamp, &frame))?,
             }
-            bag.write(ch.info, now, now, &intrinsics.camera_info(Header::new(stamp, messages::OPTICAL_FRAME)))?;
+            bag.write(
+                ch.info,
+                now,
+                now,
+                &crate::camera::camera_info(&intrinsics, Header::new(stamp, messages::OPTICAL_FRAME)),
+            )?;
             if config.depth_every > 0 && images % config.depth_every as u64 == 0 {
                 bag.write(ch.depth, now, now, &messages::depth_image(stamp, &frame))?;
             }

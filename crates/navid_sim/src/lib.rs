@@ -24,7 +24,7 @@ pub mod topdown;
 pub mod world;
 
 pub use appearance::{Appearance, Lighting, Randomisation};
-pub use camera::{CameraConfig, Intrinsics};
+pub use camera::{camera_info, CameraConfig};
 pub use material::{Material, Pattern};
 pub use pose::{wrap_angle, Pose2};
 pub use render::{Frame, Renderer};

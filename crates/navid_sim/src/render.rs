@@ -10,10 +10,11 @@
 //! ceiling close the ray. A level camera's bins are exactly its columns; a pitched camera's pixel
 //! directions are binned at a quarter of a column.
 
-use crate::camera::{CameraConfig, Intrinsics};
+use crate::camera::CameraConfig;
 use crate::material::hash;
 use crate::pose::Pose2;
 use crate::scene::{Crossing, Footprint, Scene};
+use navid_core::PinholeCamera;
 
 /// One rendered camera frame.
 #[derive(Clone, Debug, PartialEq)]
@@ -48,7 +49,7 @@ enum Surface {
 
 pub struct Renderer {
     config: CameraConfig,
-    intrinsics: Intrinsics,
+    intrinsics: PinholeCamera,
     pixels: Vec<PixelRay>,
     /// Unit horizontal direction of each bin in the camera's heading frame (forward, left).
     bin_dir: Vec<[f32; 2]>,
@@ -125,7 +126,7 @@ impl Renderer {
         &self.config
     }
 
-    pub fn intrinsics(&self) -> Intrinsics {
+    pub fn intrinsics(&self) -> PinholeCamera {
         self.intrinsics
     }
 

@@ -41,7 +41,7 @@ fn a_wall_at_a_known_distance_has_that_depth_where_projection_says() {
     for (lateral, z) in [(0.0, 0.5), (1.0, 1.2), (-2.0, 0.2), (2.5, 2.0)] {
         // Optical frame: x right (= -lateral), y down (= camera height - z), z forward.
         let p = [-lateral, cam.height_m as f64 - z, expected];
-        let [u, v] = intr.project(p).unwrap();
+        let [u, v] = intr.project(&nalgebra::Point3::from(p)).unwrap();
         let (u, v) = (u.round() as usize, v.round() as usize);
         let d = f.depth[v * cam.width as usize + u] as f64;
         assert!((d - expected).abs() / expected < 0.01, "pixel ({u},{v}): depth {d}, expected {expected}");
@@ -63,7 +63,7 @@ fn pitched_camera_depth_matches_projection() {
         let (fwd, up) = (wall_x, z - cam.height_m as f64);
         let (fwd_c, up_c) = (fwd * p.cos() - up * p.sin(), fwd * p.sin() + up * p.cos());
         let optical = [-lateral, -up_c, fwd_c];
-        let [u, v] = intr.project(optical).unwrap();
+        let [u, v] = intr.project(&nalgebra::Point3::from(optical)).unwrap();
         let (u, v) = (u.round() as usize, v.round() as usize);
         let d = f.depth[v * cam.width as usize + u] as f64;
         assert!((d - fwd_c).abs() / fwd_c < 0.015, "pixel ({u},{v}): depth {d}, expected {fwd_c}");
@@ -83,7 +83,7 @@ fn an_obstacle_lower_than_the_camera_shows_its_top() {
     // row 67 looks down by (67 - cy) / fy and meets z = 0.3 at this forward distance.
     let fwd = intr.fy * (cam.height_m as f64 - 0.3) / (67.0 - intr.cy);
     assert!((1.6..2.6).contains(&(fwd + cam.forward_m as f64)), "row 67 sees the top face");
-    let [u, v] = intr.project([0.0, cam.height_m as f64 - 0.3, fwd]).unwrap();
+    let [u, v] = intr.project(&nalgebra::Point3::new(0.0, cam.height_m as f64 - 0.3, fwd)).unwrap();
     let d = f.depth[v.round() as usize * cam.width as usize + u.round() as usize] as f64;
     assert!((d - fwd).abs() / fwd < 0.02, "top of the box at depth {d}, expected {fwd}");
     // Without the box the same pixel sees the floor, farther away.
@@ -91,7 +91,8 @@ fn an_obstacle_lower_than_the_camera_shows_its_top() {
     let floor = empty.depth[v.round() as usize * cam.width as usize + u.round() as usize] as f64;
     assert!(floor > d + 0.5, "floor {floor} vs top {d}");
     // And the near side face is seen just below it, at the face distance.
-    let [u, v] = intr.project([0.0, cam.height_m as f64 - 0.15, 1.6 - cam.forward_m as f64]).unwrap();
+    let [u, v] =
+        intr.project(&nalgebra::Point3::new(0.0, cam.height_m as f64 - 0.15, 1.6 - cam.forward_m as f64)).unwrap();
     let d = f.depth[v.round() as usize * cam.width as usize + u.round() as usize] as f64;
     assert!((d - 1.5).abs() < 0.03, "side face at {d}");
 }

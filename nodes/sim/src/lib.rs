@@ -312,7 +312,8 @@ impl SimCore {
         let collisions = UInt32 { data: r.collisions };
         let camera = self.frame_due().then(|| {
             let frame = self.sim.render();
-            let info = self.sim.renderer().intrinsics().camera_info(Header::new(stamp, messages::OPTICAL_FRAME));
+            let info =
+                navid_sim::camera_info(&self.sim.renderer().intrinsics(), Header::new(stamp, messages::OPTICAL_FRAME));
             let depth = self.publish_depth.then(|| messages::depth_image(stamp, &frame));
             (messages::rgb_image(stamp, &frame), info, depth)
         });

@@ -69,3 +69,18 @@ pub fn wave(dims: &[usize], rate: f64, offset: f64, amplitude: f64) -> Tensor {
     let v: Vec<f32> = (0..n).map(|i| ((i as f64 * rate + offset).sin() * amplitude) as f32).collect();
     Tensor::from_vec(v, dims, &Device::Cpu).unwrap()
 }
+
+/// The reduced policy of `policy_golden.safetensors` (generate_policy_fixture.py).
+pub fn small_policy_config() -> navid_model::PolicyConfig {
+    navid_model::PolicyConfig {
+        context: navid_model::ContextConfig { d_model: 32, heads: 4, layers: 1, ff_dim: 128, context_size: 3 },
+        unet: navid_model::UnetConfig {
+            global_cond_dim: 32,
+            diffusion_step_embed_dim: 32,
+            down_dims: vec![16, 32, 64],
+            ..navid_model::UnetConfig::nomad()
+        },
+        encoder: navid_model::EncoderConfig::SmallCnn { widths: vec![8, 16, 16, 32] },
+        groups: 8,
+    }
+}
