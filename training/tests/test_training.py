@@ -1,4 +1,4 @@
-"""Tests of the training package (needs torch; run with `python3 -m unittest discover training/tests`)."""
+"""Tests of the training package (needs torch): `PYTHONPATH=training python3 -m unittest discover -s training/tests`."""
 import shutil
 import tempfile
 import unittest
