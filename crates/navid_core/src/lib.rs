@@ -6,6 +6,7 @@ pub mod camera;
 pub mod costgrid;
 pub mod costmap;
 pub mod ddpm;
+pub mod depth_scale;
 pub mod tsdf;
 
 pub use actions::{waypoints_from_normalised, ActionStats};
