@@ -1,7 +1,7 @@
 //! The bundled default model loads, stays within its size budget, and has learnt the task: on
 //! the bundled episode its unguided samples end near where the expert went and rarely touch
-//! the true geometry (an untrained network of the same shape ends about 1.3 m off and collides
-//! in about a quarter of its samples).
+//! the true geometry (after 30 training steps the same network ended 1.3 m off and collided in
+//! 28 % of its samples on the evaluation worlds).
 
 use std::path::{Path, PathBuf};
 

@@ -7,6 +7,7 @@ JSON line in the same fields.
 """
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -22,8 +23,25 @@ def wave(shape, rate):
     return torch.sin(torch.arange(n, dtype=torch.float32) * rate).reshape(shape)
 
 
+def table(lines) -> str:
+    """Markdown of JSON lines from `navid bench model` and this module."""
+    out = ["| model | parameters | implementation | flush-to-zero | threads | encode (ms) | 10 UNet steps x N (ms) "
+           "| distance (ms) | cycle (ms) |", "|---|---|---|---|---|---|---|---|---|"]
+    for line in lines:
+        if not line.strip():
+            continue
+        r = json.loads(line)
+        ftz = "on" if r["flush_to_zero"] else "off"
+        out.append(f"| {r['model']} | {r['parameters']:,} | {r['implementation']} | {ftz} | {r['threads']} | "
+                   f"{r['encode_ms']:.1f} | {r['unet_steps_ms']:.1f} | {r['distance_ms']:.2f} | {r['cycle_ms']:.1f} |")
+    return "\n".join(out)
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    if argv is None and len(sys.argv) > 1 and sys.argv[1] == "--table":
+        print(table(sys.stdin))
+        return
     p.add_argument("model", type=Path)
     p.add_argument("--samples", type=int, default=8)
     p.add_argument("--repeats", type=int, default=20)

@@ -120,7 +120,8 @@ def main(argv=None):
             out.append(f"| {name} | {s['samples']} | {s['endpoint_error_m']:.3f} | {s['best_of_n_endpoint_error_m']:.3f} "
                        f"| {100 * s['collision_share']:.1f} % |")
         out += ["", f"Distance head: mean absolute error {ev['distance_mae_steps']:.2f} steps on the seen goals. "
-                f"Network work {ev['network_ms_per_cycle']:.1f} ms per cycle in candle.", ""]
+                f"Network work {ev['network_ms_per_cycle']:.1f} ms per cycle in candle (both goal modes: two encodes "
+                f"and 2 x 10 UNet steps at batch {ev['samples_per_cycle']}, on 2 cores).", ""]
     out += ["## Limits", "",
             "- Trained on simulated worlds only (procedural textures, ray-cast rendering); expect a domain gap on "
             "real cameras. Train on your own logs with the same command.",

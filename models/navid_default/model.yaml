@@ -1,0 +1,35 @@
+name: navid_default
+image_size: [96, 96]
+context_size: 3
+trajectory_length: 8
+encoder:
+  kind: small_cnn
+  widths: [16, 32, 64, 128]
+d_model: 128
+heads: 4
+layers: 3
+ff_dim: 512
+groups: 8
+unet:
+  step_embed_dim: 128
+  down_dims: [32, 64, 128]
+  kernel_size: 3
+action_stats:
+  min: [-2.5, -4.0]
+  max: [5.0, 4.0]
+metric_waypoint_spacing_m: 0.1
+normalisation:
+  mean: [0.485, 0.456, 0.406]
+  std: [0.229, 0.224, 0.225]
+training:
+  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_default_train
+    --cache /tmp/navid_cache --steps 8000 --seed 0
+  data: [/tmp/dataset1000]
+  logs: {train: 949, validation: 51}
+  steps: 8000
+  batch: 64
+  seed: 0
+  train_time_s: 4619.4
+  validation: {step: 8000, train_diffusion: 0.013661335369572043, train_distance: 16.686082231521606,
+    val_diffusion: 0.014001612464198843, val_distance: 18.210727095603943, lr: 0.0,
+    train_time_s: 4619.4}
