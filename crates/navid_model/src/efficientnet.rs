@@ -40,20 +40,35 @@ fn pad2d(x: &Tensor, (before, after): (usize, usize)) -> candle_core::Result<Ten
     x.pad_with_zeros(2, before, after)?.pad_with_zeros(3, before, after)
 }
 
-/// A dense convolution with static-same padding and no bias.
+/// A dense convolution with static-same padding and no bias. A 1x1 convolution runs as one
+/// matrix product over all pixels (candle's convolution would copy the input through im2col).
 struct SameConv {
     conv: Conv2d,
     pad: (usize, usize),
+    /// (out, in) weights of a 1x1, stride-1 convolution.
+    pointwise: Option<Tensor>,
 }
 
 impl SameConv {
     fn new(inp: usize, out: usize, kernel: usize, stride: usize, vb: VarBuilder) -> Result<SameConv, ModelError> {
         let cfg = Conv2dConfig { stride, ..Default::default() };
-        Ok(SameConv { conv: conv2d_no_bias(inp, out, kernel, cfg, vb)?, pad: same_padding(kernel, stride) })
+        let conv = conv2d_no_bias(inp, out, kernel, cfg, vb)?;
+        let pointwise = (kernel == 1 && stride == 1).then(|| conv.weight().reshape((out, inp))).transpose()?;
+        Ok(SameConv { conv, pad: same_padding(kernel, stride), pointwise })
     }
 
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
-        self.conv.forward(&pad2d(x, self.pad)?)
+        match &self.pointwise {
+            Some(w) => {
+                // One product per image: candle's batched matmul mishandles a broadcast (stride 0)
+                // batch dimension, so the weights are not broadcast.
+                let (b, c, h, wd) = x.dims4()?;
+                let flat = x.reshape((b, c, h * wd))?;
+                let per_image = (0..b).map(|i| w.matmul(&flat.get(i)?)).collect::<candle_core::Result<Vec<_>>>()?;
+                Tensor::stack(&per_image, 0)?.reshape((b, w.dim(0)?, h, wd))
+            }
+            None => self.conv.forward(&pad2d(x, self.pad)?),
+        }
     }
 }
 
