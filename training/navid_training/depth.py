@@ -169,6 +169,48 @@ def export_onnx(net, out: Path, height: int, width: int, info: dict):
     (out / "depth_model.yaml").write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
 
 
+def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Path | None, eval_dataset_json: Path | None):
+    """MODEL_CARD.md of a depth model directory from its depth_model.yaml, log and an evaluation."""
+    import yaml
+
+    doc = yaml.safe_load((out / "depth_model.yaml").read_text())
+    tr = doc["training"]
+    log = json.loads((out / "depth_log.json").read_text())
+    size = (out / "model.onnx").stat().st_size / 1e6
+    lines = [f"# Model card: {doc['name']}", "",
+             "navid's bundled monocular depth model: a small U-Net (four stride-2 stages, widths 16/32/64/128, "
+             "GroupNorm, SiLU) predicting log depth, trained by navid's PyTorch package on the simulator's RGB and "
+             "ground-truth depth (training worlds only, with the simulator's domain randomisation).", "",
+             f"- Input `{doc['input']['name']}`: (1, 3, {doc['input']['height']}, {doc['input']['width']}) RGB in [0, 1], "
+             "ImageNet mean/std; output `depth`: (1, 1, H, W) metres (`metric_depth`), 0.05-20 m.",
+             f"- model.onnx: {size:.1f} MB, opset 17 (torch.onnx, TorchScript exporter).", ""]
+    lines += ["## Training", ""]
+    if dataset_json and dataset_json.exists():
+        ds = json.loads(dataset_json.read_text())
+        lines.append(f"- Data: `{ds['command'].split('/release/')[-1]}` ({ds['episodes']} episodes, "
+                     f"{len(ds['worlds'])} training worlds); every 8th frame with its /sim/depth: "
+                     f"{tr['frames']['train']} training and {tr['frames']['validation']} validation frames (logs held out by name hash).")
+    lines += [f"- Command: `{tr['command']}`",
+              f"- {tr['steps']} steps at batch {tr['batch']}, seed {tr['seed']}, {tr['train_time_s'] / 60:.0f} min on a "
+              "2-core CPU machine; loss: L1 of log depth on pixels with true depth above 0.05 m (sky clamped to 12 m); "
+              "random horizontal flips.", "",
+              "| step | train log-L1 | validation AbsRel | validation δ<1.25 |", "|---|---|---|---|"]
+    for r in log:
+        lines.append(f"| {r['step']} | {r['train_log_l1']:.4f} | {r['abs_rel']:.4f} | {r['delta_1_25']:.4f} |")
+    lines += ["", "## Evaluation worlds", ""]
+    if eval_dataset_json and eval_dataset_json.exists():
+        eds = json.loads(eval_dataset_json.read_text())
+        lines.append(f"Logs: `{eds['command'].split('/release/')[-1]}` ({', '.join(eds['worlds'])}, never seen in training).")
+    lines += [f"Command: `{eval_command}`", "",
+              "| frames | pixels (true depth 0.05-10 m) | AbsRel | δ<1.25 |", "|---|---|---|---|",
+              f"| {eval_result['frames']} | {eval_result['pixels']:,} | {eval_result['abs_rel']:.4f} | {eval_result['delta_1_25']:.4f} |",
+              "", "## Limits", "",
+              "- Simulated images only; expect a domain gap on real cameras. For real robots use a Depth Anything V2 "
+              "ONNX model (relative, with the ground-plane scale fit) or train on your own logs with depth.", ""]
+    root = str(Path(__file__).resolve().parents[2]) + "/"
+    (out / "MODEL_CARD.md").write_text("\n".join(lines).replace(root, ""))
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, nargs="+", required=True)
@@ -184,6 +226,8 @@ def main(argv=None):
     p.add_argument("--checkpoint-every", type=int, default=500)
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--evaluate-only", action="store_true", help="score <out>/checkpoint.pt on --data and exit")
+    p.add_argument("--card", type=Path, help="with --evaluate-only: write this model directory's MODEL_CARD.md")
+    p.add_argument("--dataset-json", type=Path, help="dataset.json of the training data (for the card)")
     args = p.parse_args(argv)
     torch.set_flush_denormal(True)
     if args.threads:
@@ -195,7 +239,12 @@ def main(argv=None):
     if args.evaluate_only:
         net.load_state_dict(torch.load(ckpt_path, weights_only=False)["model"])
         rgb, depth = load(paths)
-        print(json.dumps({"logs": len(paths), "frames": len(rgb), **metrics(net.eval(), rgb, depth)}))
+        result = {"logs": len(paths), "frames": len(rgb), **metrics(net.eval(), rgb, depth)}
+        print(json.dumps(result))
+        if args.card:
+            data_json = next((d / "dataset.json" for d in args.data if (d / "dataset.json").exists()), None)
+            write_card(args.card, result, "python -m navid_training.depth " + " ".join(sys.argv[1:] if argv is None else argv),
+                       args.dataset_json, data_json)
         return
     name = lambda q: q.name.rsplit("-", 2)[0]  # noqa: E731
     train_paths = [q for q in paths if not is_validation(name(q), args.val_fraction)]

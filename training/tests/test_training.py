@@ -134,6 +134,21 @@ class DepthModel(unittest.TestCase):
         self.assertAlmostEqual(m["abs_rel"], 0.5)
         self.assertEqual(m["delta_1_25"], 0.0)
 
+    @unittest.skipUnless(__import__("importlib").util.find_spec("onnxruntime"), "pip install onnxruntime")
+    def test_bundled_onnx_model_sees_the_bundled_episode(self):
+        import onnxruntime
+
+        from navid_training.depth import read_depth_pairs, to_input
+
+        rgb, depth = read_depth_pairs(BAG, 20)
+        session = onnxruntime.InferenceSession(str(ROOT / "models" / "navid_depth" / "model.onnx"))
+        pred = np.concatenate([session.run(None, {"image": to_input(rgb[i:i + 1]).numpy()})[0][:, 0] for i in range(len(rgb))])
+        t = depth.astype(np.float32)
+        m = (t > 0.05) & (t < 10.0)
+        abs_rel = float(np.mean(np.abs(pred[m] - t[m]) / t[m]))
+        self.assertEqual(pred.shape, t.shape)
+        self.assertLess(abs_rel, 0.2, f"AbsRel {abs_rel:.3f} on the bundled episode")
+
 
 if __name__ == "__main__":
     unittest.main()
