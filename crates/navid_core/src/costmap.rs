@@ -171,6 +171,13 @@ pub fn occupancy(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> ([f64;
     let (tn, _) = tsdf.dims();
     let mut obstacle = vec![false; n * n];
     let mut observed = vec![false; n * n];
+    // Voxel layers whose centres (z_min + (l + 1/2) v) lie in the obstacle height band.
+    let layer = |z: f64| (z - tsdf.config().z_min_m) / v - 0.5;
+    let n_z = tsdf.dims().1 as f64;
+    let band = (
+        layer(config.ground_clearance_m).ceil().clamp(0.0, n_z) as usize,
+        (layer(config.robot_height_m).floor() + 1.0).clamp(0.0, n_z) as usize,
+    );
     for j in 0..n {
         let tj = corner[1] + j as i64 - t_corner[1];
         if !(0..tn as i64).contains(&tj) {
@@ -181,15 +188,11 @@ pub fn occupancy(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> ([f64;
             if !(0..tn as i64).contains(&ti) {
                 continue;
             }
-            for (z, sdf, w) in tsdf.column(ti as usize, tj as usize) {
-                if w < config.min_weight {
-                    continue;
-                }
-                observed[j * n + i] = true;
-                if z >= config.ground_clearance_m && z <= config.robot_height_m && (sdf as f64) < 0.5 * v {
-                    obstacle[j * n + i] = true;
-                    break;
-                }
+            let (sdf, weight) = tsdf.column_slices(ti as usize, tj as usize);
+            let k = j * n + i;
+            observed[k] = weight.iter().any(|w| *w >= config.min_weight);
+            if observed[k] {
+                obstacle[k] = (band.0..band.1).any(|l| weight[l] >= config.min_weight && (sdf[l] as f64) < 0.5 * v);
             }
         }
     }

@@ -225,13 +225,10 @@ impl Tsdf {
         Ok(stats)
     }
 
-    /// The voxel column at window column (i, j): (odom z of each voxel centre, sdf, weight).
-    pub fn column(&self, i: usize, j: usize) -> impl Iterator<Item = (f64, f32, f32)> + '_ {
+    /// The (sdf, weight) slices of window column (i, j), bottom voxel first.
+    pub fn column_slices(&self, i: usize, j: usize) -> (&[f32], &[f32]) {
         let base = (j * self.n_xy + i) * self.n_z;
-        (0..self.n_z).map(move |k| {
-            let z = self.config.z_min_m + (k as f64 + 0.5) * self.config.voxel_m;
-            (z, self.sdf[base + k], self.weight[base + k])
-        })
+        (&self.sdf[base..base + self.n_z], &self.weight[base..base + self.n_z])
     }
 
     /// Signed distance and weight of the voxel holding an odom point (None outside the window).
