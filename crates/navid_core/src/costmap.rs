@@ -127,34 +127,43 @@ pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64
     grid.iter().map(|&d| if d >= FAR / 2.0 { f64::INFINITY } else { d.sqrt() }).collect()
 }
 
-/// Separable Gaussian blur with edge values replicated.
+/// Separable Gaussian blur with edge values replicated. Both passes are written as sums of
+/// whole contiguous runs (a padded row shifted per tap; whole rows per tap), which the compiler
+/// vectorises.
 pub fn gaussian_blur(values: &mut [f32], width: usize, height: usize, sigma_cells: f64) {
-    if sigma_cells <= 0.0 {
+    if sigma_cells <= 0.0 || width == 0 || height == 0 {
         return;
     }
-    let r = (3.0 * sigma_cells).ceil() as i64;
-    let mut kernel: Vec<f64> = (-r..=r).map(|k| (-(k * k) as f64 / (2.0 * sigma_cells * sigma_cells)).exp()).collect();
-    let sum: f64 = kernel.iter().sum();
+    let r = (3.0 * sigma_cells).ceil() as usize;
+    let mut kernel: Vec<f32> = (0..=2 * r)
+        .map(|k| (-((k as f64 - r as f64).powi(2)) / (2.0 * sigma_cells * sigma_cells)).exp() as f32)
+        .collect();
+    let sum: f32 = kernel.iter().sum();
     kernel.iter_mut().for_each(|k| *k /= sum);
+    // Along x: each row padded with its edge values, then one shifted run per tap.
+    let mut padded = vec![0f32; width + 2 * r];
     let mut tmp = vec![0f32; values.len()];
-    // Along x (stride 1 within rows of `width`), then along y (stride `width`).
-    blur_pass(values, &mut tmp, width, height, 1, width, &kernel);
-    blur_pass(&tmp, values, height, width, width, 1, &kernel);
-}
-
-/// One 1-D pass: `lines` lines of `len` values, `step` apart within a line, `line_step` between lines.
-fn blur_pass(src: &[f32], dst: &mut [f32], len: usize, lines: usize, step: usize, line_step: usize, kernel: &[f64]) {
-    let r = (kernel.len() / 2) as i64;
-    for l in 0..lines {
-        for i in 0..len {
-            let acc: f64 = kernel
-                .iter()
-                .enumerate()
-                .map(|(k, w)| {
-                    w * src[l * line_step + (i as i64 + k as i64 - r).clamp(0, len as i64 - 1) as usize * step] as f64
-                })
-                .sum();
-            dst[l * line_step + i * step] = acc as f32;
+    for j in 0..height {
+        let row = &values[j * width..(j + 1) * width];
+        padded[..r].fill(row[0]);
+        padded[r..r + width].copy_from_slice(row);
+        padded[r + width..].fill(row[width - 1]);
+        let out = &mut tmp[j * width..(j + 1) * width];
+        for (k, w) in kernel.iter().enumerate() {
+            for (o, p) in out.iter_mut().zip(&padded[k..k + width]) {
+                *o += w * p;
+            }
+        }
+    }
+    // Along y: each output row is a weighted sum of whole input rows (edge rows replicated).
+    values.fill(0.0);
+    for j in 0..height {
+        for (k, w) in kernel.iter().enumerate() {
+            let src = (j + k).saturating_sub(r).min(height - 1);
+            let (out, inp) = (&mut values[j * width..(j + 1) * width], &tmp[src * width..(src + 1) * width]);
+            for (o, p) in out.iter_mut().zip(inp.iter()) {
+                *o += w * p;
+            }
         }
     }
 }
