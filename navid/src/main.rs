@@ -186,6 +186,9 @@ enum CostmapCmd {
         /// Integrate each frame alone (the reference's per-frame map) instead of fusing.
         #[arg(long)]
         single_frame: bool,
+        /// Carve free space along every n-th pixel row and column (0: none).
+        #[arg(long)]
+        carve_stride: Option<usize>,
         #[arg(long, default_value = "costmap.png")]
         out: PathBuf,
         /// Pixels per cell in the picture.
@@ -439,12 +442,26 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Cmd::Costmap {
             which:
-                CostmapCmd::Replay { bag, depth_topic, camera_info_topic, world, until, single_frame, out, scale, json },
+                CostmapCmd::Replay {
+                    bag,
+                    depth_topic,
+                    camera_info_topic,
+                    world,
+                    until,
+                    single_frame,
+                    carve_stride,
+                    out,
+                    scale,
+                    json,
+                },
         } => {
             let opts = navid::costmap_tools::ReplayOptions {
                 depth_topic,
                 camera_info_topic,
-                tsdf: navid_core::TsdfConfig::default(),
+                tsdf: navid_core::TsdfConfig {
+                    carve_stride: carve_stride.unwrap_or(navid_core::TsdfConfig::default().carve_stride),
+                    ..Default::default()
+                },
                 costmap: navid_core::CostmapConfig::default(),
                 until_s: until,
                 single_frame,

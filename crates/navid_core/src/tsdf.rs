@@ -41,7 +41,7 @@ impl Default for TsdfConfig {
             z_max_m: 1.2,
             min_range_m: 0.1,
             max_range_m: 8.0,
-            carve_stride: 2,
+            carve_stride: 3,
             recenter_distance_m: 1.0,
         }
     }
