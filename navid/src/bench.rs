@@ -218,6 +218,16 @@ pub struct SimBenchRow {
     pub p95_ms: f64,
 }
 
+/// The `p` quantile (0..1) of `values` by nearest rank; NaN when there are none.
+pub fn quantile(values: &[f64], p: f64) -> f64 {
+    let mut v = values.to_vec();
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v[((v.len() - 1) as f64 * p.clamp(0.0, 1.0)).round() as usize]
+}
+
 /// Render `frames` frames per world and size on the calling thread (one core), the camera
 /// driving a slow circle so views change.
 pub fn sim_benchmark(worlds: &[navid_sim::World], sizes: &[(u32, u32)], frames: u64) -> Result<Vec<SimBenchRow>> {
@@ -243,16 +253,14 @@ pub fn sim_benchmark(worlds: &[navid_sim::World], sizes: &[(u32, u32)], frames: 
                 times.push(t.elapsed().as_secs_f64() * 1e3);
             }
             let total = t0.elapsed().as_secs_f64();
-            times.sort_by(f64::total_cmp);
-            let q = |p: f64| times[((times.len() - 1) as f64 * p).round() as usize];
             rows.push(SimBenchRow {
                 world: world.name.clone(),
                 width,
                 height,
                 frames,
                 fps: frames as f64 / total,
-                p50_ms: q(0.5),
-                p95_ms: q(0.95),
+                p50_ms: quantile(&times, 0.5),
+                p95_ms: quantile(&times, 0.95),
             });
         }
     }

@@ -20,6 +20,8 @@ use navid_msgs::tf2_msgs::TFMessage;
 use navid_sim::SceneGeometry;
 use serde::Serialize;
 
+use crate::pose_track::PoseTrack;
+
 pub struct ReplayOptions {
     pub depth_topic: String,
     pub camera_info_topic: String,
@@ -64,46 +66,19 @@ fn chain(edges: &HashMap<String, (String, Isometry3<f64>)>, root: &str, child: &
     None
 }
 
-struct Odom {
-    stamps: Vec<f64>,
-    poses: Vec<[f64; 3]>,
-}
-
-impl Odom {
-    fn at(&self, t: f64) -> Option<[f64; 3]> {
-        let i = self.stamps.partition_point(|s| *s < t);
-        if i == 0 || i >= self.stamps.len() {
-            return (i < self.stamps.len() && (self.stamps[i] - t).abs() < 0.06).then(|| self.poses[i]);
-        }
-        let (a, b) = (i - 1, i);
-        let u = (t - self.stamps[a]) / (self.stamps[b] - self.stamps[a]).max(1e-9);
-        let mut dyaw = self.poses[b][2] - self.poses[a][2];
-        dyaw -= (dyaw / std::f64::consts::TAU).round() * std::f64::consts::TAU;
-        Some([
-            self.poses[a][0] + u * (self.poses[b][0] - self.poses[a][0]),
-            self.poses[a][1] + u * (self.poses[b][1] - self.poses[a][1]),
-            self.poses[a][2] + u * dyaw,
-        ])
-    }
-}
-
-fn seconds(t: &navid_msgs::builtin_interfaces::Time) -> f64 {
-    t.sec as f64 + t.nanosec as f64 * 1e-9
-}
-
 pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
     opts.costmap.validate().map_err(anyhow::Error::msg)?;
     let bag = Bag::open(bag_path)?;
     let mut depth: Vec<(f64, Image)> = Vec::new();
     let mut info: Option<CameraInfo> = None;
-    let mut odom = Odom { stamps: vec![], poses: vec![] };
+    let mut odom = Vec::new();
     let mut statics: Vec<TransformStamped> = Vec::new();
     let mut undecodable = 0usize;
     bag.scan(|channel, msg| {
         let topic = channel.topic.as_str();
         if topic == opts.depth_topic {
             match from_cdr::<Image>(msg.data) {
-                Ok(img) => depth.push((seconds(&img.header.stamp), img)),
+                Ok(img) => depth.push((img.header.stamp.to_secs_f64(), img)),
                 Err(_) => undecodable += 1,
             }
         } else if topic == opts.camera_info_topic {
@@ -114,8 +89,7 @@ pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
             match from_cdr::<Odometry>(msg.data) {
                 Ok(o) => {
                     let p = &o.pose.pose;
-                    odom.stamps.push(seconds(&o.header.stamp));
-                    odom.poses.push([p.position.x, p.position.y, p.orientation.yaw()]);
+                    odom.push((o.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]));
                 }
                 Err(_) => undecodable += 1,
             }
@@ -130,9 +104,10 @@ pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
         bail!("{}: no depth images on {}", bag_path.display(), opts.depth_topic);
     }
     let info = info.with_context(|| format!("{}: no CameraInfo on {}", bag_path.display(), opts.camera_info_topic))?;
-    if odom.stamps.len() < 2 {
+    if odom.len() < 2 {
         bail!("{}: needs /odom", bag_path.display());
     }
+    let odom = PoseTrack::new(odom);
     let edges: HashMap<String, (String, Isometry3<f64>)> = statics
         .iter()
         .map(|t| (t.child_frame_id.clone(), (t.header.frame_id.clone(), isometry(&t.transform))))

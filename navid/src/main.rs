@@ -458,9 +458,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let opts = navid::costmap_tools::ReplayOptions {
                 depth_topic,
                 camera_info_topic,
-                tsdf: navid_core::TsdfConfig {
-                    carve_stride: carve_stride.unwrap_or(navid_core::TsdfConfig::default().carve_stride),
-                    ..Default::default()
+                tsdf: {
+                    let defaults = navid_core::TsdfConfig::default();
+                    navid_core::TsdfConfig { carve_stride: carve_stride.unwrap_or(defaults.carve_stride), ..defaults }
                 },
                 costmap: navid_core::CostmapConfig::default(),
                 until_s: until,
@@ -476,17 +476,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             image::imageops::resize(&pic, w, h, image::imageops::FilterType::Nearest)
                 .save(&out)
                 .with_context(|| format!("writing {}", out.display()))?;
-            let median = |v: &[f64]| {
-                let mut v = v.to_vec();
-                v.sort_by(f64::total_cmp);
-                v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-            };
             println!(
                 "{} depth frames ({} invalid pixels); integrate p50 {:.2} ms, cost grid p50 {:.2} ms; grid {}x{} at {} m -> {}",
                 r.frames,
                 r.invalid_pixels,
-                median(&r.integrate_ms),
-                median(&r.grid_ms),
+                navid::bench::quantile(&r.integrate_ms, 0.5),
+                navid::bench::quantile(&r.grid_ms, 0.5),
                 r.grid.width,
                 r.grid.height,
                 r.grid.resolution_m,

@@ -11,6 +11,8 @@ use candle_core::{Device, Tensor};
 use navid_model::load_policy;
 use serde::Serialize;
 
+use crate::bench::quantile;
+
 #[derive(Serialize, Debug)]
 pub struct ModelBench {
     pub implementation: String,
@@ -23,11 +25,6 @@ pub struct ModelBench {
     pub unet_steps_ms: f64,
     pub distance_ms: f64,
     pub cycle_ms: f64,
-}
-
-fn median(mut v: Vec<f64>) -> f64 {
-    v.sort_by(f64::total_cmp);
-    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }
 
 fn wave(dims: &[usize], rate: f32) -> Result<Tensor> {
@@ -82,9 +79,9 @@ pub fn bench_model(model: &Path, samples: usize, repeats: usize, flush_to_zero: 
         samples,
         threads: rayon::current_num_threads(),
         flush_to_zero,
-        encode_ms: median(enc),
-        unet_steps_ms: median(unet),
-        distance_ms: median(dist),
-        cycle_ms: median(total),
+        encode_ms: quantile(&enc, 0.5),
+        unet_steps_ms: quantile(&unet, 0.5),
+        distance_ms: quantile(&dist, 0.5),
+        cycle_ms: quantile(&total, 0.5),
     })
 }

@@ -19,7 +19,9 @@ use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::image::PixelEncoding;
 use navid_msgs::sensor_msgs::CompressedImage;
-use navid_sim::{SceneGeometry, World};
+use navid_sim::{Pose2, SceneGeometry, World};
+
+use crate::pose_track::PoseTrack;
 use rand::SeedableRng;
 use serde::Serialize;
 
@@ -60,12 +62,8 @@ struct Episode {
     world: String,
     /// (stamp, resized RGB8) in stamp order.
     frames: Vec<(f64, Vec<u8>)>,
-    /// (stamp, [x, y, yaw]) ground truth, yaw unwrapped.
-    poses: Vec<(f64, [f64; 3])>,
-}
-
-fn stamp_s(t: &navid_msgs::builtin_interfaces::Time) -> f64 {
-    t.sec as f64 + t.nanosec as f64 * 1e-9
+    /// Ground truth (`/sim/pose`).
+    poses: PoseTrack,
 }
 
 fn read_episode(path: &Path, size: [usize; 2]) -> Result<Episode> {
@@ -76,7 +74,7 @@ fn read_episode(path: &Path, size: [usize; 2]) -> Result<Episode> {
     let report = bag.scan(|channel, msg| match channel.topic.as_str() {
         "/camera/image_raw/compressed" => match from_cdr::<CompressedImage>(msg.data)
             .map_err(|e| e.to_string())
-            .and_then(|c| Ok((stamp_s(&c.header.stamp), c.decode().map_err(|e| e.to_string())?)))
+            .and_then(|c| Ok((c.header.stamp.to_secs_f64(), c.decode().map_err(|e| e.to_string())?)))
         {
             Ok((t, px)) if px.encoding == PixelEncoding::Rgb8 => {
                 match resize_rgb(&px.data, px.width as usize, px.height as usize, size[0], size[1]) {
@@ -88,9 +86,8 @@ fn read_episode(path: &Path, size: [usize; 2]) -> Result<Episode> {
             Err(e) => errors.push(e),
         },
         "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
-            Ok(p) => {
-                poses.push((stamp_s(&p.header.stamp), [p.pose.position.x, p.pose.position.y, p.pose.orientation.yaw()]))
-            }
+            Ok(p) => poses
+                .push((p.header.stamp.to_secs_f64(), [p.pose.position.x, p.pose.position.y, p.pose.orientation.yaw()])),
             Err(e) => errors.push(e.to_string()),
         },
         _ => {}
@@ -105,46 +102,17 @@ fn read_episode(path: &Path, size: [usize; 2]) -> Result<Episode> {
         .and_then(|(_, m)| m.get("world").cloned())
         .with_context(|| format!("{}: no navid_episode metadata naming the world", path.display()))?;
     frames.sort_by(|a, b| a.0.total_cmp(&b.0));
-    poses.sort_by(|a, b| a.0.total_cmp(&b.0));
-    for i in 1..poses.len() {
-        let d = poses[i].1[2] - poses[i - 1].1[2];
-        poses[i].1[2] -= (d / std::f64::consts::TAU).round() * std::f64::consts::TAU;
-    }
     if frames.len() < 2 || poses.len() < 2 {
         bail!("{}: needs camera frames and /sim/pose", path.display());
     }
-    Ok(Episode { world, frames, poses })
-}
-
-fn pose_at(poses: &[(f64, [f64; 3])], t: f64) -> [f64; 3] {
-    let i = poses.partition_point(|p| p.0 < t);
-    if i == 0 {
-        return poses[0].1;
-    }
-    if i >= poses.len() {
-        return poses[poses.len() - 1].1;
-    }
-    let (a, b) = (&poses[i - 1], &poses[i]);
-    let u = if b.0 > a.0 { (t - a.0) / (b.0 - a.0) } else { 0.0 };
-    [0, 1, 2].map(|k| a.1[k] + u * (b.1[k] - a.1[k]))
-}
-
-fn to_world(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
-    let (s, c) = pose[2].sin_cos();
-    [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]]
-}
-
-fn to_local(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
-    let (s, c) = pose[2].sin_cos();
-    let (dx, dy) = (p[0] - pose[0], p[1] - pose[1]);
-    [c * dx + s * dy, -s * dx + c * dy]
+    Ok(Episode { world, frames, poses: PoseTrack::new(poses) })
 }
 
 /// Does the footprint hit anything along the path (waypoints and midpoints between them)?
 fn path_collides(
     geometry: &SceneGeometry,
     footprint: &dyn parry2d::shape::Shape,
-    pose: [f64; 3],
+    pose: Pose2,
     path: &[[f64; 2]],
 ) -> bool {
     let mut prev = [0.0, 0.0];
@@ -152,8 +120,8 @@ fn path_collides(
         let mid = [(prev[0] + p[0]) / 2.0, (prev[1] + p[1]) / 2.0];
         prev = p;
         [mid, p].iter().any(|&q| {
-            let w = to_world(pose, q);
-            geometry.collides(footprint, w[0] as f32, w[1] as f32, 0.0)
+            let w = pose.compose(Pose2::new(q[0], q[1], 0.0));
+            geometry.collides(footprint, w.x as f32, w.y as f32, 0.0)
         })
     })
 }
@@ -231,13 +199,13 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         let geometry = &geometries[&ep.world];
         let n = ep.frames.len();
         for i in (ctx..n.saturating_sub(1)).step_by(opts.every.max(1)) {
-            let pose = pose_at(&ep.poses, ep.frames[i].0);
+            let [x, y, yaw] = ep.poses.at_clamped(ep.frames[i].0);
+            let pose = Pose2::new(x, y, yaw);
             let truth: Vec<[f64; 2]> = (1..=h)
                 .map(|j| {
-                    to_local(pose, {
-                        let p = pose_at(&ep.poses, ep.frames[(i + j).min(n - 1)].0);
-                        [p[0], p[1]]
-                    })
+                    let [fx, fy, _] = ep.poses.at_clamped(ep.frames[(i + j).min(n - 1)].0);
+                    let local = pose.inverse_compose(Pose2::new(fx, fy, 0.0));
+                    [local.x, local.y]
                 })
                 .collect();
             let goal_index = (i + opts.goal_offset).min(n - 1);
@@ -319,25 +287,6 @@ pub fn markdown(r: &EvalReport) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn local_and_world_frames_invert() {
-        let pose = [1.5, -2.0, 2.3];
-        let p = [0.7, -0.4];
-        let back = to_local(pose, to_world(pose, p));
-        assert!((back[0] - p[0]).abs() < 1e-12 && (back[1] - p[1]).abs() < 1e-12);
-        // Straight ahead of a robot facing +y is +y in the world.
-        let w = to_world([0.0, 0.0, std::f64::consts::FRAC_PI_2], [1.0, 0.0]);
-        assert!(w[0].abs() < 1e-12 && (w[1] - 1.0).abs() < 1e-12);
-    }
-
-    #[test]
-    fn poses_interpolate_and_clamp() {
-        let poses = vec![(0.0, [0.0, 0.0, 0.0]), (1.0, [1.0, 2.0, 0.5])];
-        assert_eq!(pose_at(&poses, 0.5), [0.5, 1.0, 0.25]);
-        assert_eq!(pose_at(&poses, -1.0), [0.0, 0.0, 0.0]);
-        assert_eq!(pose_at(&poses, 9.0), [1.0, 2.0, 0.5]);
-    }
 
     #[test]
     fn scores_average_over_samples_and_cycles() {

@@ -46,3 +46,19 @@ pub fn wrap_angle(a: f64) -> f64 {
     }
     a
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn compose_and_inverse_compose_invert() {
+        let pose = Pose2::new(1.5, -2.0, 2.3);
+        let p = Pose2::new(0.7, -0.4, 0.0);
+        let back = pose.inverse_compose(pose.compose(p));
+        assert!((back.x - p.x).abs() < 1e-12 && (back.y - p.y).abs() < 1e-12);
+        // Straight ahead of a robot facing +y is +y in the world.
+        let w = Pose2::new(0.0, 0.0, std::f64::consts::FRAC_PI_2).compose(Pose2::new(1.0, 0.0, 0.0));
+        assert!(w.x.abs() < 1e-12 && (w.y - 1.0).abs() < 1e-12);
+    }
+}
