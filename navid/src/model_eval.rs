@@ -186,7 +186,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
     let ctx = config.context_size;
     let h = config.trajectory_length;
     let (mut explore, mut goal, mut expert) = (Tally::default(), Tally::default(), Tally::default());
-    let (mut dist_err, mut dist_n, mut net_s, mut cycles) = (0.0, 0usize, 0.0, 0usize);
+    let (mut dist_err, mut net_s, mut cycles) = (0.0, 0.0, 0usize);
     let bar = crate::progress_bar(logs.len() as u64, "episodes");
     let mut geometries: std::collections::BTreeMap<String, SceneGeometry> = Default::default();
     for (e, log) in logs.iter().enumerate() {
@@ -239,7 +239,6 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             let hit = usize::from(path_collides(geometry, &footprint, pose, &truth));
             expert.add(std::slice::from_ref(&truth), end, hit);
             dist_err += (distance[0] as f64 - (goal_index - i) as f64).abs();
-            dist_n += 1;
         }
         bar.inc(1);
     }
@@ -252,7 +251,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         explore: explore.score(),
         goal: goal.score(),
         expert: expert.score(),
-        distance_mae_steps: dist_err / dist_n.max(1) as f64,
+        distance_mae_steps: dist_err / cycles.max(1) as f64,
         network_ms_per_cycle: 1e3 * net_s / cycles.max(1) as f64,
         wall_s: started.elapsed().as_secs_f64(),
     })

@@ -41,7 +41,8 @@ fn pad2d(x: &Tensor, (before, after): (usize, usize)) -> candle_core::Result<Ten
 }
 
 /// A dense convolution with static-same padding and no bias. A 1x1 convolution runs as one
-/// matrix product over all pixels (candle's convolution would copy the input through im2col).
+/// matrix product per image over its pixels (candle's convolution would copy the input through
+/// im2col).
 struct SameConv {
     conv: Conv2d,
     pad: (usize, usize),
