@@ -120,6 +120,14 @@ def cache_key(path: Path, size, rate_hz, odom_topic) -> str:
     return hashlib.sha1(text.encode()).hexdigest()[:12]
 
 
+def save_npz_atomically(target: Path, **arrays):
+    """Write through a per-process partial file and rename, so a killed run (or two torchrun
+    ranks racing) never leaves a half-written cache entry."""
+    tmp = target.with_name(f"{target.stem}.{os.getpid()}.partial.npz")
+    np.savez(tmp, **arrays)
+    tmp.rename(target)
+
+
 def _prepare_one(args):
     path, cache_dir, size, rate_hz, odom_topic = args
     out = cache_dir / f"{path.stem}-{cache_key(path, size, rate_hz, odom_topic)}.npz"
@@ -129,9 +137,7 @@ def _prepare_one(args):
         ep = read_episode(path, size, rate_hz, odom_topic)
     except DataError as e:
         return None, str(e)
-    tmp = out.with_name(f"{out.stem}.{os.getpid()}.partial.npz")  # ranks of torchrun may race
-    np.savez(tmp, frames=ep.frames, poses=ep.poses, stamps=ep.stamps)
-    tmp.rename(out)
+    save_npz_atomically(out, frames=ep.frames, poses=ep.poses, stamps=ep.stamps)
     return str(out), None
 
 

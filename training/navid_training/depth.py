@@ -15,7 +15,6 @@ import argparse
 import io
 import json
 import math
-import os
 import sys
 import time
 from pathlib import Path
@@ -26,7 +25,8 @@ import torch.nn.functional as F
 from PIL import Image
 from torch import nn
 
-from .data import DataError, cache_key, is_validation, list_logs, stamp_seconds
+from .data import DataError, cache_key, is_validation, list_logs, save_npz_atomically, stamp_seconds
+from .model_card import dataset_command, repo_relative
 from .samples import IMAGENET_MEAN, IMAGENET_STD
 
 MAX_DEPTH_M = 12.0  # targets beyond (and sky) are clamped here
@@ -75,9 +75,7 @@ def prepare(data_dirs, cache: Path, every: int):
             except DataError as e:
                 print(f"skipped {log}: {e}", file=sys.stderr)
                 continue
-            tmp = target.with_name(f"{target.stem}.{os.getpid()}.partial.npz")
-            np.savez(tmp, rgb=rgb, depth=depth)
-            tmp.rename(target)
+            save_npz_atomically(target, rgb=rgb, depth=depth)
         out.append(target)
     return out
 
@@ -187,7 +185,7 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
     lines += ["## Training", ""]
     if dataset_json and dataset_json.exists():
         ds = json.loads(dataset_json.read_text())
-        lines.append(f"- Data: `{ds['command'].split('/release/')[-1]}` ({ds['episodes']} episodes, "
+        lines.append(f"- Data: `{dataset_command(ds)}` ({ds['episodes']} episodes, "
                      f"{len(ds['worlds'])} training worlds); every 8th frame with its /sim/depth: "
                      f"{tr['frames']['train']} training and {tr['frames']['validation']} validation frames (logs held out by name hash).")
     lines += [f"- Command: `{tr['command']}`",
@@ -200,15 +198,14 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
     lines += ["", "## Evaluation worlds", ""]
     if eval_dataset_json and eval_dataset_json.exists():
         eds = json.loads(eval_dataset_json.read_text())
-        lines.append(f"Logs: `{eds['command'].split('/release/')[-1]}` ({', '.join(eds['worlds'])}, never seen in training).")
+        lines.append(f"Logs: `{dataset_command(eds)}` ({', '.join(eds['worlds'])}, never seen in training).")
     lines += [f"Command: `{eval_command}`", "",
               "| frames | pixels (true depth 0.05-10 m) | AbsRel | δ<1.25 |", "|---|---|---|---|",
               f"| {eval_result['frames']} | {eval_result['pixels']:,} | {eval_result['abs_rel']:.4f} | {eval_result['delta_1_25']:.4f} |",
               "", "## Limits", "",
               "- Simulated images only; expect a domain gap on real cameras. For real robots use a Depth Anything V2 "
               "ONNX model (relative, with the ground-plane scale fit) or train on your own logs with depth.", ""]
-    root = str(Path(__file__).resolve().parents[2]) + "/"
-    (out / "MODEL_CARD.md").write_text("\n".join(lines).replace(root, ""))
+    (out / "MODEL_CARD.md").write_text(repo_relative("\n".join(lines)))
 
 
 def main(argv=None):

@@ -16,6 +16,16 @@ import yaml
 from PIL import Image, ImageDraw
 
 
+def dataset_command(dataset: dict) -> str:
+    """The `navid dataset generate ...` command of a dataset.json, without the binary's path."""
+    return dataset["command"].split("/release/")[-1]
+
+
+def repo_relative(text: str) -> str:
+    """`text` with this checkout's absolute path removed, so cards read the same on any machine."""
+    return text.replace(str(Path(__file__).resolve().parents[2]) + "/", "")
+
+
 def loss_plot(rows, path: Path, width=640, height=300):
     """Validation and training diffusion loss over steps (log scale), drawn with Pillow."""
     import math
@@ -66,7 +76,6 @@ def main(argv=None):
     p.add_argument("--eval-dataset", type=Path, help="dataset.json of the evaluation logs")
     args = p.parse_args(argv)
 
-    root = str(Path(__file__).resolve().parents[2]) + "/"
     doc = yaml.safe_load((args.model / "model.yaml").read_text())
     tr = doc.get("training", {})
     rows = list(csv.DictReader(args.log.open()))
@@ -86,7 +95,7 @@ def main(argv=None):
     out += ["## Training", ""]
     if args.dataset and args.dataset.exists():
         ds = json.loads(args.dataset.read_text())
-        out += [f"- Data: `{ds['command'].split('/release/')[-1]}`: {ds['episodes']} episodes over "
+        out += [f"- Data: `{dataset_command(ds)}`: {ds['episodes']} episodes over "
                 f"{len(ds['worlds'])} training worlds ({', '.join(ds['worlds'])}), {ds['images']} frames, "
                 f"{ds['sim_hours']:.1f} h of robot time; {tr.get('logs', {}).get('validation', '?')} episodes held out "
                 "for validation (by name hash)."]
@@ -107,7 +116,7 @@ def main(argv=None):
         out += ["## Offline score on the evaluation worlds", ""]
         if args.eval_dataset and args.eval_dataset.exists():
             eds = json.loads(args.eval_dataset.read_text())
-            out += [f"Logs: `{eds['command'].split('/release/')[-1]}` ({eds['episodes']} expert episodes in "
+            out += [f"Logs: `{dataset_command(eds)}` ({eds['episodes']} expert episodes in "
                     f"{', '.join(eds['worlds'])}, never seen in training)."]
         out += [f"Command: `{args.eval_command}`", "",
                 f"At every 4th frame ({ev['cycles']} cycles) {ev['samples_per_cycle']} unguided samples with the goal "
@@ -127,7 +136,7 @@ def main(argv=None):
             "real cameras. Train on your own logs with the same command.",
             "- Unguided samples do collide at the rate above; navid's planner adds the paper's cost guidance from "
             "the TSDF cost map and a selector on top.", ""]
-    (args.model / "MODEL_CARD.md").write_text("\n".join(out).replace(root, ""))
+    (args.model / "MODEL_CARD.md").write_text(repo_relative("\n".join(out)))
     print(f"wrote {args.model / 'MODEL_CARD.md'} and loss.png")
 
 
