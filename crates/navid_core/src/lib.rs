@@ -7,6 +7,7 @@ pub mod costgrid;
 pub mod costmap;
 pub mod ddpm;
 pub mod depth_scale;
+pub mod resize;
 pub mod tsdf;
 
 pub use actions::{waypoints_from_normalised, ActionStats};

@@ -1,0 +1,195 @@
+//! Which runtime executes the ONNX graph. ort talks to one `OrtApi` per process: either tract
+//! (pure Rust, built in, works everywhere) or ONNX Runtime's `libonnxruntime.so` loaded at run
+//! time — from a path, `ORT_DYLIB_PATH`, or the PyPI `onnxruntime` wheel found automatically.
+//! The first model loaded in a process fixes the backend.
+
+use std::ffi::CStr;
+use std::path::{Path, PathBuf};
+use std::sync::{Mutex, OnceLock};
+
+use serde::{Deserialize, Serialize};
+
+use crate::DepthError;
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Backend {
+    /// tract through ort-tract: no shared library, CPU only.
+    #[default]
+    Tract,
+    /// ONNX Runtime, loaded dynamically.
+    Onnxruntime,
+}
+
+impl Backend {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Backend::Tract => "tract",
+            Backend::Onnxruntime => "onnxruntime",
+        }
+    }
+}
+
+impl std::str::FromStr for Backend {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "tract" => Ok(Backend::Tract),
+            "onnxruntime" | "ort" => Ok(Backend::Onnxruntime),
+            other => Err(format!("unknown depth backend '{other}' (tract or onnxruntime)")),
+        }
+    }
+}
+
+/// ONNX Runtime execution providers navid can ask for (CPU is always there as the fallback
+/// inside ONNX Runtime; a requested GPU provider that cannot start is an error).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ExecutionProvider {
+    #[default]
+    Cpu,
+    Cuda,
+    Tensorrt,
+}
+
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct RuntimeOptions {
+    pub backend: Backend,
+    /// libonnxruntime.so to load; `None`: ORT_DYLIB_PATH, then the Python onnxruntime package.
+    pub onnxruntime_library: Option<PathBuf>,
+    pub execution_provider: ExecutionProvider,
+    /// Intra-op threads (ONNX Runtime; 0: its default).
+    pub threads: usize,
+}
+
+/// The backend this process runs, a line describing it, and its one environment (tract allows
+/// only one per process).
+struct Active {
+    backend: Backend,
+    description: String,
+    environment: ort::environment::Environment,
+}
+
+static ACTIVE: OnceLock<Active> = OnceLock::new();
+static INIT: Mutex<()> = Mutex::new(());
+
+/// Make `options.backend` the process's backend (idempotent): its description and environment.
+pub fn activate(options: &RuntimeOptions) -> Result<(&'static str, ort::environment::Environment), DepthError> {
+    let _guard = INIT.lock().unwrap_or_else(|p| p.into_inner());
+    if let Some(active) = ACTIVE.get() {
+        if active.backend != options.backend {
+            return Err(DepthError::Backend(format!(
+                "this process already runs the {} backend; one process uses one backend",
+                active.backend.as_str()
+            )));
+        }
+        return Ok((&active.description, active.environment.clone()));
+    }
+    let description = match options.backend {
+        Backend::Tract => activate_tract()?,
+        Backend::Onnxruntime => activate_onnxruntime(options.onnxruntime_library.as_deref())?,
+    };
+    let environment = ort::init().with_name("navid_depth").build().map_err(|e| DepthError::Backend(e.to_string()))?;
+    let active = ACTIVE.get_or_init(|| Active { backend: options.backend, description, environment });
+    Ok((&active.description, active.environment.clone()))
+}
+
+#[cfg(feature = "tract")]
+fn activate_tract() -> Result<String, DepthError> {
+    ort::set_api(ort_tract::api());
+    Ok("tract (ort-tract, pure Rust)".into())
+}
+
+#[cfg(not(feature = "tract"))]
+fn activate_tract() -> Result<String, DepthError> {
+    Err(DepthError::Backend("this build has no tract backend (cargo feature `tract`)".into()))
+}
+
+fn activate_onnxruntime(explicit: Option<&Path>) -> Result<String, DepthError> {
+    let path = match explicit {
+        Some(p) => p.to_path_buf(),
+        None => find_onnxruntime().map_err(DepthError::Backend)?,
+    };
+    // SAFETY: loading a shared library runs its initialisers; libonnxruntime's are benign. The
+    // library stays loaded for the life of the process (ort keeps function pointers into it).
+    let lib = unsafe { libloading::Library::new(&path) }
+        .map_err(|e| DepthError::Backend(format!("cannot load {}: {e}", path.display())))?;
+    let (api, version) = unsafe {
+        let get_base: libloading::Symbol<unsafe extern "system" fn() -> *const ort::sys::OrtApiBase> = lib
+            .get(b"OrtGetApiBase")
+            .map_err(|_| DepthError::Backend(format!("{} is not ONNX Runtime (no OrtGetApiBase)", path.display())))?;
+        let base = get_base();
+        if base.is_null() {
+            return Err(DepthError::Backend(format!("{}: OrtGetApiBase returned nothing", path.display())));
+        }
+        let version = CStr::from_ptr(((*base).GetVersionString)()).to_string_lossy().into_owned();
+        let api = ((*base).GetApi)(ort::sys::ORT_API_VERSION);
+        if api.is_null() {
+            return Err(DepthError::Backend(format!(
+                "ONNX Runtime {version} at {} does not offer API version {} (needs 1.{} or newer)",
+                path.display(),
+                ort::sys::ORT_API_VERSION,
+                ort::sys::ORT_API_VERSION
+            )));
+        }
+        ((*api).clone(), version)
+    };
+    std::mem::forget(lib);
+    ort::set_api(api);
+    Ok(format!("ONNX Runtime {version} ({})", path.display()))
+}
+
+/// libonnxruntime.so: ORT_DYLIB_PATH, else the `onnxruntime` Python package (site-packages of
+/// the usual prefixes, then whatever `python3` imports).
+pub fn find_onnxruntime() -> Result<PathBuf, String> {
+    if let Some(p) = std::env::var_os("ORT_DYLIB_PATH").filter(|p| !p.is_empty()) {
+        return Ok(PathBuf::from(p));
+    }
+    let mut package_dirs: Vec<PathBuf> = Vec::new();
+    let mut prefixes: Vec<PathBuf> = vec!["/usr/local/lib".into(), "/usr/lib".into()];
+    if let Some(v) = std::env::var_os("VIRTUAL_ENV") {
+        prefixes.insert(0, PathBuf::from(v).join("lib"));
+    }
+    if let Some(h) = std::env::var_os("HOME") {
+        prefixes.push(PathBuf::from(h).join(".local/lib"));
+    }
+    for prefix in &prefixes {
+        for python in read_dir_sorted(prefix).into_iter().filter(|p| file_name_starts(p, "python3")) {
+            for sub in ["site-packages", "dist-packages"] {
+                package_dirs.push(python.join(sub).join("onnxruntime"));
+            }
+        }
+    }
+    if let Some(dir) = python_package_dir() {
+        package_dirs.push(dir);
+    }
+    for dir in &package_dirs {
+        if let Some(lib) = read_dir_sorted(&dir.join("capi")).into_iter().find(|p| file_name_starts(p, "libonnxruntime.so")) {
+            return Ok(lib);
+        }
+    }
+    Err("no libonnxruntime.so found: `pip install onnxruntime` (or onnxruntime-gpu), or set ORT_DYLIB_PATH \
+         or the onnxruntime_library parameter"
+        .into())
+}
+
+fn python_package_dir() -> Option<PathBuf> {
+    let out = std::process::Command::new("python3")
+        .args(["-c", "import onnxruntime, os; print(os.path.dirname(onnxruntime.__file__))"])
+        .stderr(std::process::Stdio::null())
+        .output()
+        .ok()?;
+    let line = String::from_utf8(out.stdout).ok()?;
+    let line = line.trim();
+    (out.status.success() && !line.is_empty()).then(|| PathBuf::from(line))
+}
+
+fn read_dir_sorted(dir: &Path) -> Vec<PathBuf> {
+    let mut v: Vec<PathBuf> = std::fs::read_dir(dir).map(|r| r.flatten().map(|e| e.path()).collect()).unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn file_name_starts(p: &Path, prefix: &str) -> bool {
+    p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(prefix))
+}
