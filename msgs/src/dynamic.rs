@@ -60,6 +60,10 @@ pub fn decode_to_json(type_name: &str, cdr: &[u8]) -> Option<Result<serde_json::
         visualization_msgs::MarkerArray,
         visualization_msgs::UVCoordinate,
         visualization_msgs::MeshFile,
+        diagnostic_msgs::DiagnosticArray,
+        diagnostic_msgs::DiagnosticStatus,
+        diagnostic_msgs::KeyValue,
+        navid::CostGrid,
     )
 }
 

@@ -14,8 +14,11 @@ mod registry;
 mod time;
 
 pub mod builtin_interfaces;
+pub mod diagnostic_msgs;
 pub mod geometry_msgs;
 pub mod nav_msgs;
+/// navid's own package, `navid_msgs` on the wire.
+pub mod navid;
 pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod std_msgs;

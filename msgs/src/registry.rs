@@ -25,6 +25,9 @@ macro_rules! register {
 register! {
     crate::builtin_interfaces::Duration => "builtin_interfaces" / "Duration";
     crate::builtin_interfaces::Time => "builtin_interfaces" / "Time";
+    crate::diagnostic_msgs::DiagnosticArray => "diagnostic_msgs" / "DiagnosticArray";
+    crate::diagnostic_msgs::DiagnosticStatus => "diagnostic_msgs" / "DiagnosticStatus";
+    crate::diagnostic_msgs::KeyValue => "diagnostic_msgs" / "KeyValue";
     crate::geometry_msgs::Point => "geometry_msgs" / "Point";
     crate::geometry_msgs::Point32 => "geometry_msgs" / "Point32";
     crate::geometry_msgs::PointStamped => "geometry_msgs" / "PointStamped";
@@ -42,6 +45,7 @@ register! {
     crate::nav_msgs::OccupancyGrid => "nav_msgs" / "OccupancyGrid";
     crate::nav_msgs::Odometry => "nav_msgs" / "Odometry";
     crate::nav_msgs::Path => "nav_msgs" / "Path";
+    crate::navid::CostGrid => "navid_msgs" / "CostGrid";
     crate::rosgraph_msgs::Clock => "rosgraph_msgs" / "Clock";
     crate::sensor_msgs::CameraInfo => "sensor_msgs" / "CameraInfo";
     crate::sensor_msgs::CompressedImage => "sensor_msgs" / "CompressedImage";

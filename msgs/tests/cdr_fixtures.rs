@@ -66,6 +66,8 @@ fn every_type_matches_rosbags_byte_for_byte() {
         tf2_msgs::TFMessage, rosgraph_msgs::Clock,
         visualization_msgs::Marker, visualization_msgs::MarkerArray,
         visualization_msgs::UVCoordinate, visualization_msgs::MeshFile,
+        diagnostic_msgs::DiagnosticArray, diagnostic_msgs::DiagnosticStatus, diagnostic_msgs::KeyValue,
+        navid::CostGrid,
     );
     assert_eq!(count, KNOWN_TYPES.len(), "every registered type has a fixture check");
     assert!(failures.is_empty(), "{} of {count} types differ:\n{}", failures.len(), failures.join("\n"));
