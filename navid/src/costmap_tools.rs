@@ -3,24 +3,24 @@
 //! and a score against the world's true geometry. The camera mounting comes from the log's
 //! `/tf_static` (base_link → … → the depth image's frame), the robot pose from `/odom`.
 
-use std::collections::HashMap;
 use std::path::Path;
 
 use anyhow::{bail, Context, Result};
-use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
+use nalgebra::Isometry3;
 use navid_bag::Bag;
 use navid_core::camera::planar;
-use navid_core::costmap::{cost_from_occupancy, occupancy, Occupancy};
-use navid_core::{CostGrid, CostmapConfig, PinholeCamera, Tsdf, TsdfConfig};
+use navid_core::costmap::Occupancy;
+use navid_core::local_map::{Fusion, LocalMap};
+use navid_core::pose_track::PoseTrack;
+use navid_core::{CostGrid, CostmapConfig, PinholeCamera, TsdfConfig};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::TransformStamped;
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::tf::TfTree;
 use navid_sim::SceneGeometry;
 use serde::Serialize;
-
-use crate::pose_track::PoseTrack;
 
 pub struct ReplayOptions {
     pub depth_topic: String,
@@ -44,26 +44,6 @@ pub struct ReplayResult {
     pub invalid_pixels: usize,
     pub integrate_ms: Vec<f64>,
     pub grid_ms: Vec<f64>,
-}
-
-pub fn isometry(t: &navid_msgs::geometry_msgs::Transform) -> Isometry3<f64> {
-    let q = UnitQuaternion::from_quaternion(Quaternion::new(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z));
-    Isometry3::from_parts(Translation3::new(t.translation.x, t.translation.y, t.translation.z), q)
-}
-
-/// parent_from_child of `child` relative to `root`, chaining static transforms.
-fn chain(edges: &HashMap<String, (String, Isometry3<f64>)>, root: &str, child: &str) -> Option<Isometry3<f64>> {
-    let mut acc = Isometry3::identity();
-    let mut frame = child.to_string();
-    for _ in 0..32 {
-        if frame == root {
-            return Some(acc);
-        }
-        let (parent, t) = edges.get(&frame)?;
-        acc = t * acc;
-        frame = parent.clone();
-    }
-    None
 }
 
 pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
@@ -108,18 +88,18 @@ pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
         bail!("{}: needs /odom", bag_path.display());
     }
     let odom = PoseTrack::new(odom);
-    let edges: HashMap<String, (String, Isometry3<f64>)> = statics
-        .iter()
-        .map(|t| (t.child_frame_id.clone(), (t.header.frame_id.clone(), isometry(&t.transform))))
-        .collect();
+    let mut tf = TfTree::default();
+    tf.add(&statics);
     let depth_frame = depth[0].1.header.frame_id.clone();
-    let base_from_optical = chain(&edges, "base_link", &depth_frame)
+    let base_from_optical = tf
+        .lookup("base_link", &depth_frame)
         .with_context(|| format!("{}: /tf_static does not connect base_link to {depth_frame}", bag_path.display()))?;
-    let map_from_odom = chain(&edges, "map", "odom").unwrap_or_else(Isometry3::identity);
+    let map_from_odom = tf.lookup("map", "odom").unwrap_or_else(Isometry3::identity);
     let cam = PinholeCamera::from_k(&info.k, info.width, info.height)?;
     depth.sort_by(|a, b| a.0.total_cmp(&b.0));
     let t0 = depth[0].0;
-    let mut tsdf = Tsdf::new(opts.tsdf.clone(), [0.0, 0.0]).map_err(anyhow::Error::msg)?;
+    let fusion = if opts.single_frame { Fusion::SingleFrame } else { Fusion::Fused };
+    let mut map = LocalMap::new(opts.tsdf.clone(), opts.costmap.clone(), fusion).map_err(anyhow::Error::msg)?;
     let (mut frames, mut invalid, mut robot) = (0usize, 0usize, [0.0; 3]);
     let (mut integrate_ms, mut grid_ms) = (Vec::new(), Vec::new());
     let mut last_grid = None;
@@ -138,17 +118,11 @@ pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
         let cam_here =
             if img.width != cam.width || img.height != cam.height { cam.scaled_to(img.width, img.height) } else { cam };
         let started = std::time::Instant::now();
-        if opts.single_frame {
-            tsdf = Tsdf::new(opts.tsdf.clone(), [pose[0], pose[1]]).map_err(anyhow::Error::msg)?;
-        }
-        tsdf.follow([pose[0], pose[1]]);
-        let stats = tsdf
-            .integrate(&values, &cam_here, &(planar(pose[0], pose[1], pose[2]) * base_from_optical))
-            .map_err(anyhow::Error::msg)?;
+        let odom_from_optical = planar(pose[0], pose[1], pose[2]) * base_from_optical;
+        let stats = map.integrate(&values, &cam_here, &odom_from_optical, [pose[0], pose[1]]).map_err(anyhow::Error::msg)?;
         integrate_ms.push(started.elapsed().as_secs_f64() * 1e3);
         let started = std::time::Instant::now();
-        let (origin, n, occ) = occupancy(&tsdf, [pose[0], pose[1]], &opts.costmap);
-        let grid = cost_from_occupancy(&occ, origin, n, tsdf.config().voxel_m, &opts.costmap);
+        let (grid, occ) = map.grid([pose[0], pose[1]]);
         grid_ms.push(started.elapsed().as_secs_f64() * 1e3);
         last_grid = Some((grid, occ));
         invalid += stats.invalid;

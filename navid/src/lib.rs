@@ -9,7 +9,6 @@ pub mod launch;
 pub mod model_bench;
 pub mod model_eval;
 pub mod model_tools;
-pub mod pose_track;
 pub mod world_tools;
 
 /// A progress bar in navid's style: elapsed, bar, count of `unit`, ETA and a message.

@@ -21,7 +21,7 @@ use navid_msgs::image::PixelEncoding;
 use navid_msgs::sensor_msgs::CompressedImage;
 use navid_sim::{Pose2, SceneGeometry, World};
 
-use crate::pose_track::PoseTrack;
+use navid_core::pose_track::PoseTrack;
 use rand::SeedableRng;
 use serde::Serialize;
 

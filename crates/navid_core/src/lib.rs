@@ -7,6 +7,8 @@ pub mod costgrid;
 pub mod costmap;
 pub mod ddpm;
 pub mod depth_scale;
+pub mod local_map;
+pub mod pose_track;
 pub mod resize;
 pub mod tsdf;
 

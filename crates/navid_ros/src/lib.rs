@@ -14,6 +14,7 @@ pub mod params;
 pub mod qos;
 pub mod raw;
 pub mod signals;
+pub mod tf;
 
 pub use clock::Clock;
 pub use image_input::{ImageInput, ImageTransport, ReceivedImage};

@@ -1,5 +1,5 @@
-//! A robot's planar track from a log (odometry or ground truth): poses sorted by stamp with yaw
-//! unwrapped, so that linear interpolation between neighbours turns the short way.
+//! A robot's planar track (odometry or ground truth, from a log or streaming in): poses sorted by
+//! stamp with yaw unwrapped, so that linear interpolation between neighbours turns the short way.
 
 pub struct PoseTrack {
     stamps: Vec<f64>,
@@ -21,6 +21,33 @@ impl PoseTrack {
         }
         let (stamps, poses) = samples.into_iter().unzip();
         PoseTrack { stamps, poses }
+    }
+
+    /// Add a sample (usually the newest; an older one is inserted in order).
+    pub fn push(&mut self, stamp: f64, mut pose: [f64; 3]) {
+        let i = self.stamps.partition_point(|s| *s <= stamp);
+        if let Some(prev) = i.checked_sub(1).map(|k| self.poses[k][2]) {
+            pose[2] -= ((pose[2] - prev) / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+        }
+        self.stamps.insert(i, stamp);
+        self.poses.insert(i, pose);
+        // Keep the following samples continuous with the inserted one.
+        for k in i + 1..self.poses.len() {
+            let d = self.poses[k][2] - self.poses[k - 1][2];
+            self.poses[k][2] -= (d / std::f64::consts::TAU).round() * std::f64::consts::TAU;
+        }
+    }
+
+    /// Forget samples older than `stamp`, keeping the last one before it (for interpolation).
+    pub fn forget_before(&mut self, stamp: f64) {
+        let i = self.stamps.partition_point(|s| *s < stamp).saturating_sub(1);
+        self.stamps.drain(..i);
+        self.poses.drain(..i);
+    }
+
+    /// The newest stamp.
+    pub fn last_stamp(&self) -> Option<f64> {
+        self.stamps.last().copied()
     }
 
     pub fn len(&self) -> usize {
@@ -76,6 +103,22 @@ mod tests {
         assert_eq!(track.at(-0.05), Some([0.0, 0.0, 0.0]), "just before the start");
         assert_eq!(track.at(-1.0), None);
         assert_eq!(track.at(1.5), None, "after the end");
+    }
+
+    #[test]
+    fn streaming_samples_keep_order_and_forget_old_ones() {
+        let mut track = PoseTrack::new(Vec::new());
+        track.push(0.0, [0.0, 0.0, 3.0]);
+        track.push(2.0, [2.0, 0.0, -3.0 + std::f64::consts::TAU * 0.0]);
+        track.push(1.0, [1.0, 0.0, -3.1]);
+        assert_eq!(track.len(), 3);
+        assert_eq!(track.at(1.5).unwrap()[0], 1.5);
+        let yaw = track.at(1.5).unwrap()[2];
+        assert!((yaw - (std::f64::consts::TAU - 3.05)).abs() < 1e-9, "continuous across pi: {yaw}");
+        track.forget_before(1.5);
+        assert_eq!(track.len(), 2, "keeps the sample before the cut");
+        assert_eq!(track.last_stamp(), Some(2.0));
+        assert!(track.at(1.2).is_some() && track.at(0.5).is_none());
     }
 
     #[test]
