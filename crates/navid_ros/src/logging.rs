@@ -147,3 +147,38 @@ impl Visit for MessageVisitor {
         }
     }
 }
+
+/// At most one message per period (wall time; it only paces log output, never a decision).
+pub struct Throttle {
+    period: std::time::Duration,
+    last: Option<std::time::Instant>,
+    suppressed: u64,
+}
+
+impl Throttle {
+    pub fn new(period: std::time::Duration) -> Self {
+        Throttle { period, last: None, suppressed: 0 }
+    }
+
+    /// Whether to log now; if so, with how many messages were held back since the last one.
+    pub fn ready(&mut self) -> Option<u64> {
+        let now = std::time::Instant::now();
+        if self.last.is_some_and(|t| now.duration_since(t) < self.period) {
+            self.suppressed += 1;
+            return None;
+        }
+        self.last = Some(now);
+        Some(std::mem::take(&mut self.suppressed))
+    }
+
+    /// Log `message` as a warning when ready.
+    pub fn warn(&mut self, message: impl std::fmt::Display) {
+        if let Some(held) = self.ready() {
+            if held > 0 {
+                tracing::warn!("{message} ({held} more like it since the last report)");
+            } else {
+                tracing::warn!("{message}");
+            }
+        }
+    }
+}

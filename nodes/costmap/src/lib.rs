@@ -1,0 +1,506 @@
+//! The logic of `costmap_node`: parameters, and a state machine that fuses each depth image into
+//! a local TSDF in the odom frame at the robot's pose for that image's stamp (odometry or TF
+//! odom → base_link, interpolated), then derives the cost grid around the robot. Outputs are a
+//! `nav_msgs/OccupancyGrid` (0–100, −1 unobserved, for viewers) and a `navid_msgs/CostGrid`
+//! (exact costs, for the planner).
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use navid_core::camera::{body_from_optical, planar};
+use navid_core::costmap::Occupancy;
+use navid_core::local_map::{Fusion, LocalMap};
+use navid_core::pose_track::PoseTrack;
+use navid_core::{CostGrid, CostmapConfig, IntegrationStats, PinholeCamera, TsdfConfig};
+use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::geometry_msgs::{Point, Pose, Quaternion, TransformStamped};
+use navid_msgs::nav_msgs::{MapMetaData, OccupancyGrid, Odometry};
+use navid_msgs::navid::CostGrid as CostGridMsg;
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::std_msgs::Header;
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::qos::SubscriptionQos;
+use navid_ros::tf::TfTree;
+use navid_ros::{require, NodeParameters, ParamError};
+use serde::{Deserialize, Serialize};
+
+/// Where depth comes from.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum DepthSource {
+    /// depth_node's output: depth/image + depth/camera_info.
+    #[default]
+    Estimated,
+    /// The simulator's ground truth: sim/depth + camera/camera_info (ablations).
+    GroundTruth,
+}
+
+impl DepthSource {
+    /// (depth topic, camera info topic)
+    pub fn topics(self) -> (&'static str, &'static str) {
+        match self {
+            DepthSource::Estimated => ("depth/image", "depth/camera_info"),
+            DepthSource::GroundTruth => ("sim/depth", "camera/camera_info"),
+        }
+    }
+}
+
+/// Where the robot pose in odom comes from.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum PoseSource {
+    /// nav_msgs/Odometry on `odom`.
+    #[default]
+    Odom,
+    /// The odom → base_link transform on /tf.
+    Tf,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct CostmapParams {
+    pub depth_source: DepthSource,
+    pub depth_qos: SubscriptionQos,
+    pub pose_source: PoseSource,
+    /// The fixed frame the map lives in.
+    pub odom_frame: String,
+    pub base_frame: String,
+    /// Pose of the camera body frame (x forward, z up) in base_link: [x, y, z, roll, pitch, yaw]
+    /// (metres, radians). Empty: from /tf_static (base_link → the depth image's frame).
+    pub base_from_camera: Vec<f64>,
+    pub fusion: Fusion,
+    /// A depth frame stamped up to this long after the newest pose uses that pose.
+    pub pose_tolerance_s: f64,
+    /// Drop a waiting depth frame when a newer one arrives.
+    pub drop_frames: bool,
+    pub diagnostics_period_s: f64,
+    pub tsdf: TsdfConfig,
+    pub costmap: CostmapConfig,
+}
+
+impl Default for CostmapParams {
+    fn default() -> Self {
+        CostmapParams {
+            depth_source: DepthSource::Estimated,
+            depth_qos: SubscriptionQos::SensorData,
+            pose_source: PoseSource::Odom,
+            odom_frame: "odom".into(),
+            base_frame: "base_link".into(),
+            base_from_camera: Vec::new(),
+            fusion: Fusion::Fused,
+            pose_tolerance_s: 0.1,
+            drop_frames: true,
+            diagnostics_period_s: 1.0,
+            tsdf: TsdfConfig::default(),
+            costmap: CostmapConfig::default(),
+        }
+    }
+}
+
+impl NodeParameters for CostmapParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        require(
+            self.base_from_camera.is_empty() || self.base_from_camera.len() == 6,
+            "base_from_camera",
+            format!("{:?}", self.base_from_camera),
+            "must be [x, y, z, roll, pitch, yaw] or empty (TF)",
+        )?;
+        require(self.base_from_camera.iter().all(|v| v.is_finite()), "base_from_camera", format!("{:?}", self.base_from_camera), "must be finite")?;
+        require(self.pose_tolerance_s >= 0.0, "pose_tolerance_s", self.pose_tolerance_s, "must be >= 0")?;
+        require(self.diagnostics_period_s > 0.0, "diagnostics_period_s", self.diagnostics_period_s, "must be positive")?;
+        require(!self.odom_frame.is_empty() && !self.base_frame.is_empty(), "odom_frame", &self.odom_frame, "frames must be named")?;
+        self.tsdf.validate().map_err(|reason| ParamError::Invalid { key: "tsdf".into(), value: format!("{:?}", self.tsdf), reason })?;
+        self.costmap
+            .validate()
+            .map_err(|reason| ParamError::Invalid { key: "costmap".into(), value: format!("{:?}", self.costmap), reason })?;
+        Ok(())
+    }
+}
+
+impl CostmapParams {
+    pub fn base_from_optical(&self) -> Option<Isometry3<f64>> {
+        let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(self.base_from_camera.as_slice()).ok()?;
+        let body = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
+        Some(body * body_from_optical())
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum FrameError {
+    #[error("waiting for camera_info")]
+    NoCameraInfo,
+    #[error("depth encoding '{0}' (expected 32FC1 metres)")]
+    Encoding(String),
+    #[error("depth image: {0}")]
+    Image(String),
+    #[error("no transform {base} → {frame} (set base_from_camera or publish it on /tf_static)")]
+    NoMounting { base: String, frame: String },
+    #[error("no robot pose at {stamp:.3} s (poses cover {covered})")]
+    NoPose { stamp: f64, covered: String },
+    #[error("camera_info: {0}")]
+    Camera(String),
+}
+
+/// One published map.
+pub struct CostmapOutput {
+    pub occupancy_grid: OccupancyGrid,
+    pub cost_grid: CostGridMsg,
+    pub stats: IntegrationStats,
+}
+
+#[derive(Default)]
+struct Counters {
+    frames: u64,
+    rejected: u64,
+    invalid_pixels: u64,
+    used_pixels: u64,
+}
+
+pub struct CostmapCore {
+    params: CostmapParams,
+    map: LocalMap,
+    camera_info: Option<CameraInfo>,
+    tf: TfTree,
+    poses: PoseTrack,
+    counters: Counters,
+    last_error: Option<String>,
+    last_integrate_ms: f64,
+    last_grid_ms: f64,
+}
+
+impl CostmapCore {
+    pub fn new(params: CostmapParams) -> Result<Self, String> {
+        let map = LocalMap::new(params.tsdf.clone(), params.costmap.clone(), params.fusion)?;
+        Ok(CostmapCore {
+            params,
+            map,
+            camera_info: None,
+            tf: TfTree::default(),
+            poses: PoseTrack::new(Vec::new()),
+            counters: Counters::default(),
+            last_error: None,
+            last_integrate_ms: 0.0,
+            last_grid_ms: 0.0,
+        })
+    }
+
+    pub fn params(&self) -> &CostmapParams {
+        &self.params
+    }
+
+    pub fn on_camera_info(&mut self, info: CameraInfo) {
+        self.camera_info = Some(info);
+    }
+
+    pub fn on_tf_static(&mut self, msg: &TFMessage) {
+        self.tf.add(&msg.transforms);
+    }
+
+    /// /tf: with `pose_source: tf`, odom → base_link transforms become robot poses.
+    pub fn on_tf(&mut self, msg: &TFMessage) {
+        if self.params.pose_source != PoseSource::Tf {
+            return;
+        }
+        for t in &msg.transforms {
+            if same_frame(&t.header.frame_id, &self.params.odom_frame) && same_frame(&t.child_frame_id, &self.params.base_frame) {
+                self.add_pose(t.header.stamp.to_secs_f64(), planar_of_transform(t));
+            }
+        }
+    }
+
+    pub fn on_odom(&mut self, odom: &Odometry) {
+        if self.params.pose_source != PoseSource::Odom {
+            return;
+        }
+        let p = &odom.pose.pose;
+        self.add_pose(odom.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]);
+    }
+
+    fn add_pose(&mut self, stamp: f64, pose: [f64; 3]) {
+        if [stamp, pose[0], pose[1], pose[2]].iter().all(|v| v.is_finite()) {
+            self.poses.push(stamp, pose);
+            // A few seconds of history is plenty for interpolating depth stamps.
+            self.poses.forget_before(stamp - 5.0);
+        }
+    }
+
+    fn pose_at(&self, stamp: f64) -> Result<[f64; 3], FrameError> {
+        if let Some(p) = self.poses.at(stamp) {
+            return Ok(p);
+        }
+        match self.poses.last_stamp() {
+            Some(last) if stamp >= last && stamp - last <= self.params.pose_tolerance_s => Ok(self.poses.at_clamped(stamp)),
+            Some(last) => Err(FrameError::NoPose { stamp, covered: format!("up to {last:.3} s") }),
+            None => Err(FrameError::NoPose { stamp, covered: "nothing yet".into() }),
+        }
+    }
+
+    /// Fuse one depth image; the map to publish.
+    pub fn on_depth(&mut self, image: &Image) -> Result<CostmapOutput, FrameError> {
+        let result = self.integrate(image);
+        match &result {
+            Ok(out) => {
+                self.counters.frames += 1;
+                self.counters.used_pixels += out.stats.used as u64;
+                self.counters.invalid_pixels += out.stats.invalid as u64;
+                self.last_error = None;
+            }
+            Err(e) => {
+                self.counters.rejected += 1;
+                self.last_error = Some(e.to_string());
+            }
+        }
+        result
+    }
+
+    fn integrate(&mut self, image: &Image) -> Result<CostmapOutput, FrameError> {
+        let info = self.camera_info.as_ref().ok_or(FrameError::NoCameraInfo)?;
+        if image.encoding != "32FC1" {
+            return Err(FrameError::Encoding(image.encoding.clone()));
+        }
+        let depth = image.to_pixel_buffer().and_then(|b| b.to_f32()).map_err(|e| FrameError::Image(e.to_string()))?;
+        let camera = PinholeCamera::from_k(&info.k, info.width, info.height).map_err(|e| FrameError::Camera(e.to_string()))?;
+        let camera = if (image.width, image.height) != (camera.width, camera.height) {
+            camera.scaled_to(image.width, image.height)
+        } else {
+            camera
+        };
+        let base_from_optical = match self.params.base_from_optical() {
+            Some(b) => b,
+            None => self.tf.lookup(&self.params.base_frame, &image.header.frame_id).ok_or_else(|| FrameError::NoMounting {
+                base: self.params.base_frame.clone(),
+                frame: image.header.frame_id.clone(),
+            })?,
+        };
+        let stamp = image.header.stamp.to_secs_f64();
+        let pose = self.pose_at(stamp)?;
+        let robot = [pose[0], pose[1]];
+        let started = std::time::Instant::now();
+        let odom_from_optical = planar(pose[0], pose[1], pose[2]) * base_from_optical;
+        let stats = self.map.integrate(&depth, &camera, &odom_from_optical, robot).map_err(FrameError::Image)?;
+        self.last_integrate_ms = started.elapsed().as_secs_f64() * 1e3;
+        let started = std::time::Instant::now();
+        let (grid, occupancy) = self.map.grid(robot);
+        self.last_grid_ms = started.elapsed().as_secs_f64() * 1e3;
+        let header = Header::new(image.header.stamp, self.params.odom_frame.clone());
+        Ok(CostmapOutput {
+            occupancy_grid: occupancy_grid_msg(&grid, &occupancy, header.clone(), self.params.costmap.obstacle_cost),
+            cost_grid: cost_grid_msg(&grid, header),
+            stats,
+        })
+    }
+
+    pub fn status(&self, node_name: &str, dropped: u64) -> DiagnosticStatus {
+        let c = &self.counters;
+        let pixels = (c.used_pixels + c.invalid_pixels).max(1);
+        let values = vec![
+            KeyValue::new("fusion", format!("{:?}", self.params.fusion).to_lowercase()),
+            KeyValue::new("depth_source", format!("{:?}", self.params.depth_source).to_lowercase()),
+            KeyValue::new("frames_integrated", c.frames),
+            KeyValue::new("frames_rejected", c.rejected),
+            KeyValue::new("frames_dropped", dropped),
+            KeyValue::new("invalid_depth_share", format!("{:.3}", c.invalid_pixels as f64 / pixels as f64)),
+            KeyValue::new("last_integrate_ms", format!("{:.1}", self.last_integrate_ms)),
+            KeyValue::new("last_grid_ms", format!("{:.1}", self.last_grid_ms)),
+        ];
+        let (level, message) = match (&self.last_error, c.frames) {
+            (Some(e), _) => (DiagnosticStatus::ERROR, e.clone()),
+            (None, 0) => (DiagnosticStatus::WARN, "no depth frame yet".to_string()),
+            (None, n) => (DiagnosticStatus::OK, format!("{n} frames fused")),
+        };
+        DiagnosticStatus { level, name: format!("{node_name}: costmap"), message, hardware_id: String::new(), values }
+    }
+}
+
+fn same_frame(a: &str, b: &str) -> bool {
+    a.trim_start_matches('/') == b.trim_start_matches('/')
+}
+
+fn planar_of_transform(t: &TransformStamped) -> [f64; 3] {
+    [t.transform.translation.x, t.transform.translation.y, t.transform.rotation.yaw()]
+}
+
+fn grid_origin(grid: &CostGrid) -> Pose {
+    Pose {
+        position: Point { x: grid.origin[0], y: grid.origin[1], z: 0.0 },
+        orientation: Quaternion { x: 0.0, y: 0.0, z: 0.0, w: 1.0 },
+    }
+}
+
+/// The exact costs as navid_msgs/CostGrid.
+pub fn cost_grid_msg(grid: &CostGrid, header: Header) -> CostGridMsg {
+    CostGridMsg {
+        header,
+        resolution: grid.resolution_m as f32,
+        width: grid.width as u32,
+        height: grid.height as u32,
+        origin: grid_origin(grid),
+        outside_cost: grid.outside_cost,
+        data: grid.cells.clone(),
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error("cost grid message: {0}")]
+pub struct GridMessageError(pub String);
+
+/// A received navid_msgs/CostGrid as navid_core's grid (for the planner).
+pub fn cost_grid_from_msg(msg: &CostGridMsg) -> Result<CostGrid, GridMessageError> {
+    let (w, h) = (msg.width as usize, msg.height as usize);
+    if w == 0 || h == 0 || msg.data.len() != w * h {
+        return Err(GridMessageError(format!("{} values for {w}x{h} cells", msg.data.len())));
+    }
+    if !(msg.resolution.is_finite() && msg.resolution > 0.0) {
+        return Err(GridMessageError(format!("resolution {}", msg.resolution)));
+    }
+    if msg.data.iter().any(|v| !v.is_finite()) || !msg.outside_cost.is_finite() {
+        return Err(GridMessageError("non-finite cost".into()));
+    }
+    let q = &msg.origin.orientation;
+    if (q.w.abs() - 1.0).abs() > 1e-6 {
+        return Err(GridMessageError("a rotated grid origin is not supported".into()));
+    }
+    Ok(CostGrid {
+        resolution_m: msg.resolution as f64,
+        origin: [msg.origin.position.x, msg.origin.position.y],
+        width: w,
+        height: h,
+        cells: msg.data.clone(),
+        outside_cost: msg.outside_cost,
+    })
+}
+
+/// The grid for viewers: cost scaled to 0–100 by `max_cost`, unobserved cells −1.
+pub fn occupancy_grid_msg(grid: &CostGrid, occupancy: &Occupancy, header: Header, max_cost: f32) -> OccupancyGrid {
+    let data = grid
+        .cells
+        .iter()
+        .zip(&occupancy.observed)
+        .map(|(c, seen)| if *seen { (100.0 * (c / max_cost.max(1e-6))).round().clamp(0.0, 100.0) as i8 } else { -1 })
+        .collect();
+    OccupancyGrid {
+        info: MapMetaData {
+            map_load_time: header.stamp,
+            resolution: grid.resolution_m as f32,
+            width: grid.width as u32,
+            height: grid.height as u32,
+            origin: grid_origin(grid),
+        },
+        header,
+        data,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navid_msgs::builtin_interfaces::Time;
+    use navid_msgs::image::PixelBuffer;
+
+    fn info() -> CameraInfo {
+        CameraInfo {
+            header: Header::new(Time::default(), "camera_optical"),
+            width: 160,
+            height: 120,
+            k: [80.0, 0.0, 80.0, 0.0, 80.0, 60.0, 0.0, 0.0, 1.0],
+            ..Default::default()
+        }
+    }
+
+    fn wall(stamp: Time, z: f32) -> Image {
+        PixelBuffer::from_f32(160, 120, &vec![z; 160 * 120]).unwrap().to_image(Header::new(stamp, "camera_optical"))
+    }
+
+    fn odom(t: f64, x: f64) -> Odometry {
+        let mut o = Odometry::default();
+        o.header.stamp = Time::from_nanos((t * 1e9) as i64);
+        o.pose.pose.position.x = x;
+        o.pose.pose.orientation.w = 1.0;
+        o
+    }
+
+    fn core() -> CostmapCore {
+        let params = CostmapParams { base_from_camera: vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0], ..Default::default() };
+        params.validate().unwrap();
+        CostmapCore::new(params).unwrap()
+    }
+
+    #[test]
+    fn a_wall_ahead_becomes_high_cost_at_its_distance() {
+        let mut c = core();
+        assert_eq!(c.on_depth(&wall(Time::from_nanos(0), 2.0)).err(), Some(FrameError::NoCameraInfo));
+        c.on_camera_info(info());
+        c.on_odom(&odom(0.0, 1.0));
+        c.on_odom(&odom(1.0, 1.0));
+        let out = c.on_depth(&wall(Time::from_nanos(500_000_000), 2.0)).unwrap();
+        let g = cost_grid_from_msg(&out.cost_grid).unwrap();
+        // Robot at x = 1, the wall 2 m ahead at x = 3: high cost there, low halfway.
+        assert!(g.sample([3.0, 0.0]).0 > 0.7, "{}", g.sample([3.0, 0.0]).0);
+        assert!(g.sample([2.0, 0.0]).0 < 0.05);
+        assert_eq!(out.cost_grid.header.frame_id, "odom");
+        assert_eq!(out.occupancy_grid.data.len(), out.cost_grid.data.len());
+        let cell = g.cell_of([3.0, 0.0]).unwrap();
+        assert!(out.occupancy_grid.data[cell.1 * g.width + cell.0] >= 70);
+        assert!(out.occupancy_grid.data.contains(&-1), "unobserved cells are unknown");
+        let s = c.status("/costmap_node", 0);
+        assert_eq!(s.level, DiagnosticStatus::OK);
+    }
+
+    #[test]
+    fn bad_frames_are_rejected_with_a_reason() {
+        let mut c = core();
+        c.on_camera_info(info());
+        // No pose yet.
+        assert!(matches!(c.on_depth(&wall(Time::from_nanos(0), 2.0)), Err(FrameError::NoPose { .. })));
+        c.on_odom(&odom(0.0, 0.0));
+        // Too far after the last pose.
+        assert!(matches!(c.on_depth(&wall(Time::from_nanos(900_000_000), 2.0)), Err(FrameError::NoPose { .. })));
+        // Within the tolerance it uses the last pose.
+        assert!(c.on_depth(&wall(Time::from_nanos(50_000_000), 2.0)).is_ok());
+        let mut rgb = wall(Time::from_nanos(0), 2.0);
+        rgb.encoding = "rgb8".into();
+        assert_eq!(c.on_depth(&rgb).err(), Some(FrameError::Encoding("rgb8".into())));
+        let mut short = wall(Time::from_nanos(0), 2.0);
+        short.data.truncate(100);
+        assert!(matches!(c.on_depth(&short), Err(FrameError::Image(_))));
+        // NaN / inf / zero / negative depth is counted, not fused, and the grid stays valid.
+        let bad = [f32::NAN, f32::INFINITY, 0.0, -1.0];
+        let values: Vec<f32> = (0..160 * 120).map(|i| bad[i % 4]).collect();
+        let img = PixelBuffer::from_f32(160, 120, &values).unwrap().to_image(Header::new(Time::from_nanos(0), "camera_optical"));
+        let out = c.on_depth(&img).unwrap();
+        assert_eq!(out.stats.used, 0);
+        assert!(out.cost_grid.data.iter().all(|v| v.is_finite() && *v >= 0.0));
+        assert_eq!(c.status("/costmap_node", 0).level, DiagnosticStatus::OK);
+    }
+
+    #[test]
+    fn mounting_comes_from_tf_static_when_not_given() {
+        let mut c = CostmapCore::new(CostmapParams::default()).unwrap();
+        c.on_camera_info(info());
+        c.on_odom(&odom(0.0, 0.0));
+        let err = c.on_depth(&wall(Time::from_nanos(0), 2.0)).err().unwrap();
+        assert!(matches!(err, FrameError::NoMounting { .. }), "{err}");
+        let mut t = TransformStamped::default();
+        t.header.frame_id = "base_link".into();
+        t.child_frame_id = "camera_optical".into();
+        t.transform.translation.z = 0.5;
+        t.transform.rotation = Quaternion { x: -0.5, y: 0.5, z: -0.5, w: 0.5 };
+        c.on_tf_static(&TFMessage { transforms: vec![t] });
+        let g = cost_grid_from_msg(&c.on_depth(&wall(Time::from_nanos(0), 2.0)).unwrap().cost_grid).unwrap();
+        assert!(g.sample([2.0, 0.0]).0 > 0.7);
+    }
+
+    #[test]
+    fn cost_grid_messages_round_trip_and_bad_ones_are_refused() {
+        let grid = CostGrid { resolution_m: 0.05, origin: [-1.0, 2.0], width: 3, height: 2, cells: vec![0.0, 0.5, 1.0, 0.1, 0.2, 0.3], outside_cost: 0.3 };
+        let msg = cost_grid_msg(&grid, Header::default());
+        let back = cost_grid_from_msg(&msg).unwrap();
+        assert_eq!(back.cells, grid.cells);
+        assert_eq!(back.origin, grid.origin);
+        assert!((back.resolution_m - 0.05).abs() < 1e-7);
+        let mut bad = msg.clone();
+        bad.data.pop();
+        assert!(cost_grid_from_msg(&bad).is_err());
+        let mut nan = msg;
+        nan.data[0] = f32::NAN;
+        assert!(cost_grid_from_msg(&nan).is_err());
+    }
+}

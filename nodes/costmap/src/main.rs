@@ -1,0 +1,144 @@
+//! `costmap_node`: depth image + CameraInfo + odometry (or TF) → a local TSDF fused over time →
+//! /costmap (nav_msgs/OccupancyGrid, for viewers) and /costmap/grid (navid_msgs/CostGrid, for the
+//! planner). Glue only: navid_costmap_node's `CostmapCore` runs on a worker thread fed by a
+//! frame queue that drops stale depth frames (counted in /diagnostics).
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::anyhow;
+use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams};
+use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
+use navid_msgs::nav_msgs::{OccupancyGrid, Odometry};
+use navid_msgs::navid::CostGrid;
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::std_msgs::Header;
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::frame_queue::{FrameQueue, Item};
+use navid_ros::logging::Throttle;
+use navid_ros::{qos, RosNode};
+use tokio::sync::mpsc;
+
+fn main() -> ExitCode {
+    navid_ros::run_node::<CostmapParams, _, _, _>("costmap_node", run)
+}
+
+enum Other {
+    Info(CameraInfo),
+    Odom(Box<Odometry>),
+    Tf(TFMessage),
+    TfStatic(TFMessage),
+}
+
+enum Output {
+    Map(Box<CostmapOutput>),
+    Problem(String),
+    Status(DiagnosticStatus),
+}
+
+fn worker(mut core: CostmapCore, queue: Arc<FrameQueue<Image, Other>>, tx: mpsc::UnboundedSender<Output>, name: String) {
+    loop {
+        let out = match queue.pop(Duration::from_millis(200)) {
+            Some(Item::Frame(depth)) => Some(match core.on_depth(&depth) {
+                Ok(map) => Output::Map(Box::new(map)),
+                Err(e) => Output::Problem(format!("depth frame skipped: {e}")),
+            }),
+            Some(Item::Other(other)) => {
+                match other {
+                    Other::Info(i) => core.on_camera_info(i),
+                    Other::Odom(o) => core.on_odom(&o),
+                    Other::Tf(t) => core.on_tf(&t),
+                    Other::TfStatic(t) => core.on_tf_static(&t),
+                }
+                None
+            }
+            None if queue.is_closed() => break,
+            None => None,
+        };
+        let _ = tx.send(Output::Status(core.status(&name, queue.dropped())));
+        if let Some(o) = out {
+            if tx.send(o).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
+    tracing::info!("parameters: {}", node.parameters_summary());
+    let p = node.params().clone();
+    let core = CostmapCore::new(p.clone()).map_err(|e| anyhow!("costmap configuration: {e}"))?;
+    let (depth_topic, info_topic) = p.depth_source.topics();
+    let sensor_in = p.depth_qos.profile(5);
+    let depth = node.subscription::<Image>(depth_topic, &sensor_in)?;
+    let infos = node.subscription::<CameraInfo>(info_topic, &sensor_in)?;
+    let odom = node.subscription::<Odometry>("odom", &qos::reliable(100))?;
+    let tf = node.subscription::<TFMessage>("/tf", &qos::reliable(100))?;
+    let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
+    // Latched: a viewer that starts later still gets the current map.
+    let occupancy_pub = node.publisher::<OccupancyGrid>("costmap", &qos::latched())?;
+    let grid_pub = node.publisher::<CostGrid>("costmap/grid", &qos::latched())?;
+    let diagnostics = node.publisher::<DiagnosticArray>("/diagnostics", &qos::reliable(10))?;
+    tracing::info!(
+        "{:?} map from {} with poses from {:?}, {} m voxels",
+        p.fusion,
+        node.resolve(depth_topic)?,
+        p.pose_source,
+        p.tsdf.voxel_m
+    );
+
+    let queue = Arc::new(FrameQueue::new(p.drop_frames));
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let name = node.fully_qualified_name();
+    let worker = {
+        let queue = queue.clone();
+        std::thread::Builder::new().name("costmap".into()).spawn(move || worker(core, queue, tx, name))?
+    };
+    let publish = |map: CostmapOutput| -> anyhow::Result<()> {
+        occupancy_pub.publish(map.occupancy_grid).map_err(|e| anyhow!("publishing costmap: {e:?}"))?;
+        grid_pub.publish(map.cost_grid).map_err(|e| anyhow!("publishing costmap/grid: {e:?}"))
+    };
+    let mut status: Option<DiagnosticStatus> = None;
+    let mut problems = Throttle::new(Duration::from_secs(1));
+    let mut bad_input = Throttle::new(Duration::from_secs(1));
+    let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
+    let mut shutdown = node.shutdown();
+    loop {
+        tokio::select! {
+            got = depth.async_take() => match got {
+                Ok((image, _)) => queue.push_frame(image),
+                Err(e) => bad_input.warn(format!("{depth_topic}: {e}")),
+            },
+            got = infos.async_take() => match got {
+                Ok((info, _)) => queue.push_other(Other::Info(info)),
+                Err(e) => bad_input.warn(format!("{info_topic}: {e}")),
+            },
+            got = odom.async_take() => match got {
+                Ok((o, _)) => queue.push_other(Other::Odom(Box::new(o))),
+                Err(e) => bad_input.warn(format!("odom: {e}")),
+            },
+            got = tf.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::Tf(t)) },
+            got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
+            Some(out) = rx.recv() => match out {
+                Output::Map(map) => publish(*map)?,
+                Output::Problem(why) => problems.warn(why),
+                Output::Status(s) => status = Some(s),
+            },
+            _ = ticker.tick() => if let Some(s) = &status {
+                let msg = DiagnosticArray { header: Header::new(node.now(), ""), status: vec![s.clone()] };
+                let _ = diagnostics.publish(msg);
+            },
+            _ = shutdown.wait() => break,
+        }
+    }
+    queue.close();
+    let _ = worker.join();
+    while let Ok(out) = rx.try_recv() {
+        if let Output::Map(map) = out {
+            publish(*map)?;
+        }
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    Ok(())
+}

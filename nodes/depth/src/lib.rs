@@ -1,0 +1,282 @@
+//! The logic of `depth_node`: parameters, and a state machine that turns each camera image (with
+//! the latest CameraInfo and, for relative models, the camera mounting) into a 32FC1 depth image
+//! in metres with NaN where unknown, plus its diagnostics. The binary moves messages over DDS and
+//! runs this on a worker thread.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion};
+use navid_core::camera::body_from_optical;
+use navid_core::depth_scale::GroundFitConfig;
+use navid_core::PinholeCamera;
+use navid_depth::estimator::Mounting;
+use navid_depth::{Backend, DepthError, DepthEstimator, ExecutionProvider, OutputKind, RuntimeOptions, ScaleReport};
+use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::image::PixelBuffer;
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::qos::SubscriptionQos;
+use navid_ros::tf::TfTree;
+use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
+use serde::{Deserialize, Serialize};
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct DepthParams {
+    /// A model directory (depth_model.yaml + model.onnx) or an .onnx file with its YAML beside it.
+    /// Relative paths are tried from the working directory, then from $NAVID_HOME.
+    pub model: String,
+    pub backend: Backend,
+    /// libonnxruntime.so for the onnxruntime backend; empty: ORT_DYLIB_PATH, then the Python
+    /// onnxruntime package.
+    pub onnxruntime_library: String,
+    pub execution_provider: ExecutionProvider,
+    /// Intra-op threads of ONNX Runtime (0: its default).
+    pub threads: i64,
+    pub image_transport: ImageTransport,
+    pub image_qos: SubscriptionQos,
+    /// Drop a waiting frame when a newer one arrives (on a robot); `false` processes every
+    /// frame (offline replays that must be complete).
+    pub drop_frames: bool,
+    /// Pose of the camera body frame (x forward, z up) in base_link: [x, y, z, roll, pitch, yaw]
+    /// (metres, radians). Empty: from TF (base_link → the image's frame). Used by
+    /// relative-disparity models for the ground fit.
+    pub base_from_camera: Vec<f64>,
+    /// Relative models: depth = fixed_scale / disparity when the ground fit fails.
+    pub fixed_scale: f64,
+    /// Relative models: the fit uses rows below this fraction of the image height.
+    pub ground_region_start: f64,
+    /// Relative models: floor points farther than this are not fitted.
+    pub max_ground_depth_m: f64,
+    pub diagnostics_period_s: f64,
+}
+
+impl Default for DepthParams {
+    fn default() -> Self {
+        let fit = GroundFitConfig::default();
+        DepthParams {
+            model: "models/navid_depth".into(),
+            backend: Backend::Tract,
+            onnxruntime_library: String::new(),
+            execution_provider: ExecutionProvider::Cpu,
+            threads: 2,
+            image_transport: ImageTransport::Raw,
+            image_qos: SubscriptionQos::SensorData,
+            drop_frames: true,
+            base_from_camera: Vec::new(),
+            fixed_scale: fit.fixed_scale,
+            ground_region_start: fit.lower_region_start,
+            max_ground_depth_m: fit.max_ground_depth_m,
+            diagnostics_period_s: 1.0,
+        }
+    }
+}
+
+impl NodeParameters for DepthParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        require(!self.model.is_empty(), "model", &self.model, "is required (a depth model directory)")?;
+        require(
+            self.base_from_camera.is_empty() || self.base_from_camera.len() == 6,
+            "base_from_camera",
+            format!("{:?}", self.base_from_camera),
+            "must be [x, y, z, roll, pitch, yaw] or empty (TF)",
+        )?;
+        require(self.base_from_camera.iter().all(|v| v.is_finite()), "base_from_camera", format!("{:?}", self.base_from_camera), "must be finite")?;
+        require(self.fixed_scale > 0.0 && self.fixed_scale.is_finite(), "fixed_scale", self.fixed_scale, "must be positive")?;
+        require((0.0..1.0).contains(&self.ground_region_start), "ground_region_start", self.ground_region_start, "must be in [0, 1)")?;
+        require(self.max_ground_depth_m > 0.0, "max_ground_depth_m", self.max_ground_depth_m, "must be positive")?;
+        require((0..=64).contains(&self.threads), "threads", self.threads, "must be in 0..64")?;
+        require(self.diagnostics_period_s > 0.0, "diagnostics_period_s", self.diagnostics_period_s, "must be positive")?;
+        Ok(())
+    }
+}
+
+impl DepthParams {
+    pub fn runtime(&self) -> RuntimeOptions {
+        RuntimeOptions {
+            backend: self.backend,
+            onnxruntime_library: (!self.onnxruntime_library.is_empty()).then(|| PathBuf::from(&self.onnxruntime_library)),
+            execution_provider: self.execution_provider,
+            threads: self.threads as usize,
+        }
+    }
+
+    pub fn ground_fit(&self) -> GroundFitConfig {
+        GroundFitConfig {
+            fixed_scale: self.fixed_scale,
+            lower_region_start: self.ground_region_start,
+            max_ground_depth_m: self.max_ground_depth_m,
+            ..GroundFitConfig::default()
+        }
+    }
+
+    /// `base_from_camera` as base_link ← optical frame, when given.
+    pub fn base_from_optical(&self) -> Option<Isometry3<f64>> {
+        let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(self.base_from_camera.as_slice()).ok()?;
+        let body = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
+        Some(body * body_from_optical())
+    }
+}
+
+/// A relative path from the working directory, else from $NAVID_HOME (where navid is installed).
+pub fn resolve_data_path(path: &str) -> PathBuf {
+    let p = Path::new(path);
+    if p.is_absolute() || p.exists() {
+        return p.to_path_buf();
+    }
+    match std::env::var_os("NAVID_HOME") {
+        Some(home) if Path::new(&home).join(p).exists() => Path::new(&home).join(p),
+        _ => p.to_path_buf(),
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum DepthNodeError {
+    #[error(transparent)]
+    Model(#[from] DepthError),
+    #[error("image at {stamp}: {reason}")]
+    Frame { stamp: String, reason: String },
+}
+
+#[derive(Default, Clone, Debug)]
+struct Counters {
+    received: u64,
+    published: u64,
+    rejected: u64,
+    waiting_for_info: u64,
+}
+
+/// One output frame: the depth image and the CameraInfo it was computed with.
+pub struct DepthFrame {
+    pub depth: Image,
+    pub camera_info: CameraInfo,
+    pub scale: ScaleReport,
+}
+
+pub struct DepthCore {
+    params: DepthParams,
+    estimator: DepthEstimator,
+    camera_info: Option<CameraInfo>,
+    tf: TfTree,
+    fit: GroundFitConfig,
+    counters: Counters,
+    last_scale: Option<ScaleReport>,
+    last_unknown_share: f64,
+    last_inference_ms: f64,
+    last_error: Option<String>,
+}
+
+impl DepthCore {
+    pub fn new(params: DepthParams) -> Result<Self, DepthNodeError> {
+        let estimator = DepthEstimator::load(&resolve_data_path(&params.model), &params.runtime())?;
+        let fit = params.ground_fit();
+        Ok(DepthCore {
+            params,
+            estimator,
+            camera_info: None,
+            tf: TfTree::default(),
+            fit,
+            counters: Counters::default(),
+            last_scale: None,
+            last_unknown_share: 0.0,
+            last_inference_ms: 0.0,
+            last_error: None,
+        })
+    }
+
+    pub fn estimator(&self) -> &DepthEstimator {
+        &self.estimator
+    }
+
+    pub fn on_camera_info(&mut self, info: CameraInfo) {
+        self.camera_info = Some(info);
+    }
+
+    pub fn on_tf(&mut self, msg: &TFMessage) {
+        self.tf.add(&msg.transforms);
+    }
+
+    /// The depth for one camera image; `Ok(None)` while no CameraInfo has arrived.
+    pub fn on_image(&mut self, image: ReceivedImage) -> Result<Option<DepthFrame>, DepthNodeError> {
+        self.counters.received += 1;
+        let result = self.process(image);
+        match &result {
+            Ok(Some(_)) => {
+                self.counters.published += 1;
+                self.last_error = None;
+            }
+            Ok(None) => self.counters.waiting_for_info += 1,
+            Err(e) => {
+                self.counters.rejected += 1;
+                self.last_error = Some(e.to_string());
+            }
+        }
+        result
+    }
+
+    fn process(&mut self, image: ReceivedImage) -> Result<Option<DepthFrame>, DepthNodeError> {
+        let stamp = format!("{:.3} s", image.header.stamp.to_secs_f64());
+        let frame_err = |reason: String| DepthNodeError::Frame { stamp: stamp.clone(), reason };
+        let Some(info) = self.camera_info.clone() else { return Ok(None) };
+        let (w, h) = (image.pixels.width, image.pixels.height);
+        if (info.width, info.height) != (w, h) {
+            return Err(frame_err(format!("CameraInfo is {}x{} but the image is {w}x{h}", info.width, info.height)));
+        }
+        let rgb = image.pixels.to_rgb8().map_err(|e| frame_err(e.to_string()))?;
+        let camera = PinholeCamera::from_k(&info.k, w, h).map_err(|e| frame_err(format!("CameraInfo: {e}")))?;
+        let base_from_optical = self.params.base_from_optical().or_else(|| self.tf.lookup("base_link", &image.header.frame_id));
+        let mounting = base_from_optical.as_ref().map(|b| Mounting { camera: &camera, base_from_optical: b });
+        let started = Instant::now();
+        let estimate = self.estimator.estimate(&rgb, w, h, mounting, &self.fit)?;
+        self.last_inference_ms = started.elapsed().as_secs_f64() * 1e3;
+        self.last_unknown_share = estimate.unknown as f64 / (w as f64 * h as f64);
+        self.last_scale = Some(estimate.scale.clone());
+        let pixels = PixelBuffer::from_f32(w, h, &estimate.depth).map_err(|e| frame_err(e.to_string()))?;
+        let depth = pixels.to_image(image.header.clone());
+        let camera_info = CameraInfo { header: image.header, ..info };
+        Ok(Some(DepthFrame { depth, camera_info, scale: estimate.scale }))
+    }
+
+    /// The node's diagnostic status; `dropped` comes from the frame queue.
+    pub fn status(&self, node_name: &str, dropped: u64) -> DiagnosticStatus {
+        let c = &self.counters;
+        let config = self.estimator.config();
+        let mut values = vec![
+            KeyValue::new("model", self.estimator.model_path().display()),
+            KeyValue::new("runtime", self.estimator.runtime()),
+            KeyValue::new("frames_received", c.received),
+            KeyValue::new("frames_published", c.published),
+            KeyValue::new("frames_dropped", dropped),
+            KeyValue::new("frames_rejected", c.rejected),
+            KeyValue::new("frames_waiting_for_camera_info", c.waiting_for_info),
+            KeyValue::new("last_inference_ms", format!("{:.1}", self.last_inference_ms)),
+            KeyValue::new("last_unknown_share", format!("{:.3}", self.last_unknown_share)),
+        ];
+        if config.output.kind == OutputKind::RelativeDisparity {
+            let (source, a, b, note) = match &self.last_scale {
+                Some(ScaleReport::GroundFit { a, b, inlier_share, .. }) => {
+                    ("ground_fit", *a, *b, format!("{:.0} % inliers", 100.0 * inlier_share))
+                }
+                Some(ScaleReport::Fixed { a, reason }) => ("fixed", *a, 0.0, reason.clone()),
+                _ => ("none", 0.0, 0.0, String::new()),
+            };
+            values.push(KeyValue::new("scale_source", source));
+            values.push(KeyValue::new("scale_a", format!("{a:.5}")));
+            values.push(KeyValue::new("scale_b", format!("{b:.5}")));
+            values.push(KeyValue::new("scale_note", note));
+        }
+        let (level, message) = if let Some(e) = &self.last_error {
+            (DiagnosticStatus::ERROR, e.clone())
+        } else if self.camera_info.is_none() {
+            (DiagnosticStatus::WARN, "waiting for camera_info".to_string())
+        } else if matches!(self.last_scale, Some(ScaleReport::Fixed { .. })) {
+            (DiagnosticStatus::WARN, "ground fit failed; using the fixed scale".to_string())
+        } else if c.published == 0 {
+            (DiagnosticStatus::WARN, "no frame yet".to_string())
+        } else {
+            (DiagnosticStatus::OK, format!("{} frames", c.published))
+        };
+        DiagnosticStatus { level, name: format!("{node_name}: depth"), message, hardware_id: config.name.clone(), values }
+    }
+}

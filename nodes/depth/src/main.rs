@@ -1,0 +1,134 @@
+//! `depth_node`: camera image (+ CameraInfo) → /depth/image (32FC1, metres, NaN unknown) and
+//! /depth/camera_info. Glue only: the model runs in navid_depth_node's `DepthCore` on a worker
+//! thread fed by a frame queue that drops stale frames (counted in /diagnostics).
+
+use std::process::ExitCode;
+use std::sync::Arc;
+use std::time::Duration;
+
+use anyhow::{anyhow, Context};
+use navid_depth_node::{DepthCore, DepthFrame, DepthParams};
+use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
+use navid_msgs::sensor_msgs::{CameraInfo, Image};
+use navid_msgs::std_msgs::Header;
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::frame_queue::{FrameQueue, Item};
+use navid_ros::logging::Throttle;
+use navid_ros::{qos, ImageInput, ReceivedImage, RosNode};
+use tokio::sync::mpsc;
+
+fn main() -> ExitCode {
+    navid_ros::run_node::<DepthParams, _, _, _>("depth_node", run)
+}
+
+enum Other {
+    Info(CameraInfo),
+    Tf(TFMessage),
+}
+
+enum Output {
+    Frame(Box<DepthFrame>),
+    Problem(String),
+    Status(DiagnosticStatus),
+}
+
+fn worker(mut core: DepthCore, queue: Arc<FrameQueue<ReceivedImage, Other>>, tx: mpsc::UnboundedSender<Output>, name: String) {
+    loop {
+        let out = match queue.pop(Duration::from_millis(200)) {
+            Some(Item::Frame(image)) => match core.on_image(image) {
+                Ok(Some(frame)) => Some(Output::Frame(Box::new(frame))),
+                Ok(None) => Some(Output::Problem("waiting for camera_info; frames are skipped until it arrives".into())),
+                Err(e) => Some(Output::Problem(e.to_string())),
+            },
+            Some(Item::Other(Other::Info(info))) => {
+                core.on_camera_info(info);
+                None
+            }
+            Some(Item::Other(Other::Tf(tf))) => {
+                core.on_tf(&tf);
+                None
+            }
+            None if queue.is_closed() => break,
+            None => None,
+        };
+        let _ = tx.send(Output::Status(core.status(&name, queue.dropped())));
+        if let Some(o) = out {
+            if tx.send(o).is_err() {
+                break;
+            }
+        }
+    }
+}
+
+async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
+    tracing::info!("parameters: {}", node.parameters_summary());
+    let p = node.params().clone();
+    let core = DepthCore::new(p.clone()).with_context(|| format!("loading the depth model '{}'", p.model))?;
+    let config = core.estimator().config();
+    tracing::info!(
+        "model {} ({:?}) from {} on {}",
+        config.name,
+        config.output.kind,
+        core.estimator().model_path().display(),
+        core.estimator().runtime()
+    );
+    let sensor_in = p.image_qos.profile(5);
+    let images = ImageInput::subscribe(&mut node, "camera/image_raw", p.image_transport, &sensor_in)?;
+    let infos = node.subscription::<CameraInfo>("camera/camera_info", &sensor_in)?;
+    let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
+    let depth_pub = node.publisher::<Image>("depth/image", &qos::reliable(10))?;
+    let info_pub = node.publisher::<CameraInfo>("depth/camera_info", &qos::reliable(10))?;
+    let diagnostics = node.publisher::<DiagnosticArray>("/diagnostics", &qos::reliable(10))?;
+    tracing::info!("depth from {}", images.topic());
+
+    let queue = Arc::new(FrameQueue::new(p.drop_frames));
+    let (tx, mut rx) = mpsc::unbounded_channel();
+    let name = node.fully_qualified_name();
+    let worker = {
+        let queue = queue.clone();
+        std::thread::Builder::new().name("depth".into()).spawn(move || worker(core, queue, tx, name))?
+    };
+    let mut status: Option<DiagnosticStatus> = None;
+    let mut problems = Throttle::new(Duration::from_secs(1));
+    let mut bad_input = Throttle::new(Duration::from_secs(1));
+    let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
+    let mut shutdown = node.shutdown();
+    let publish = |frame: DepthFrame| -> anyhow::Result<()> {
+        info_pub.publish(frame.camera_info).map_err(|e| anyhow!("publishing depth/camera_info: {e:?}"))?;
+        depth_pub.publish(frame.depth).map_err(|e| anyhow!("publishing depth/image: {e:?}"))
+    };
+    loop {
+        tokio::select! {
+            got = images.next() => match got {
+                Ok(image) => queue.push_frame(image),
+                Err(e) => bad_input.warn(e),
+            },
+            got = infos.async_take() => match got {
+                Ok((info, _)) => queue.push_other(Other::Info(info)),
+                Err(e) => bad_input.warn(format!("camera_info: {e}")),
+            },
+            got = tf_static.async_take() => if let Ok((tf, _)) = got { queue.push_other(Other::Tf(tf)) },
+            Some(out) = rx.recv() => match out {
+                Output::Frame(frame) => publish(*frame)?,
+                Output::Problem(why) => problems.warn(why),
+                Output::Status(s) => status = Some(s),
+            },
+            _ = ticker.tick() => if let Some(s) = &status {
+                let msg = DiagnosticArray { header: Header::new(node.now(), ""), status: vec![s.clone()] };
+                let _ = diagnostics.publish(msg);
+            },
+            _ = shutdown.wait() => break,
+        }
+    }
+    // Frames already taken by the worker are finished and published: nothing received is lost
+    // that the worker had started.
+    queue.close();
+    let _ = worker.join();
+    while let Ok(out) = rx.try_recv() {
+        if let Output::Frame(frame) = out {
+            publish(*frame)?;
+        }
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    Ok(())
+}
