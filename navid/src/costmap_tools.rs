@@ -46,6 +46,29 @@ pub struct ReplayResult {
     pub grid_ms: Vec<f64>,
 }
 
+/// The `tsdf:` and `costmap:` sections of a costmap_node parameters file (plain, or under
+/// `costmap_node: ros__parameters:`); missing keys keep their defaults.
+pub fn configs_from_params_file(path: &Path) -> Result<(TsdfConfig, CostmapConfig)> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut doc: serde_yaml::Value =
+        serde_yaml::from_str(&text).with_context(|| format!("parsing {}", path.display()))?;
+    if let Some(inner) = doc.get("costmap_node").and_then(|n| n.get("ros__parameters")) {
+        doc = inner.clone();
+    }
+    let section = |key: &str| doc.get(key).cloned().unwrap_or(serde_yaml::Value::Null);
+    let parse = |key: &str| -> Result<serde_yaml::Value> { Ok(section(key)) };
+    let tsdf: TsdfConfig = match parse("tsdf")? {
+        serde_yaml::Value::Null => TsdfConfig::default(),
+        v => serde_yaml::from_value(v).with_context(|| format!("{}: tsdf", path.display()))?,
+    };
+    let costmap: CostmapConfig = match parse("costmap")? {
+        serde_yaml::Value::Null => CostmapConfig::default(),
+        v => serde_yaml::from_value(v).with_context(|| format!("{}: costmap", path.display()))?,
+    };
+    tsdf.validate().map_err(|e| anyhow::anyhow!("{}: tsdf: {e}", path.display()))?;
+    Ok((tsdf, costmap))
+}
+
 pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
     opts.costmap.validate().map_err(anyhow::Error::msg)?;
     let bag = Bag::open(bag_path)?;
@@ -119,7 +142,8 @@ pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
             if img.width != cam.width || img.height != cam.height { cam.scaled_to(img.width, img.height) } else { cam };
         let started = std::time::Instant::now();
         let odom_from_optical = planar(pose[0], pose[1], pose[2]) * base_from_optical;
-        let stats = map.integrate(&values, &cam_here, &odom_from_optical, [pose[0], pose[1]]).map_err(anyhow::Error::msg)?;
+        let stats =
+            map.integrate(&values, &cam_here, &odom_from_optical, [pose[0], pose[1]]).map_err(anyhow::Error::msg)?;
         integrate_ms.push(started.elapsed().as_secs_f64() * 1e3);
         let started = std::time::Instant::now();
         let (grid, occ) = map.grid([pose[0], pose[1]]);
@@ -156,30 +180,49 @@ fn near(mask: &[bool], n: usize, i: usize, j: usize, r: i64) -> bool {
 }
 
 pub fn score(result: &ReplayResult, geometry: &SceneGeometry) -> GeometryScore {
-    let g = &result.grid;
-    let n = g.width;
-    let mut truth = vec![false; n * n];
-    let mut clearance = vec![0.0f32; n * n];
-    for j in 0..n {
-        for i in 0..n {
-            let c = g.cell_center(i, j);
-            let p = result.map_from_odom * nalgebra::Point3::new(c[0], c[1], 0.0);
+    let occ = &result.occupancy;
+    score_masks(&result.grid, &occ.obstacle, &occ.observed, &result.map_from_odom, geometry, None)
+}
+
+/// The score of any obstacle mask (`high`: obstacle or high-cost cells) with its observed mask,
+/// on `grid`'s cells (odom frame; `map_from_odom` places them in the world). With `visible` (a
+/// map from ground-truth depth of the same log), a high cell counts at all only where the true
+/// camera saw space: surfaces that noisy depth puts behind walls are then neither right nor wrong.
+pub fn score_masks(
+    grid: &CostGrid,
+    high: &[bool],
+    observed: &[bool],
+    map_from_odom: &Isometry3<f64>,
+    geometry: &SceneGeometry,
+    visible: Option<&ReplayResult>,
+) -> GeometryScore {
+    let (w, h) = (grid.width, grid.height);
+    let n = w.max(h);
+    debug_assert_eq!(w, h, "navid's grids are square");
+    let mut truth = vec![false; w * h];
+    let mut clearance = vec![0.0f32; w * h];
+    for j in 0..h {
+        for i in 0..w {
+            let c = grid.cell_center(i, j);
+            let p = map_from_odom * nalgebra::Point3::new(c[0], c[1], 0.0);
             let d = geometry.clearance(p.x as f32, p.y as f32);
-            clearance[j * n + i] = d;
-            truth[j * n + i] = d <= 0.0;
+            clearance[j * w + i] = d;
+            truth[j * w + i] = d <= 0.0;
         }
     }
-    let two = 2.0 * g.resolution_m as f32;
-    let occ = &result.occupancy;
+    let two = 2.0 * grid.resolution_m as f32;
     let (mut true_cells, mut detected, mut obstacle_cells, mut false_cells) = (0, 0, 0, 0);
-    for j in 0..n {
-        for i in 0..n {
-            let k = j * n + i;
-            if truth[k] && near(&occ.observed, n, i, j, 2) {
+    for j in 0..h {
+        for i in 0..w {
+            let k = j * w + i;
+            if truth[k] && near(observed, n, i, j, 2) {
                 true_cells += 1;
-                detected += usize::from(near(&occ.obstacle, n, i, j, 2));
+                detected += usize::from(near(high, n, i, j, 2));
             }
-            if occ.obstacle[k] {
+            let seen_by_truth = visible.is_none_or(|v| {
+                v.grid.cell_of(grid.cell_center(i, j)).is_some_and(|(a, b)| v.occupancy.observed[b * v.grid.width + a])
+            });
+            if high[k] && seen_by_truth {
                 obstacle_cells += 1;
                 false_cells += usize::from(clearance[k] > two);
             }

@@ -189,6 +189,10 @@ enum CostmapCmd {
         /// Carve free space along every n-th pixel row and column (0: none).
         #[arg(long)]
         carve_stride: Option<usize>,
+        /// TSDF and cost settings from a costmap_node parameters file (its `tsdf:` and
+        /// `costmap:` sections, plain or under `costmap_node: ros__parameters:`).
+        #[arg(long)]
+        params: Option<PathBuf>,
         #[arg(long, default_value = "costmap.png")]
         out: PathBuf,
         /// Pixels per cell in the picture.
@@ -286,6 +290,26 @@ enum BenchCmd {
         /// Leave denormal floats on (to measure what flush-to-zero saves).
         #[arg(long)]
         no_ftz: bool,
+    },
+    /// Depth inference, TSDF integration and cost grid per frame (160x120 and 640x480 frames);
+    /// depth through one backend per run (--backend), optionally a second model (--model).
+    Perception {
+        /// Depth model directories or .onnx files (default: the bundled models/navid_depth).
+        #[arg(long = "model", num_args = 1..)]
+        models: Vec<PathBuf>,
+        /// tract or onnxruntime.
+        #[arg(long, default_value = "tract")]
+        backend: String,
+        /// ONNX Runtime intra-op threads.
+        #[arg(long, default_value_t = 2)]
+        threads: usize,
+        #[arg(long, default_value_t = 30)]
+        repeats: usize,
+        /// Leave out TSDF and cost grid.
+        #[arg(long)]
+        depth_only: bool,
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Renderer frames per second on one core, per world and image size.
     Sim {
@@ -450,19 +474,22 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     until,
                     single_frame,
                     carve_stride,
+                    params,
                     out,
                     scale,
                     json,
                 },
         } => {
+            let (mut tsdf, costmap) = match &params {
+                Some(path) => navid::costmap_tools::configs_from_params_file(path)?,
+                None => Default::default(),
+            };
+            tsdf.carve_stride = carve_stride.unwrap_or(tsdf.carve_stride);
             let opts = navid::costmap_tools::ReplayOptions {
                 depth_topic,
                 camera_info_topic,
-                tsdf: {
-                    let defaults = navid_core::TsdfConfig::default();
-                    navid_core::TsdfConfig { carve_stride: carve_stride.unwrap_or(defaults.carve_stride), ..defaults }
-                },
-                costmap: navid_core::CostmapConfig::default(),
+                tsdf,
+                costmap,
                 until_s: until,
                 single_frame,
             };
@@ -507,6 +534,28 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let r = navid::model_bench::bench_model(&model, samples, repeats, !no_ftz)?;
             println!("{}", serde_json::to_string(&r)?);
             Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Bench { which: BenchCmd::Perception { models, backend, threads, repeats, depth_only, out } } => {
+            let runtime = navid_depth::RuntimeOptions {
+                backend: backend.parse().map_err(anyhow::Error::msg)?,
+                threads,
+                ..Default::default()
+            };
+            let models = if models.is_empty() { vec![PathBuf::from("models/navid_depth")] } else { models };
+            let sizes = [(160, 120), (640, 480)];
+            let mut text = format!("{}\n", navid::bench::machine_description());
+            for model in &models {
+                let (name, rows) = navid::perception_bench::depth_rows(model, &runtime, &sizes, repeats)
+                    .with_context(|| format!("depth model {}", model.display()))?;
+                text += &navid::perception_bench::table(&rows, &format!("\nDepth: {name}"));
+            }
+            if !depth_only {
+                let rows = navid::perception_bench::map_rows(&sizes, repeats)?;
+                text += &navid::perception_bench::table(&rows, "\nLocal map (default TSDF and cost settings)");
+            }
+            let command = format!("navid bench perception --backend {backend} --repeats {repeats}");
+            text += &format!("\n`{command}`\n");
+            emit_table(&text, out.as_deref())
         }
         Cmd::Bench { which: BenchCmd::Sim { worlds, frames, out } } => {
             let worlds = if worlds.is_empty() { vec![PathBuf::from("worlds/eval")] } else { worlds };

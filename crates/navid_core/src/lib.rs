@@ -6,6 +6,7 @@ pub mod camera;
 pub mod costgrid;
 pub mod costmap;
 pub mod ddpm;
+pub mod depth_filter;
 pub mod depth_scale;
 pub mod local_map;
 pub mod pose_track;

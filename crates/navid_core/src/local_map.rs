@@ -86,7 +86,8 @@ mod tests {
         let count = |m: &LocalMap| m.grid([0.0, 0.0]).1.obstacle.iter().filter(|o| **o).count();
         for (fusion, keeps) in [(Fusion::Fused, true), (Fusion::SingleFrame, false)] {
             let mut map = LocalMap::new(TsdfConfig::default(), CostmapConfig::default(), fusion).unwrap();
-            map.integrate(&wall_depth(&cam, 2.0), &cam, &(Isometry3::translation(0.0, 0.0, 0.5) * mount), [0.0, 0.0]).unwrap();
+            map.integrate(&wall_depth(&cam, 2.0), &cam, &(Isometry3::translation(0.0, 0.0, 0.5) * mount), [0.0, 0.0])
+                .unwrap();
             let seen = count(&map);
             assert!(seen > 20, "{fusion:?}: the wall is an obstacle ({seen} cells)");
             // Then the camera turns away to an empty view (all unknown depth).

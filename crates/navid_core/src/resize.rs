@@ -13,7 +13,14 @@ pub struct ResizeError {
     pub channels: usize,
 }
 
-fn check(values: usize, channels: usize, width: usize, height: usize, out_w: usize, out_h: usize) -> Result<(), ResizeError> {
+fn check(
+    values: usize,
+    channels: usize,
+    width: usize,
+    height: usize,
+    out_w: usize,
+    out_h: usize,
+) -> Result<(), ResizeError> {
     if values != width * height * channels || width == 0 || height == 0 || out_w == 0 || out_h == 0 {
         return Err(ResizeError { values, width, height, channels });
     }

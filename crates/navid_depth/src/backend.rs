@@ -14,8 +14,10 @@ use crate::DepthError;
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum Backend {
-    /// tract through ort-tract: no shared library, CPU only.
+    /// ONNX Runtime when its library is found (about ten times faster on CPU), else tract.
     #[default]
+    Auto,
+    /// tract through ort-tract: no shared library, CPU only; works everywhere.
     Tract,
     /// ONNX Runtime, loaded dynamically.
     Onnxruntime,
@@ -24,6 +26,7 @@ pub enum Backend {
 impl Backend {
     pub fn as_str(self) -> &'static str {
         match self {
+            Backend::Auto => "auto",
             Backend::Tract => "tract",
             Backend::Onnxruntime => "onnxruntime",
         }
@@ -34,9 +37,10 @@ impl std::str::FromStr for Backend {
     type Err = String;
     fn from_str(s: &str) -> Result<Self, String> {
         match s {
+            "auto" => Ok(Backend::Auto),
             "tract" => Ok(Backend::Tract),
             "onnxruntime" | "ort" => Ok(Backend::Onnxruntime),
-            other => Err(format!("unknown depth backend '{other}' (tract or onnxruntime)")),
+            other => Err(format!("unknown depth backend '{other}' (auto, tract or onnxruntime)")),
         }
     }
 }
@@ -73,11 +77,22 @@ struct Active {
 static ACTIVE: OnceLock<Active> = OnceLock::new();
 static INIT: Mutex<()> = Mutex::new(());
 
+/// The concrete backend `Auto` stands for here: ONNX Runtime when a library is given or found.
+pub fn resolve(options: &RuntimeOptions) -> Backend {
+    match options.backend {
+        Backend::Auto if options.onnxruntime_library.is_some() || find_onnxruntime().is_ok() => Backend::Onnxruntime,
+        Backend::Auto => Backend::Tract,
+        other => other,
+    }
+}
+
 /// Make `options.backend` the process's backend (idempotent): its description and environment.
+/// `Auto` picks ONNX Runtime when its library is found, else tract.
 pub fn activate(options: &RuntimeOptions) -> Result<(&'static str, ort::environment::Environment), DepthError> {
     let _guard = INIT.lock().unwrap_or_else(|p| p.into_inner());
+    let backend = resolve(options);
     if let Some(active) = ACTIVE.get() {
-        if active.backend != options.backend {
+        if options.backend != Backend::Auto && active.backend != backend {
             return Err(DepthError::Backend(format!(
                 "this process already runs the {} backend; one process uses one backend",
                 active.backend.as_str()
@@ -85,12 +100,12 @@ pub fn activate(options: &RuntimeOptions) -> Result<(&'static str, ort::environm
         }
         return Ok((&active.description, active.environment.clone()));
     }
-    let description = match options.backend {
-        Backend::Tract => activate_tract()?,
+    let description = match backend {
         Backend::Onnxruntime => activate_onnxruntime(options.onnxruntime_library.as_deref())?,
+        _ => activate_tract()?,
     };
     let environment = ort::init().with_name("navid_depth").build().map_err(|e| DepthError::Backend(e.to_string()))?;
-    let active = ACTIVE.get_or_init(|| Active { backend: options.backend, description, environment });
+    let active = ACTIVE.get_or_init(|| Active { backend, description, environment });
     Ok((&active.description, active.environment.clone()))
 }
 
@@ -164,7 +179,9 @@ pub fn find_onnxruntime() -> Result<PathBuf, String> {
         package_dirs.push(dir);
     }
     for dir in &package_dirs {
-        if let Some(lib) = read_dir_sorted(&dir.join("capi")).into_iter().find(|p| file_name_starts(p, "libonnxruntime.so")) {
+        if let Some(lib) =
+            read_dir_sorted(&dir.join("capi")).into_iter().find(|p| file_name_starts(p, "libonnxruntime.so"))
+        {
             return Ok(lib);
         }
     }
@@ -185,7 +202,8 @@ fn python_package_dir() -> Option<PathBuf> {
 }
 
 fn read_dir_sorted(dir: &Path) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir).map(|r| r.flatten().map(|e| e.path()).collect()).unwrap_or_default();
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(dir).map(|r| r.flatten().map(|e| e.path()).collect()).unwrap_or_default();
     v.sort();
     v
 }

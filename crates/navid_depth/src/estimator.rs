@@ -103,12 +103,13 @@ impl DepthEstimator {
         let (yaml, onnx) = model_files(path)?;
         let config = DepthModelConfig::from_file(&yaml)?;
         let (description, env) = activate(runtime)?;
-        if runtime.backend == crate::Backend::Tract && runtime.execution_provider != ExecutionProvider::Cpu {
+        let backend = crate::backend::resolve(runtime);
+        if backend == crate::Backend::Tract && runtime.execution_provider != ExecutionProvider::Cpu {
             return Err(DepthError::Backend("GPU execution providers need the onnxruntime backend".into()));
         }
         let model_err = |reason: String| DepthError::Model { path: onnx.clone(), reason };
         let mut builder = Session::builder(&env).map_err(|e| DepthError::Backend(e.to_string()))?;
-        if runtime.threads > 0 && runtime.backend == crate::Backend::Onnxruntime {
+        if runtime.threads > 0 && backend == crate::Backend::Onnxruntime {
             builder = builder.with_intra_threads(runtime.threads).map_err(|e| DepthError::Backend(e.to_string()))?;
         }
         if let Some(ep) = provider(runtime.execution_provider) {
@@ -124,10 +125,18 @@ impl DepthEstimator {
                 Err(model_err(format!("no {what} named '{wanted}' (the graph has {names:?})")))
             }
         };
-        let input_name = pick(&config.input.name, session.inputs().iter().map(|o| o.name().to_string()).collect(), "input")?;
+        let input_name =
+            pick(&config.input.name, session.inputs().iter().map(|o| o.name().to_string()).collect(), "input")?;
         let output_name =
             pick(&config.output.name, session.outputs().iter().map(|o| o.name().to_string()).collect(), "output")?;
-        Ok(DepthEstimator { config, session, input_name, output_name, model_path: onnx, runtime: description.to_string() })
+        Ok(DepthEstimator {
+            config,
+            session,
+            input_name,
+            output_name,
+            model_path: onnx,
+            runtime: description.to_string(),
+        })
     }
 
     pub fn config(&self) -> &DepthModelConfig {
@@ -179,7 +188,8 @@ impl DepthEstimator {
             [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => (*h as usize, *w as usize),
             _ => return Err(DepthError::Inference(format!("output shape {dims:?} is not one depth image"))),
         };
-        resize_f32_bilinear(values, ow, oh, width as usize, height as usize).map_err(|e| DepthError::Inference(e.to_string()))
+        resize_f32_bilinear(values, ow, oh, width as usize, height as usize)
+            .map_err(|e| DepthError::Inference(e.to_string()))
     }
 
     /// Metric depth for a packed RGB8 image. Relative models need the camera's `mounting` for the

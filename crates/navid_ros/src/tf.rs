@@ -65,7 +65,10 @@ mod tests {
     #[test]
     fn chains_through_intermediate_frames() {
         let mut tf = TfTree::default();
-        tf.add(&[edge("base_link", "camera_link", 0.1, std::f64::consts::FRAC_PI_2), edge("camera_link", "/camera_optical", 1.0, 0.0)]);
+        tf.add(&[
+            edge("base_link", "camera_link", 0.1, std::f64::consts::FRAC_PI_2),
+            edge("camera_link", "/camera_optical", 1.0, 0.0),
+        ]);
         let t = tf.lookup("base_link", "camera_optical").unwrap();
         assert!((t.translation.vector - nalgebra::Vector3::new(0.1, 1.0, 0.0)).norm() < 1e-12);
         assert_eq!(tf.lookup("camera_optical", "camera_optical"), Some(Isometry3::identity()));

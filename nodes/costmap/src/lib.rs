@@ -103,14 +103,35 @@ impl NodeParameters for CostmapParams {
             format!("{:?}", self.base_from_camera),
             "must be [x, y, z, roll, pitch, yaw] or empty (TF)",
         )?;
-        require(self.base_from_camera.iter().all(|v| v.is_finite()), "base_from_camera", format!("{:?}", self.base_from_camera), "must be finite")?;
+        require(
+            self.base_from_camera.iter().all(|v| v.is_finite()),
+            "base_from_camera",
+            format!("{:?}", self.base_from_camera),
+            "must be finite",
+        )?;
         require(self.pose_tolerance_s >= 0.0, "pose_tolerance_s", self.pose_tolerance_s, "must be >= 0")?;
-        require(self.diagnostics_period_s > 0.0, "diagnostics_period_s", self.diagnostics_period_s, "must be positive")?;
-        require(!self.odom_frame.is_empty() && !self.base_frame.is_empty(), "odom_frame", &self.odom_frame, "frames must be named")?;
-        self.tsdf.validate().map_err(|reason| ParamError::Invalid { key: "tsdf".into(), value: format!("{:?}", self.tsdf), reason })?;
-        self.costmap
-            .validate()
-            .map_err(|reason| ParamError::Invalid { key: "costmap".into(), value: format!("{:?}", self.costmap), reason })?;
+        require(
+            self.diagnostics_period_s > 0.0,
+            "diagnostics_period_s",
+            self.diagnostics_period_s,
+            "must be positive",
+        )?;
+        require(
+            !self.odom_frame.is_empty() && !self.base_frame.is_empty(),
+            "odom_frame",
+            &self.odom_frame,
+            "frames must be named",
+        )?;
+        self.tsdf.validate().map_err(|reason| ParamError::Invalid {
+            key: "tsdf".into(),
+            value: format!("{:?}", self.tsdf),
+            reason,
+        })?;
+        self.costmap.validate().map_err(|reason| ParamError::Invalid {
+            key: "costmap".into(),
+            value: format!("{:?}", self.costmap),
+            reason,
+        })?;
         Ok(())
     }
 }
@@ -118,7 +139,8 @@ impl NodeParameters for CostmapParams {
 impl CostmapParams {
     pub fn base_from_optical(&self) -> Option<Isometry3<f64>> {
         let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(self.base_from_camera.as_slice()).ok()?;
-        let body = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
+        let body =
+            Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
         Some(body * body_from_optical())
     }
 }
@@ -158,6 +180,7 @@ pub struct CostmapCore {
     params: CostmapParams,
     map: LocalMap,
     camera_info: Option<CameraInfo>,
+    held: Option<Image>,
     tf: TfTree,
     poses: PoseTrack,
     counters: Counters,
@@ -173,6 +196,7 @@ impl CostmapCore {
             params,
             map,
             camera_info: None,
+            held: None,
             tf: TfTree::default(),
             poses: PoseTrack::new(Vec::new()),
             counters: Counters::default(),
@@ -186,8 +210,11 @@ impl CostmapCore {
         &self.params
     }
 
-    pub fn on_camera_info(&mut self, info: CameraInfo) {
+    /// The latest calibration. A depth frame that arrived before the first one is fused now.
+    pub fn on_camera_info(&mut self, info: CameraInfo) -> Option<Result<CostmapOutput, FrameError>> {
         self.camera_info = Some(info);
+        let held = self.held.take()?;
+        Some(self.on_depth(&held))
     }
 
     pub fn on_tf_static(&mut self, msg: &TFMessage) {
@@ -200,7 +227,9 @@ impl CostmapCore {
             return;
         }
         for t in &msg.transforms {
-            if same_frame(&t.header.frame_id, &self.params.odom_frame) && same_frame(&t.child_frame_id, &self.params.base_frame) {
+            if same_frame(&t.header.frame_id, &self.params.odom_frame)
+                && same_frame(&t.child_frame_id, &self.params.base_frame)
+            {
                 self.add_pose(t.header.stamp.to_secs_f64(), planar_of_transform(t));
             }
         }
@@ -227,14 +256,21 @@ impl CostmapCore {
             return Ok(p);
         }
         match self.poses.last_stamp() {
-            Some(last) if stamp >= last && stamp - last <= self.params.pose_tolerance_s => Ok(self.poses.at_clamped(stamp)),
+            Some(last) if stamp >= last && stamp - last <= self.params.pose_tolerance_s => {
+                Ok(self.poses.at_clamped(stamp))
+            }
             Some(last) => Err(FrameError::NoPose { stamp, covered: format!("up to {last:.3} s") }),
             None => Err(FrameError::NoPose { stamp, covered: "nothing yet".into() }),
         }
     }
 
-    /// Fuse one depth image; the map to publish.
+    /// Fuse one depth image; the map to publish. Before any CameraInfo the newest frame is held
+    /// (image and info travel on separate topics) and this says so.
     pub fn on_depth(&mut self, image: &Image) -> Result<CostmapOutput, FrameError> {
+        if self.camera_info.is_none() {
+            self.held = Some(image.clone());
+            return Err(FrameError::NoCameraInfo);
+        }
         let result = self.integrate(image);
         match &result {
             Ok(out) => {
@@ -257,7 +293,8 @@ impl CostmapCore {
             return Err(FrameError::Encoding(image.encoding.clone()));
         }
         let depth = image.to_pixel_buffer().and_then(|b| b.to_f32()).map_err(|e| FrameError::Image(e.to_string()))?;
-        let camera = PinholeCamera::from_k(&info.k, info.width, info.height).map_err(|e| FrameError::Camera(e.to_string()))?;
+        let camera =
+            PinholeCamera::from_k(&info.k, info.width, info.height).map_err(|e| FrameError::Camera(e.to_string()))?;
         let camera = if (image.width, image.height) != (camera.width, camera.height) {
             camera.scaled_to(image.width, image.height)
         } else {
@@ -265,9 +302,8 @@ impl CostmapCore {
         };
         let base_from_optical = match self.params.base_from_optical() {
             Some(b) => b,
-            None => self.tf.lookup(&self.params.base_frame, &image.header.frame_id).ok_or_else(|| FrameError::NoMounting {
-                base: self.params.base_frame.clone(),
-                frame: image.header.frame_id.clone(),
+            None => self.tf.lookup(&self.params.base_frame, &image.header.frame_id).ok_or_else(|| {
+                FrameError::NoMounting { base: self.params.base_frame.clone(), frame: image.header.frame_id.clone() }
             })?,
         };
         let stamp = image.header.stamp.to_secs_f64();
@@ -426,11 +462,13 @@ mod tests {
     #[test]
     fn a_wall_ahead_becomes_high_cost_at_its_distance() {
         let mut c = core();
-        assert_eq!(c.on_depth(&wall(Time::from_nanos(0), 2.0)).err(), Some(FrameError::NoCameraInfo));
-        c.on_camera_info(info());
         c.on_odom(&odom(0.0, 1.0));
         c.on_odom(&odom(1.0, 1.0));
-        let out = c.on_depth(&wall(Time::from_nanos(500_000_000), 2.0)).unwrap();
+        // A frame before the calibration waits for it.
+        assert_eq!(c.on_depth(&wall(Time::from_nanos(500_000_000), 2.0)).err(), Some(FrameError::NoCameraInfo));
+        let out = c.on_camera_info(info()).expect("the held frame").unwrap();
+        assert_eq!(out.cost_grid.header.stamp, Time::from_nanos(500_000_000));
+        assert!(c.on_camera_info(info()).is_none());
         let g = cost_grid_from_msg(&out.cost_grid).unwrap();
         // Robot at x = 1, the wall 2 m ahead at x = 3: high cost there, low halfway.
         assert!(g.sample([3.0, 0.0]).0 > 0.7, "{}", g.sample([3.0, 0.0]).0);
@@ -464,7 +502,9 @@ mod tests {
         // NaN / inf / zero / negative depth is counted, not fused, and the grid stays valid.
         let bad = [f32::NAN, f32::INFINITY, 0.0, -1.0];
         let values: Vec<f32> = (0..160 * 120).map(|i| bad[i % 4]).collect();
-        let img = PixelBuffer::from_f32(160, 120, &values).unwrap().to_image(Header::new(Time::from_nanos(0), "camera_optical"));
+        let img = PixelBuffer::from_f32(160, 120, &values)
+            .unwrap()
+            .to_image(Header::new(Time::from_nanos(0), "camera_optical"));
         let out = c.on_depth(&img).unwrap();
         assert_eq!(out.stats.used, 0);
         assert!(out.cost_grid.data.iter().all(|v| v.is_finite() && *v >= 0.0));
@@ -490,7 +530,14 @@ mod tests {
 
     #[test]
     fn cost_grid_messages_round_trip_and_bad_ones_are_refused() {
-        let grid = CostGrid { resolution_m: 0.05, origin: [-1.0, 2.0], width: 3, height: 2, cells: vec![0.0, 0.5, 1.0, 0.1, 0.2, 0.3], outside_cost: 0.3 };
+        let grid = CostGrid {
+            resolution_m: 0.05,
+            origin: [-1.0, 2.0],
+            width: 3,
+            height: 2,
+            cells: vec![0.0, 0.5, 1.0, 0.1, 0.2, 0.3],
+            outside_cost: 0.3,
+        };
         let msg = cost_grid_msg(&grid, Header::default());
         let back = cost_grid_from_msg(&msg).unwrap();
         assert_eq!(back.cells, grid.cells);

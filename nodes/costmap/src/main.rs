@@ -8,7 +8,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::anyhow;
-use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams};
+use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams, FrameError};
 use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use navid_msgs::nav_msgs::{OccupancyGrid, Odometry};
 use navid_msgs::navid::CostGrid;
@@ -25,7 +25,7 @@ fn main() -> ExitCode {
 }
 
 enum Other {
-    Info(CameraInfo),
+    Info(Box<CameraInfo>),
     Odom(Box<Odometry>),
     Tf(TFMessage),
     TfStatic(TFMessage),
@@ -37,21 +37,41 @@ enum Output {
     Status(DiagnosticStatus),
 }
 
-fn worker(mut core: CostmapCore, queue: Arc<FrameQueue<Image, Other>>, tx: mpsc::UnboundedSender<Output>, name: String) {
+fn worker(
+    mut core: CostmapCore,
+    queue: Arc<FrameQueue<Image, Other>>,
+    tx: mpsc::UnboundedSender<Output>,
+    name: String,
+) {
     loop {
         let out = match queue.pop(Duration::from_millis(200)) {
             Some(Item::Frame(depth)) => Some(match core.on_depth(&depth) {
                 Ok(map) => Output::Map(Box::new(map)),
+                Err(FrameError::NoCameraInfo) => {
+                    Output::Problem("waiting for camera_info; the newest depth frame is held".into())
+                }
                 Err(e) => Output::Problem(format!("depth frame skipped: {e}")),
             }),
             Some(Item::Other(other)) => {
-                match other {
-                    Other::Info(i) => core.on_camera_info(i),
-                    Other::Odom(o) => core.on_odom(&o),
-                    Other::Tf(t) => core.on_tf(&t),
-                    Other::TfStatic(t) => core.on_tf_static(&t),
-                }
-                None
+                let held = match other {
+                    Other::Info(i) => core.on_camera_info(*i),
+                    Other::Odom(o) => {
+                        core.on_odom(&o);
+                        None
+                    }
+                    Other::Tf(t) => {
+                        core.on_tf(&t);
+                        None
+                    }
+                    Other::TfStatic(t) => {
+                        core.on_tf_static(&t);
+                        None
+                    }
+                };
+                held.map(|r| match r {
+                    Ok(map) => Output::Map(Box::new(map)),
+                    Err(e) => Output::Problem(format!("depth frame skipped: {e}")),
+                })
             }
             None if queue.is_closed() => break,
             None => None,
@@ -111,7 +131,7 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
                 Err(e) => bad_input.warn(format!("{depth_topic}: {e}")),
             },
             got = infos.async_take() => match got {
-                Ok((info, _)) => queue.push_other(Other::Info(info)),
+                Ok((info, _)) => queue.push_other(Other::Info(Box::new(info))),
                 Err(e) => bad_input.warn(format!("{info_topic}: {e}")),
             },
             got = odom.async_take() => match got {

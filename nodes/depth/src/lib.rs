@@ -8,6 +8,7 @@ use std::time::Instant;
 
 use nalgebra::{Isometry3, Translation3, UnitQuaternion};
 use navid_core::camera::body_from_optical;
+use navid_core::depth_filter::remove_flying_pixels;
 use navid_core::depth_scale::GroundFitConfig;
 use navid_core::PinholeCamera;
 use navid_depth::estimator::Mounting;
@@ -49,6 +50,11 @@ pub struct DepthParams {
     pub ground_region_start: f64,
     /// Relative models: floor points farther than this are not fitted.
     pub max_ground_depth_m: f64,
+    /// Depth farther than this is unknown (NaN): monocular error grows with distance.
+    pub max_depth_m: f64,
+    /// Pixels whose depth jumps by more than this share to a neighbour's are unknown (flying
+    /// pixels at object edges); 0 turns the filter off.
+    pub edge_filter_ratio: f64,
     pub diagnostics_period_s: f64,
 }
 
@@ -57,7 +63,7 @@ impl Default for DepthParams {
         let fit = GroundFitConfig::default();
         DepthParams {
             model: "models/navid_depth".into(),
-            backend: Backend::Tract,
+            backend: Backend::Auto,
             onnxruntime_library: String::new(),
             execution_provider: ExecutionProvider::Cpu,
             threads: 2,
@@ -68,6 +74,8 @@ impl Default for DepthParams {
             fixed_scale: fit.fixed_scale,
             ground_region_start: fit.lower_region_start,
             max_ground_depth_m: fit.max_ground_depth_m,
+            max_depth_m: 6.0,
+            edge_filter_ratio: 0.05,
             diagnostics_period_s: 1.0,
         }
     }
@@ -82,12 +90,39 @@ impl NodeParameters for DepthParams {
             format!("{:?}", self.base_from_camera),
             "must be [x, y, z, roll, pitch, yaw] or empty (TF)",
         )?;
-        require(self.base_from_camera.iter().all(|v| v.is_finite()), "base_from_camera", format!("{:?}", self.base_from_camera), "must be finite")?;
-        require(self.fixed_scale > 0.0 && self.fixed_scale.is_finite(), "fixed_scale", self.fixed_scale, "must be positive")?;
-        require((0.0..1.0).contains(&self.ground_region_start), "ground_region_start", self.ground_region_start, "must be in [0, 1)")?;
+        require(
+            self.base_from_camera.iter().all(|v| v.is_finite()),
+            "base_from_camera",
+            format!("{:?}", self.base_from_camera),
+            "must be finite",
+        )?;
+        require(
+            self.fixed_scale > 0.0 && self.fixed_scale.is_finite(),
+            "fixed_scale",
+            self.fixed_scale,
+            "must be positive",
+        )?;
+        require(
+            (0.0..1.0).contains(&self.ground_region_start),
+            "ground_region_start",
+            self.ground_region_start,
+            "must be in [0, 1)",
+        )?;
         require(self.max_ground_depth_m > 0.0, "max_ground_depth_m", self.max_ground_depth_m, "must be positive")?;
+        require(self.max_depth_m > 0.0, "max_depth_m", self.max_depth_m, "must be positive")?;
+        require(
+            (0.0..1.0).contains(&self.edge_filter_ratio),
+            "edge_filter_ratio",
+            self.edge_filter_ratio,
+            "must be in [0, 1)",
+        )?;
         require((0..=64).contains(&self.threads), "threads", self.threads, "must be in 0..64")?;
-        require(self.diagnostics_period_s > 0.0, "diagnostics_period_s", self.diagnostics_period_s, "must be positive")?;
+        require(
+            self.diagnostics_period_s > 0.0,
+            "diagnostics_period_s",
+            self.diagnostics_period_s,
+            "must be positive",
+        )?;
         Ok(())
     }
 }
@@ -96,7 +131,8 @@ impl DepthParams {
     pub fn runtime(&self) -> RuntimeOptions {
         RuntimeOptions {
             backend: self.backend,
-            onnxruntime_library: (!self.onnxruntime_library.is_empty()).then(|| PathBuf::from(&self.onnxruntime_library)),
+            onnxruntime_library: (!self.onnxruntime_library.is_empty())
+                .then(|| PathBuf::from(&self.onnxruntime_library)),
             execution_provider: self.execution_provider,
             threads: self.threads as usize,
         }
@@ -114,7 +150,8 @@ impl DepthParams {
     /// `base_from_camera` as base_link ← optical frame, when given.
     pub fn base_from_optical(&self) -> Option<Isometry3<f64>> {
         let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(self.base_from_camera.as_slice()).ok()?;
-        let body = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
+        let body =
+            Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
         Some(body * body_from_optical())
     }
 }
@@ -158,6 +195,8 @@ pub struct DepthCore {
     params: DepthParams,
     estimator: DepthEstimator,
     camera_info: Option<CameraInfo>,
+    /// The newest frame that came before any CameraInfo.
+    held: Option<ReceivedImage>,
     tf: TfTree,
     fit: GroundFitConfig,
     counters: Counters,
@@ -175,6 +214,7 @@ impl DepthCore {
             params,
             estimator,
             camera_info: None,
+            held: None,
             tf: TfTree::default(),
             fit,
             counters: Counters::default(),
@@ -189,24 +229,35 @@ impl DepthCore {
         &self.estimator
     }
 
-    pub fn on_camera_info(&mut self, info: CameraInfo) {
+    /// The latest calibration. A frame that arrived before the first one is processed now.
+    pub fn on_camera_info(&mut self, info: CameraInfo) -> Option<Result<Option<DepthFrame>, DepthNodeError>> {
         self.camera_info = Some(info);
+        let held = self.held.take()?;
+        self.counters.received -= 1;
+        self.counters.waiting_for_info -= 1;
+        Some(self.on_image(held))
     }
 
     pub fn on_tf(&mut self, msg: &TFMessage) {
         self.tf.add(&msg.transforms);
     }
 
-    /// The depth for one camera image; `Ok(None)` while no CameraInfo has arrived.
+    /// The depth for one camera image; `Ok(None)` while no CameraInfo has arrived (the newest
+    /// such frame is held until it does: image and info travel on separate topics).
     pub fn on_image(&mut self, image: ReceivedImage) -> Result<Option<DepthFrame>, DepthNodeError> {
         self.counters.received += 1;
+        if self.camera_info.is_none() {
+            self.held = Some(image);
+            self.counters.waiting_for_info += 1;
+            return Ok(None);
+        }
         let result = self.process(image);
         match &result {
             Ok(Some(_)) => {
                 self.counters.published += 1;
                 self.last_error = None;
             }
-            Ok(None) => self.counters.waiting_for_info += 1,
+            Ok(None) => {}
             Err(e) => {
                 self.counters.rejected += 1;
                 self.last_error = Some(e.to_string());
@@ -225,10 +276,18 @@ impl DepthCore {
         }
         let rgb = image.pixels.to_rgb8().map_err(|e| frame_err(e.to_string()))?;
         let camera = PinholeCamera::from_k(&info.k, w, h).map_err(|e| frame_err(format!("CameraInfo: {e}")))?;
-        let base_from_optical = self.params.base_from_optical().or_else(|| self.tf.lookup("base_link", &image.header.frame_id));
+        let base_from_optical =
+            self.params.base_from_optical().or_else(|| self.tf.lookup("base_link", &image.header.frame_id));
         let mounting = base_from_optical.as_ref().map(|b| Mounting { camera: &camera, base_from_optical: b });
         let started = Instant::now();
-        let estimate = self.estimator.estimate(&rgb, w, h, mounting, &self.fit)?;
+        let mut estimate = self.estimator.estimate(&rgb, w, h, mounting, &self.fit)?;
+        let max = self.params.max_depth_m as f32;
+        for z in estimate.depth.iter_mut().filter(|z| **z > max) {
+            *z = f32::NAN;
+            estimate.unknown += 1;
+        }
+        estimate.unknown +=
+            remove_flying_pixels(&mut estimate.depth, w as usize, h as usize, self.params.edge_filter_ratio as f32);
         self.last_inference_ms = started.elapsed().as_secs_f64() * 1e3;
         self.last_unknown_share = estimate.unknown as f64 / (w as f64 * h as f64);
         self.last_scale = Some(estimate.scale.clone());
@@ -277,6 +336,12 @@ impl DepthCore {
         } else {
             (DiagnosticStatus::OK, format!("{} frames", c.published))
         };
-        DiagnosticStatus { level, name: format!("{node_name}: depth"), message, hardware_id: config.name.clone(), values }
+        DiagnosticStatus {
+            level,
+            name: format!("{node_name}: depth"),
+            message,
+            hardware_id: config.name.clone(),
+            values,
+        }
     }
 }

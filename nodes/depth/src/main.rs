@@ -22,7 +22,7 @@ fn main() -> ExitCode {
 }
 
 enum Other {
-    Info(CameraInfo),
+    Info(Box<CameraInfo>),
     Tf(TFMessage),
 }
 
@@ -32,18 +32,26 @@ enum Output {
     Status(DiagnosticStatus),
 }
 
-fn worker(mut core: DepthCore, queue: Arc<FrameQueue<ReceivedImage, Other>>, tx: mpsc::UnboundedSender<Output>, name: String) {
+fn worker(
+    mut core: DepthCore,
+    queue: Arc<FrameQueue<ReceivedImage, Other>>,
+    tx: mpsc::UnboundedSender<Output>,
+    name: String,
+) {
     loop {
         let out = match queue.pop(Duration::from_millis(200)) {
             Some(Item::Frame(image)) => match core.on_image(image) {
                 Ok(Some(frame)) => Some(Output::Frame(Box::new(frame))),
-                Ok(None) => Some(Output::Problem("waiting for camera_info; frames are skipped until it arrives".into())),
+                Ok(None) => {
+                    Some(Output::Problem("waiting for camera_info; frames are skipped until it arrives".into()))
+                }
                 Err(e) => Some(Output::Problem(e.to_string())),
             },
-            Some(Item::Other(Other::Info(info))) => {
-                core.on_camera_info(info);
-                None
-            }
+            Some(Item::Other(Other::Info(info))) => match core.on_camera_info(*info) {
+                Some(Ok(Some(frame))) => Some(Output::Frame(Box::new(frame))),
+                Some(Err(e)) => Some(Output::Problem(e.to_string())),
+                _ => None,
+            },
             Some(Item::Other(Other::Tf(tf))) => {
                 core.on_tf(&tf);
                 None
@@ -104,7 +112,7 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
                 Err(e) => bad_input.warn(e),
             },
             got = infos.async_take() => match got {
-                Ok((info, _)) => queue.push_other(Other::Info(info)),
+                Ok((info, _)) => queue.push_other(Other::Info(Box::new(info))),
                 Err(e) => bad_input.warn(format!("camera_info: {e}")),
             },
             got = tf_static.async_take() => if let Ok((tf, _)) = got { queue.push_other(Other::Tf(tf)) },

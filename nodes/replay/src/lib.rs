@@ -1,8 +1,9 @@
 //! The logic of `replay_node`: which messages to publish, when, with which QoS, and — in
 //! lockstep mode — which outputs to wait for before the next input.
 //!
-//! Lockstep: after each message on an input topic (all topics when `lockstep_inputs` is empty),
-//! the replayer waits until every `lockstep_outputs` topic has delivered a message stamped with
+//! Lockstep: after each message on an input topic (all topics when `lockstep_inputs` is empty)
+//! and the other messages logged at the same instant (a frame's CameraInfo, odometry), the
+//! replayer waits until every `lockstep_outputs` topic has delivered a message stamped with
 //! that input's stamp. Stamps are read from the first 8 bytes of the CDR body, which is where
 //! any message that starts with a std_msgs/Header keeps its stamp (Image, Odometry, Path, ...).
 //! With nodes that are pure functions of their inputs, replay -> nodes -> record then gives the

@@ -45,10 +45,11 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     let clock = if p.publish_clock { Some(Arc::new(node.publisher::<Clock>("/clock", &qos::clock())?)) } else { None };
     let mut stamps = if p.lockstep() { Some(subscribe_outputs(&mut node, &p).await?) } else { None };
 
-    // Wait until each writer (each lockstep input's, in lockstep) has matched a reader: a
-    // reliable writer then keeps every sample until that reader acknowledged it.
+    // Wait until each writer has matched a reader (or the wait is over): a reliable writer then
+    // keeps every sample until that reader acknowledged it. In lockstep this matters for the
+    // inputs' companions too (a CameraInfo lost to discovery stalls the first frame).
     let deadline = Instant::now() + Duration::from_secs_f64(p.wait_for_subscribers_s);
-    let mut matched: Vec<bool> = plan.topics.iter().map(|t| p.lockstep() && !p.is_lockstep_input(&t.topic)).collect();
+    let mut matched: Vec<bool> = vec![false; plan.topics.len()];
     while Instant::now() < deadline && !matched.iter().all(|m| *m) {
         for (writer, done) in writers.iter().zip(matched.iter_mut()) {
             while let Some(status) = writer.try_recv_status() {
@@ -83,9 +84,18 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
             ))),
             _ => None,
         };
+        // Lockstep: an input's answer is awaited once every message logged at the same instant
+        // is out (a camera frame's CameraInfo and odometry usually share its log time).
+        let mut awaiting: Option<(u64, Stamp, String)> = None;
         for (index, msg) in &plan.schedule {
             if shutdown.is_requested() {
                 break 'playback;
+            }
+            if let (Some(stamps), Some((log_time, stamp, input))) = (stamps.as_mut(), awaiting.as_ref()) {
+                if msg.log_time > *log_time {
+                    stamps.wait_for(*stamp, input, &p, &mut shutdown).await?;
+                    awaiting = None;
+                }
             }
             if !p.as_fast_as_possible && !p.lockstep() {
                 tokio::select! {
@@ -115,9 +125,14 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
             if let Some(stamps) = stamps.as_mut() {
                 if p.is_lockstep_input(topic) {
                     let stamp = leading_stamp(&msg.data).context("a lockstep input has no header stamp")?;
-                    stamps.wait_for(stamp, topic, &p, &mut shutdown).await?;
+                    if let Some((_, earlier, input)) = awaiting.replace((msg.log_time, stamp, topic.clone())) {
+                        stamps.wait_for(earlier, &input, &p, &mut shutdown).await?;
+                    }
                 }
             }
+        }
+        if let (Some(stamps), Some((_, stamp, input))) = (stamps.as_mut(), awaiting.take()) {
+            stamps.wait_for(stamp, &input, &p, &mut shutdown).await?;
         }
         if let Some(task) = clock_task {
             task.abort();

@@ -1,0 +1,126 @@
+//! `navid bench perception`: depth inference per frame (a depth model at several camera sizes,
+//! through the chosen backend — one per process) and TSDF integration + cost grid per frame, on
+//! synthetic frames. Prints medians and 90th percentiles; never asserted in tests.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::Result;
+use navid_core::camera::{body_from_optical, planar};
+use navid_core::depth_scale::GroundFitConfig;
+use navid_core::local_map::{Fusion, LocalMap};
+use navid_core::{CostmapConfig, PinholeCamera, TsdfConfig};
+use navid_depth::{DepthEstimator, RuntimeOptions};
+use serde::Serialize;
+
+use crate::bench::quantile;
+
+#[derive(Serialize, Debug, Clone)]
+pub struct PerceptionRow {
+    pub stage: String,
+    pub size: String,
+    pub p50_ms: f64,
+    pub p90_ms: f64,
+}
+
+fn timed(repeats: usize, mut f: impl FnMut() -> Result<()>) -> Result<(f64, f64)> {
+    f()?; // warm-up
+    let mut ms = Vec::with_capacity(repeats);
+    for _ in 0..repeats {
+        let t = Instant::now();
+        f()?;
+        ms.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    Ok((quantile(&ms, 0.5), quantile(&ms, 0.9)))
+}
+
+/// A textured synthetic camera frame.
+fn frame(w: u32, h: u32) -> Vec<u8> {
+    (0..h)
+        .flat_map(|y| {
+            (0..w).flat_map(move |x| [((x * 7 + y * 3) % 256) as u8, ((x + 2 * y) % 256) as u8, ((x ^ y) % 256) as u8])
+        })
+        .collect()
+}
+
+fn camera(w: u32, h: u32) -> PinholeCamera {
+    let f = w as f64 / 2.0; // 90 degrees horizontal field of view
+    PinholeCamera::from_k(&[f, 0.0, w as f64 / 2.0, 0.0, f, h as f64 / 2.0, 0.0, 0.0, 1.0], w, h).expect("valid camera")
+}
+
+pub fn depth_rows(
+    model: &Path,
+    runtime: &RuntimeOptions,
+    sizes: &[(u32, u32)],
+    repeats: usize,
+) -> Result<(String, Vec<PerceptionRow>)> {
+    let mut estimator = DepthEstimator::load(model, runtime)?;
+    let name = format!("{} on {}", estimator.config().name, estimator.runtime());
+    let mut rows = Vec::new();
+    for &(w, h) in sizes {
+        let rgb = frame(w, h);
+        let (iw, ih) = estimator.config().input_size(w, h);
+        let (p50, p90) = timed(repeats, || {
+            estimator.estimate(&rgb, w, h, None, &GroundFitConfig::default())?;
+            Ok(())
+        })?;
+        rows.push(PerceptionRow {
+            stage: format!("depth ({iw}x{ih} network input)"),
+            size: format!("{w}x{h}"),
+            p50_ms: p50,
+            p90_ms: p90,
+        });
+    }
+    Ok((name, rows))
+}
+
+/// TSDF integration and cost grid for a view of a floor with a wall 3 m ahead.
+pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRow>> {
+    let mut rows = Vec::new();
+    for &(w, h) in sizes {
+        let cam = camera(w, h);
+        let mount = planar(0.0, 0.0, 0.0) * nalgebra::Isometry3::translation(0.0, 0.0, 0.5) * body_from_optical();
+        // Floor below the horizon (camera 0.5 m up), a wall at 3 m above it.
+        let depth: Vec<f32> = (0..h)
+            .flat_map(|v| {
+                let dv = (v as f64 + 0.5 - h as f64 / 2.0) / cam.fy;
+                (0..w).map(move |_| if dv > 0.5 / 3.0 { (0.5 / dv) as f32 } else { 3.0 })
+            })
+            .collect();
+        let mut map = LocalMap::new(TsdfConfig::default(), CostmapConfig::default(), Fusion::Fused)
+            .map_err(anyhow::Error::msg)?;
+        let mut k = 0u32;
+        let (p50, p90) = timed(repeats, || {
+            // The robot creeps forward so the window keeps following.
+            k += 1;
+            let x = 0.02 * k as f64;
+            map.integrate(&depth, &cam, &(planar(x, 0.0, 0.0) * mount), [x, 0.0]).map_err(anyhow::Error::msg)?;
+            Ok(())
+        })?;
+        rows.push(PerceptionRow {
+            stage: "TSDF integration".into(),
+            size: format!("{w}x{h}"),
+            p50_ms: p50,
+            p90_ms: p90,
+        });
+        let (p50, p90) = timed(repeats, || {
+            std::hint::black_box(map.grid([0.0, 0.0]));
+            Ok(())
+        })?;
+        rows.push(PerceptionRow {
+            stage: "cost grid (240x240 cells)".into(),
+            size: format!("{w}x{h}"),
+            p50_ms: p50,
+            p90_ms: p90,
+        });
+    }
+    Ok(rows)
+}
+
+pub fn table(rows: &[PerceptionRow], title: &str) -> String {
+    let mut s = format!("{title}\n\n| stage | camera frame | median | p90 |\n|---|---|---|---|\n");
+    for r in rows {
+        s += &format!("| {} | {} | {:.1} ms | {:.1} ms |\n", r.stage, r.size, r.p50_ms, r.p90_ms);
+    }
+    s
+}
