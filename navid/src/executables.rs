@@ -12,6 +12,8 @@ pub struct NodeKind {
 
 /// Every node kind that is built in this workspace.
 pub const NODE_KINDS: &[NodeKind] = &[
+    NodeKind { kind: "costmap", package: "navid_costmap_node", executable: "costmap_node" },
+    NodeKind { kind: "depth", package: "navid_depth_node", executable: "depth_node" },
     NodeKind { kind: "probe", package: "navid_probe", executable: "image_probe" },
     NodeKind { kind: "record", package: "navid_record", executable: "record_node" },
     NodeKind { kind: "replay", package: "navid_replay", executable: "replay_node" },
