@@ -120,5 +120,5 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     assert!(s.detected_share >= 0.9, "{s:?}");
     // The target is at most 5 %; the bundled depth model's edge noise leaves about half
     // of the high-cost cells in free space (README "Perception"). This bound catches regressions.
-    assert!(s.false_share <= 0.6, "{s:?}");
+    assert!(s.false_share <= 0.45, "{s:?}");
 }

@@ -237,7 +237,8 @@ pub fn score_masks(
 }
 
 /// The cost grid as a picture: cost from white (0) to dark red (max), unobserved in grey,
-/// true obstacles (when given) outlined in blue, the robot as a green dot; north up.
+/// true obstacles (when given) outlined in blue and obstacle cells in truly free space in orange,
+/// the robot as a green dot; north up.
 pub fn picture(result: &ReplayResult, geometry: Option<&SceneGeometry>, max_cost: f32) -> image::RgbImage {
     let g = &result.grid;
     let n = g.width;
@@ -258,6 +259,9 @@ pub fn picture(result: &ReplayResult, geometry: Option<&SceneGeometry>, max_cost
                 let d = geo.clearance(p.x as f32, p.y as f32);
                 if d <= 0.0 && d > -(g.resolution_m as f32) * 1.5 {
                     px = [40, 80, 230];
+                } else if result.occupancy.obstacle[k] && d > 2.0 * g.resolution_m as f32 {
+                    // An obstacle cell in truly free space (what the score counts as false).
+                    px = [250, 160, 0];
                 }
             }
             img.put_pixel(i as u32, (n - 1 - j) as u32, image::Rgb(px));

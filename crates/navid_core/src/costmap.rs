@@ -23,6 +23,10 @@ pub struct CostmapConfig {
     pub smoothing_sigma_m: f64,
     /// Voxels with less fused weight are ignored.
     pub min_weight: f32,
+    /// Obstacle cells farther than this from observed free space are treated as unobserved: they
+    /// hold only the negative distances behind a surface (the truncation band, thickened by depth
+    /// noise), never seen themselves. The visible face of every obstacle stays. 0 keeps all.
+    pub max_behind_free_m: f64,
 }
 
 impl Default for CostmapConfig {
@@ -36,6 +40,7 @@ impl Default for CostmapConfig {
             unobserved_cost: 0.3,
             smoothing_sigma_m: 0.1,
             min_weight: 1.0,
+            max_behind_free_m: 0.1,
         }
     }
 }
@@ -47,6 +52,9 @@ impl CostmapConfig {
         }
         if self.robot_height_m <= self.ground_clearance_m {
             return Err("robot_height_m must be above ground_clearance_m".into());
+        }
+        if !(self.max_behind_free_m >= 0.0) {
+            return Err("max_behind_free_m must be non-negative".into());
         }
         if !(self.obstacle_cost >= 0.0 && self.unobserved_cost >= 0.0) {
             return Err("costs must be non-negative".into());
@@ -205,7 +213,46 @@ pub fn occupancy(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> ([f64;
             }
         }
     }
+    let reach = (config.max_behind_free_m / v).round() as usize;
+    if config.max_behind_free_m > 0.0 {
+        keep_visible_faces(&mut obstacle, &mut observed, n, reach.max(1));
+    }
     (origin, n, Occupancy { obstacle, observed })
+}
+
+/// Obstacle cells with no observed free cell within `reach` cells (Chebyshev) become unobserved.
+fn keep_visible_faces(obstacle: &mut [bool], observed: &mut [bool], n: usize, reach: usize) {
+    let free: Vec<bool> = obstacle.iter().zip(observed.iter()).map(|(o, s)| *s && !*o).collect();
+    let near_free = dilate(&free, n, reach);
+    for k in 0..n * n {
+        if obstacle[k] && !near_free[k] {
+            obstacle[k] = false;
+            observed[k] = false;
+        }
+    }
+}
+
+/// Square (Chebyshev) dilation by `r` cells of an n x n mask, in two separable passes.
+fn dilate(mask: &[bool], n: usize, r: usize) -> Vec<bool> {
+    let pass = |src: &[bool], along_rows: bool| -> Vec<bool> {
+        let mut out = vec![false; n * n];
+        for line in 0..n {
+            let at = |i: usize| if along_rows { line * n + i } else { i * n + line };
+            // Running count of set cells in the window [i - r, i + r].
+            let mut count = (0..=r.min(n - 1)).filter(|&i| src[at(i)]).count();
+            for i in 0..n {
+                out[at(i)] = count > 0;
+                if i + r + 1 < n && src[at(i + r + 1)] {
+                    count += 1;
+                }
+                if i >= r && src[at(i - r)] {
+                    count -= 1;
+                }
+            }
+        }
+        out
+    };
+    pass(&pass(mask, true), false)
 }
 
 /// The smoothed cost grid (odom frame) around `robot`.
@@ -245,6 +292,29 @@ pub fn cost_from_occupancy(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn dilation_is_a_square_window_and_hidden_obstacle_cells_become_unobserved() {
+        let n = 7;
+        let mut m = vec![false; n * n];
+        m[3 * n + 3] = true;
+        let d = dilate(&m, n, 1);
+        assert_eq!(d.iter().filter(|v| **v).count(), 9);
+        assert!(d[2 * n + 2] && d[4 * n + 4] && !d[1 * n + 3]);
+        // A wall two cells thick seen from the left: free columns 0..3, obstacle 3..7 (the back
+        // part is only the band behind the surface).
+        let observed = vec![true; n * n];
+        let obstacle: Vec<bool> = (0..n * n).map(|k| k % n >= 3).collect();
+        let (mut o, mut s) = (obstacle.clone(), observed.clone());
+        keep_visible_faces(&mut o, &mut s, n, 2);
+        for row in 0..n {
+            assert_eq!(
+                (0..n).map(|c| o[row * n + c]).collect::<Vec<_>>(),
+                [false, false, false, true, true, false, false]
+            );
+            assert!(!s[row * n + 6] && s[row * n + 4]);
+        }
+    }
 
     #[test]
     fn distance_transform_is_euclidean() {

@@ -28,6 +28,10 @@ pub struct TsdfConfig {
     pub carve_stride: usize,
     /// The window moves when the robot is this far from its centre.
     pub recenter_distance_m: f64,
+    /// A measurement at range r counts min(1, (this / r)²) of a full one: depth error grows with
+    /// range (quadratically for stereo, about so for monocular networks), so near views of a
+    /// surface outvote far ones. 0: every measurement counts fully.
+    pub weight_falloff_m: f64,
 }
 
 impl Default for TsdfConfig {
@@ -43,6 +47,7 @@ impl Default for TsdfConfig {
             max_range_m: 8.0,
             carve_stride: 3,
             recenter_distance_m: 1.0,
+            weight_falloff_m: 0.0,
         }
     }
 }
@@ -58,6 +63,9 @@ impl TsdfConfig {
         }
         if self.z_max_m <= self.z_min_m || self.max_range_m <= self.min_range_m || self.min_range_m < 0.0 {
             return Err("need z_min_m < z_max_m and 0 <= min_range_m < max_range_m".into());
+        }
+        if !(self.weight_falloff_m >= 0.0 && self.weight_falloff_m.is_finite()) {
+            return Err("weight_falloff_m must be non-negative".into());
         }
         if self.max_weight.is_nan() || self.max_weight < 1.0 {
             return Err("max_weight must be at least 1".into());
@@ -166,12 +174,12 @@ impl Tsdf {
             .then(|| ((j * n + i) as usize) * self.n_z + k as usize)
     }
 
-    fn update(&mut self, idx: usize, sdf: f64) {
+    fn update(&mut self, idx: usize, sdf: f64, weight: f32) {
         let t = self.config.truncation_m;
         let s = sdf.clamp(-t, t) as f32;
         let w = self.weight[idx];
-        self.sdf[idx] = (self.sdf[idx] * w + s) / (w + 1.0);
-        self.weight[idx] = (w + 1.0).min(self.config.max_weight);
+        self.sdf[idx] = (self.sdf[idx] * w + s * weight) / (w + weight);
+        self.weight[idx] = (w + weight).min(self.config.max_weight);
     }
 
     /// Fuse one depth image (optical-axis metres, row-major `cam.width` x `cam.height`) seen
@@ -203,11 +211,16 @@ impl Tsdf {
                     continue;
                 }
                 stats.used += 1;
+                let weight = if cfg.weight_falloff_m > 0.0 {
+                    (cfg.weight_falloff_m / range).powi(2).min(1.0) as f32
+                } else {
+                    1.0
+                };
                 let dir = odom_from_optical.rotation * (p_opt.coords / range);
                 let mut s = -cfg.truncation_m;
                 while s <= cfg.truncation_m + 1e-9 {
                     if let Some(idx) = self.index(&(origin + dir * (range + s))) {
-                        self.update(idx, -s);
+                        self.update(idx, -s, weight);
                     }
                     s += cfg.voxel_m;
                 }
@@ -215,7 +228,7 @@ impl Tsdf {
                     let mut t = cfg.min_range_m;
                     while t < range - cfg.truncation_m {
                         if let Some(idx) = self.index(&(origin + dir * t)) {
-                            self.update(idx, cfg.truncation_m);
+                            self.update(idx, cfg.truncation_m, weight);
                         }
                         t += cfg.voxel_m;
                     }

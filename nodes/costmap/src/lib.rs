@@ -67,7 +67,8 @@ pub struct CostmapParams {
     /// (metres, radians). Empty: from /tf_static (base_link → the depth image's frame).
     pub base_from_camera: Vec<f64>,
     pub fusion: Fusion,
-    /// A depth frame stamped up to this long after the newest pose uses that pose.
+    /// A depth frame stamped up to this long after the newest pose uses that pose; later frames
+    /// wait for odometry to catch up.
     pub pose_tolerance_s: f64,
     /// Drop a waiting depth frame when a newer one arrives.
     pub drop_frames: bool,
@@ -89,7 +90,9 @@ impl Default for CostmapParams {
             pose_tolerance_s: 0.1,
             drop_frames: true,
             diagnostics_period_s: 1.0,
-            tsdf: TsdfConfig::default(),
+            // Estimated depth (the default source) is less accurate far away: near views outvote
+            // far ones. Ground truth needs no falloff (`tsdf.weight_falloff_m:=0.0`).
+            tsdf: TsdfConfig { weight_falloff_m: 2.0, ..TsdfConfig::default() },
             costmap: CostmapConfig::default(),
         }
     }
@@ -109,7 +112,6 @@ impl NodeParameters for CostmapParams {
             format!("{:?}", self.base_from_camera),
             "must be finite",
         )?;
-        require(self.pose_tolerance_s >= 0.0, "pose_tolerance_s", self.pose_tolerance_s, "must be >= 0")?;
         require(
             self.diagnostics_period_s > 0.0,
             "diagnostics_period_s",
@@ -157,6 +159,9 @@ pub enum FrameError {
     NoMounting { base: String, frame: String },
     #[error("no robot pose at {stamp:.3} s (poses cover {covered})")]
     NoPose { stamp: f64, covered: String },
+    /// Newer than every pose so far: held until odometry passes its stamp.
+    #[error("waiting for a robot pose at {stamp:.3} s")]
+    WaitingForPose { stamp: f64 },
     #[error("camera_info: {0}")]
     Camera(String),
 }
@@ -176,11 +181,16 @@ struct Counters {
     used_pixels: u64,
 }
 
+/// Depth frames kept while waiting for odometry; beyond this the oldest is dropped.
+pub const MAX_WAITING_FRAMES: usize = 8;
+
 pub struct CostmapCore {
     params: CostmapParams,
     map: LocalMap,
     camera_info: Option<CameraInfo>,
     held: Option<Image>,
+    /// Depth frames newer than every pose, oldest first.
+    waiting_for_pose: Vec<Image>,
     tf: TfTree,
     poses: PoseTrack,
     counters: Counters,
@@ -197,6 +207,7 @@ impl CostmapCore {
             map,
             camera_info: None,
             held: None,
+            waiting_for_pose: Vec::new(),
             tf: TfTree::default(),
             poses: PoseTrack::new(Vec::new()),
             counters: Counters::default(),
@@ -221,10 +232,11 @@ impl CostmapCore {
         self.tf.add(&msg.transforms);
     }
 
-    /// /tf: with `pose_source: tf`, odom → base_link transforms become robot poses.
-    pub fn on_tf(&mut self, msg: &TFMessage) {
+    /// /tf: with `pose_source: tf`, odom → base_link transforms become robot poses. Returns the
+    /// maps of held depth frames the new poses cover.
+    pub fn on_tf(&mut self, msg: &TFMessage) -> Vec<Result<CostmapOutput, FrameError>> {
         if self.params.pose_source != PoseSource::Tf {
-            return;
+            return Vec::new();
         }
         for t in &msg.transforms {
             if same_frame(&t.header.frame_id, &self.params.odom_frame)
@@ -233,14 +245,28 @@ impl CostmapCore {
                 self.add_pose(t.header.stamp.to_secs_f64(), planar_of_transform(t));
             }
         }
+        self.release_covered_frames()
     }
 
-    pub fn on_odom(&mut self, odom: &Odometry) {
+    /// Odometry (with `pose_source: odom`). Returns the maps of held depth frames it covers.
+    pub fn on_odom(&mut self, odom: &Odometry) -> Vec<Result<CostmapOutput, FrameError>> {
         if self.params.pose_source != PoseSource::Odom {
-            return;
+            return Vec::new();
         }
         let p = &odom.pose.pose;
         self.add_pose(odom.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]);
+        self.release_covered_frames()
+    }
+
+    /// Held depth frames whose stamps the poses now cover, fused in stamp order.
+    fn release_covered_frames(&mut self) -> Vec<Result<CostmapOutput, FrameError>> {
+        let Some(last) = self.poses.last_stamp() else { return Vec::new() };
+        let tolerance = self.params.pose_tolerance_s;
+        let (ready, waiting): (Vec<Image>, Vec<Image>) = std::mem::take(&mut self.waiting_for_pose)
+            .into_iter()
+            .partition(|i| i.header.stamp.to_secs_f64() <= last + tolerance);
+        self.waiting_for_pose = waiting;
+        ready.iter().map(|image| self.on_depth(image)).collect()
     }
 
     fn add_pose(&mut self, stamp: f64, pose: [f64; 3]) {
@@ -259,19 +285,34 @@ impl CostmapCore {
             Some(last) if stamp >= last && stamp - last <= self.params.pose_tolerance_s => {
                 Ok(self.poses.at_clamped(stamp))
             }
-            Some(last) => Err(FrameError::NoPose { stamp, covered: format!("up to {last:.3} s") }),
-            None => Err(FrameError::NoPose { stamp, covered: "nothing yet".into() }),
+            Some(last) if stamp > last => Err(FrameError::WaitingForPose { stamp }),
+            None => Err(FrameError::WaitingForPose { stamp }),
+            Some(_) => Err(FrameError::NoPose { stamp, covered: format!("{} poses from later on", self.poses.len()) }),
         }
     }
 
     /// Fuse one depth image; the map to publish. Before any CameraInfo the newest frame is held
-    /// (image and info travel on separate topics) and this says so.
+    /// (image and info travel on separate topics), and a frame newer than every pose waits for
+    /// odometry to pass its stamp (at most `MAX_WAITING_FRAMES`); the error says which.
     pub fn on_depth(&mut self, image: &Image) -> Result<CostmapOutput, FrameError> {
         if self.camera_info.is_none() {
             self.held = Some(image.clone());
             return Err(FrameError::NoCameraInfo);
         }
         let result = self.integrate(image);
+        if let Err(FrameError::WaitingForPose { .. }) = result {
+            self.waiting_for_pose.push(image.clone());
+            if self.waiting_for_pose.len() > MAX_WAITING_FRAMES {
+                let oldest = self.waiting_for_pose.remove(0);
+                self.counters.rejected += 1;
+                let e = FrameError::NoPose {
+                    stamp: oldest.header.stamp.to_secs_f64(),
+                    covered: "no odometry arrives".into(),
+                };
+                self.last_error = Some(e.to_string());
+            }
+            return result;
+        }
         match &result {
             Ok(out) => {
                 self.counters.frames += 1;
@@ -486,13 +527,26 @@ mod tests {
     fn bad_frames_are_rejected_with_a_reason() {
         let mut c = core();
         c.on_camera_info(info());
-        // No pose yet.
-        assert!(matches!(c.on_depth(&wall(Time::from_nanos(0), 2.0)), Err(FrameError::NoPose { .. })));
-        c.on_odom(&odom(0.0, 0.0));
-        // Too far after the last pose.
-        assert!(matches!(c.on_depth(&wall(Time::from_nanos(900_000_000), 2.0)), Err(FrameError::NoPose { .. })));
-        // Within the tolerance it uses the last pose.
-        assert!(c.on_depth(&wall(Time::from_nanos(50_000_000), 2.0)).is_ok());
+        // No pose yet: the frame waits, and odometry past its stamp (or within pose_tolerance_s
+        // before it) releases it.
+        assert!(matches!(
+            c.on_depth(&wall(Time::from_nanos(250_000_000), 2.0)),
+            Err(FrameError::WaitingForPose { .. })
+        ));
+        assert!(c.on_odom(&odom(0.0, 0.0)).is_empty(), "odometry long before the frame does not release it");
+        let released = c.on_odom(&odom(0.2, 0.0));
+        assert_eq!(released.len(), 1);
+        assert_eq!(released[0].as_ref().unwrap().cost_grid.header.stamp, Time::from_nanos(250_000_000));
+        // Within the tolerance after the newest pose a frame goes at once.
+        assert!(c.on_depth(&wall(Time::from_nanos(280_000_000), 2.0)).is_ok());
+        // Older than every pose kept: rejected.
+        assert!(matches!(c.on_depth(&wall(Time::from_nanos(-5_000_000_000), 2.0)), Err(FrameError::NoPose { .. })));
+        // Without odometry at all, at most MAX_WAITING_FRAMES wait; the oldest is given up.
+        for k in 0..MAX_WAITING_FRAMES + 2 {
+            let stamp = Time::from_nanos(1_000_000_000 + k as i64 * 100_000_000);
+            assert!(matches!(c.on_depth(&wall(stamp, 2.0)), Err(FrameError::WaitingForPose { .. })));
+        }
+        assert_eq!(c.on_odom(&odom(5.0, 0.0)).len(), MAX_WAITING_FRAMES);
         let mut rgb = wall(Time::from_nanos(0), 2.0);
         rgb.encoding = "rgb8".into();
         assert_eq!(c.on_depth(&rgb).err(), Some(FrameError::Encoding("rgb8".into())));

@@ -37,6 +37,18 @@ enum Output {
     Status(DiagnosticStatus),
 }
 
+/// What to send on for one frame's result (a frame waiting for odometry is normal: nothing).
+fn output(result: Result<CostmapOutput, FrameError>) -> Option<Output> {
+    match result {
+        Ok(map) => Some(Output::Map(Box::new(map))),
+        Err(FrameError::WaitingForPose { .. }) => None,
+        Err(FrameError::NoCameraInfo) => {
+            Some(Output::Problem("waiting for camera_info; the newest depth frame is held".into()))
+        }
+        Err(e) => Some(Output::Problem(format!("depth frame skipped: {e}"))),
+    }
+}
+
 fn worker(
     mut core: CostmapCore,
     queue: Arc<FrameQueue<Image, Other>>,
@@ -53,25 +65,21 @@ fn worker(
                 Err(e) => Output::Problem(format!("depth frame skipped: {e}")),
             }),
             Some(Item::Other(other)) => {
-                let held = match other {
-                    Other::Info(i) => core.on_camera_info(*i),
-                    Other::Odom(o) => {
-                        core.on_odom(&o);
-                        None
-                    }
-                    Other::Tf(t) => {
-                        core.on_tf(&t);
-                        None
-                    }
+                let released = match other {
+                    Other::Info(i) => core.on_camera_info(*i).into_iter().collect(),
+                    Other::Odom(o) => core.on_odom(&o),
+                    Other::Tf(t) => core.on_tf(&t),
                     Other::TfStatic(t) => {
                         core.on_tf_static(&t);
-                        None
+                        Vec::new()
                     }
                 };
-                held.map(|r| match r {
-                    Ok(map) => Output::Map(Box::new(map)),
-                    Err(e) => Output::Problem(format!("depth frame skipped: {e}")),
-                })
+                for r in released {
+                    if let Some(o) = output(r) {
+                        let _ = tx.send(o);
+                    }
+                }
+                None
             }
             None if queue.is_closed() => break,
             None => None,

@@ -43,7 +43,7 @@ fn worker(
             Some(Item::Frame(image)) => match core.on_image(image) {
                 Ok(Some(frame)) => Some(Output::Frame(Box::new(frame))),
                 Ok(None) => {
-                    Some(Output::Problem("waiting for camera_info; frames are skipped until it arrives".into()))
+                    Some(Output::Problem("waiting for camera_info; the newest frame is held until it arrives".into()))
                 }
                 Err(e) => Some(Output::Problem(e.to_string())),
             },
