@@ -53,7 +53,7 @@ impl CostmapConfig {
         if self.robot_height_m <= self.ground_clearance_m {
             return Err("robot_height_m must be above ground_clearance_m".into());
         }
-        if !(self.max_behind_free_m >= 0.0) {
+        if self.max_behind_free_m.is_nan() || self.max_behind_free_m < 0.0 {
             return Err("max_behind_free_m must be non-negative".into());
         }
         if !(self.obstacle_cost >= 0.0 && self.unobserved_cost >= 0.0) {
@@ -300,7 +300,7 @@ mod tests {
         m[3 * n + 3] = true;
         let d = dilate(&m, n, 1);
         assert_eq!(d.iter().filter(|v| **v).count(), 9);
-        assert!(d[2 * n + 2] && d[4 * n + 4] && !d[1 * n + 3]);
+        assert!(d[2 * n + 2] && d[4 * n + 4] && !d[n + 3]);
         // A wall two cells thick seen from the left: free columns 0..3, obstacle 3..7 (the back
         // part is only the band behind the surface).
         let observed = vec![true; n * n];
