@@ -46,3 +46,43 @@ fn missing_and_broken_models_are_clear_errors() {
     let err = DepthEstimator::load(dir.path(), &tract()).err().unwrap();
     assert!(err.to_string().contains("'rgb'") && err.to_string().contains("image"), "{err}");
 }
+
+/// A relative-disparity model (fixtures/make_relative_floor_model.py: disparity 2 / z + 0.1 of a
+/// floor and a wall 3 m ahead, seen by a level camera 0.5 m up) becomes metric depth through the
+/// floor fit when the mounting is known, and falls back to the fixed scale, saying why, when not.
+#[test]
+fn relative_disparity_models_get_metric_scale_from_the_floor() {
+    use nalgebra::{Isometry3, Translation3};
+    use navid_core::camera::body_from_optical;
+    use navid_core::depth_scale::GroundFitConfig;
+    use navid_core::PinholeCamera;
+    use navid_depth::estimator::Mounting;
+    use navid_depth::ScaleReport;
+
+    let dir = common::repo_root().join("crates/navid_depth/tests/fixtures/relative_floor");
+    let mut model = DepthEstimator::load(&dir, &tract()).unwrap();
+    let camera = PinholeCamera::from_k(&[80.0, 0.0, 80.0, 0.0, 80.0, 60.0, 0.0, 0.0, 1.0], 160, 120).unwrap();
+    let base_from_optical =
+        Isometry3::from_parts(Translation3::new(0.0, 0.0, 0.5), Default::default()) * body_from_optical();
+    let rgb = common::formula_image(160, 120);
+    let fit = GroundFitConfig::default();
+    let mounting = Mounting { camera: &camera, base_from_optical: &base_from_optical };
+    let out = model.estimate(&rgb, 160, 120, Some(mounting), &fit).unwrap();
+    match out.scale {
+        ScaleReport::GroundFit { a, b, .. } => {
+            assert!((a - 2.0).abs() < 0.02 && (b - 0.1).abs() < 0.01, "a {a}, b {b}");
+        }
+        other => panic!("expected a floor fit, got {other:?}"),
+    }
+    let at = |u: usize, v: usize| out.depth[v * 160 + u];
+    assert!((at(80, 10) - 3.0).abs() < 0.05, "wall {}", at(80, 10));
+    let floor = 0.5 * 80.0 / (110.0 - 60.0);
+    assert!((at(40, 110) - floor).abs() < 0.01 * floor, "floor {} vs {floor}", at(40, 110));
+    // Without a mounting: the fixed scale (depth = 1 / disparity here), and why.
+    let out = model.estimate(&rgb, 160, 120, None, &fit).unwrap();
+    match &out.scale {
+        ScaleReport::Fixed { a, reason } => assert!(*a == 1.0 && reason.contains("mounting"), "{reason}"),
+        other => panic!("expected the fixed scale, got {other:?}"),
+    }
+    assert!((at(80, 10) - 3.0).abs() < 0.05, "the first estimate is untouched");
+}

@@ -345,3 +345,97 @@ impl DepthCore {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navid_msgs::builtin_interfaces::Time;
+    use navid_msgs::image::PixelEncoding;
+    use navid_msgs::std_msgs::Header;
+
+    fn core(model: &str, base_from_camera: Vec<f64>) -> DepthCore {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let params = DepthParams {
+            model: root.join(model).display().to_string(),
+            backend: Backend::Tract,
+            base_from_camera,
+            ..Default::default()
+        };
+        params.validate().unwrap();
+        DepthCore::new(params).unwrap()
+    }
+
+    fn info(w: u32, h: u32) -> CameraInfo {
+        CameraInfo { width: w, height: h, k: [80.0, 0.0, 80.0, 0.0, 80.0, 60.0, 0.0, 0.0, 1.0], ..Default::default() }
+    }
+
+    fn image(encoding: PixelEncoding, stamp_ns: i64) -> ReceivedImage {
+        let bytes = 160 * 120 * encoding.bytes_per_pixel();
+        let data = (0..bytes).map(|i| (i * 7 % 251) as u8).collect();
+        ReceivedImage {
+            header: Header::new(Time::from_nanos(stamp_ns), "camera_optical_frame"),
+            pixels: PixelBuffer::new(160, 120, encoding, data).unwrap(),
+        }
+    }
+
+    #[test]
+    fn frames_before_camera_info_wait_and_bad_frames_are_rejected_with_reasons() {
+        let mut c = core("models/navid_depth", Vec::new());
+        assert!(c.on_image(image(PixelEncoding::Rgb8, 1)).unwrap().is_none());
+        assert_eq!(c.status("/depth_node", 0).level, DiagnosticStatus::WARN);
+        // The held frame comes out when the calibration arrives, stamped as it was.
+        let frame = c.on_camera_info(info(160, 120)).expect("the held frame").unwrap().unwrap();
+        assert_eq!(frame.depth.encoding, "32FC1");
+        assert_eq!(frame.depth.header.stamp, Time::from_nanos(1));
+        assert_eq!(frame.camera_info.header, frame.depth.header);
+        let depth = frame.depth.to_pixel_buffer().unwrap().to_f32().unwrap();
+        assert!(depth.iter().all(|z| z.is_nan() || (0.05..=6.0).contains(z)), "NaN or within the depth range");
+        // bgr8 and mono8 work; a depth image as input does not.
+        assert!(c.on_image(image(PixelEncoding::Bgr8, 2)).unwrap().is_some());
+        assert!(c.on_image(image(PixelEncoding::Mono8, 3)).unwrap().is_some());
+        let err = c.on_image(image(PixelEncoding::Float32, 4)).err().unwrap();
+        assert!(err.to_string().contains("32FC1"), "{err}");
+        assert_eq!(c.status("/depth_node", 0).level, DiagnosticStatus::ERROR);
+        c.on_camera_info(info(320, 240));
+        let err = c.on_image(image(PixelEncoding::Rgb8, 5)).err().unwrap();
+        assert!(err.to_string().contains("320x240"), "{err}");
+        let s = c.status("/depth_node", 7);
+        let value = |k: &str| s.values.iter().find(|v| v.key == k).map(|v| v.value.clone()).unwrap();
+        assert_eq!(
+            (value("frames_received"), value("frames_published"), value("frames_rejected")),
+            ("5".into(), "3".into(), "2".into())
+        );
+        assert_eq!(value("frames_dropped"), "7");
+    }
+
+    #[test]
+    fn relative_models_report_their_fitted_scale() {
+        let model = "crates/navid_depth/tests/fixtures/relative_floor";
+        let mut c = core(model, vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0]);
+        c.on_camera_info(info(160, 120));
+        let frame = c.on_image(image(PixelEncoding::Rgb8, 1)).unwrap().unwrap();
+        assert!(matches!(frame.scale, ScaleReport::GroundFit { .. }), "{:?}", frame.scale);
+        let s = c.status("/depth_node", 0);
+        let value = |k: &str| s.values.iter().find(|v| v.key == k).map(|v| v.value.clone()).unwrap();
+        assert_eq!(value("scale_source"), "ground_fit");
+        assert!((value("scale_a").parse::<f64>().unwrap() - 2.0).abs() < 0.02);
+        // Without any mounting (no parameter, no TF) it falls back and warns.
+        let mut c = core(model, Vec::new());
+        c.on_camera_info(info(160, 120));
+        c.on_image(image(PixelEncoding::Rgb8, 1)).unwrap().unwrap();
+        let s = c.status("/depth_node", 0);
+        assert_eq!(s.level, DiagnosticStatus::WARN);
+        assert!(s.values.iter().any(|v| v.key == "scale_source" && v.value == "fixed"));
+    }
+
+    #[test]
+    fn bad_parameters_are_refused() {
+        let bad = DepthParams { base_from_camera: vec![0.0; 5], ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("base_from_camera"));
+        let bad = DepthParams { edge_filter_ratio: 1.5, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("edge_filter_ratio"));
+        let missing = DepthParams { model: "/nonexistent/model".into(), backend: Backend::Tract, ..Default::default() };
+        let err = DepthCore::new(missing).err().unwrap();
+        assert!(err.to_string().contains("/nonexistent/model"), "{err}");
+    }
+}
