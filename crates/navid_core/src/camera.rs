@@ -76,6 +76,18 @@ pub fn body_from_optical() -> Isometry3<f64> {
 }
 
 /// A pose in the plane (x, y, yaw) as a 3-D isometry.
+/// base_link ← optical frame for a camera body (x forward, z up) at [x, y, z, roll, pitch, yaw]
+/// (metres, radians) in base_link: the form of navid's `base_from_camera` parameters. None
+/// unless exactly six finite values.
+pub fn optical_mount(base_from_camera: &[f64]) -> Option<Isometry3<f64>> {
+    let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(base_from_camera).ok()?;
+    if base_from_camera.iter().any(|v| !v.is_finite()) {
+        return None;
+    }
+    let body = Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
+    Some(body * body_from_optical())
+}
+
 pub fn planar(x: f64, y: f64, yaw: f64) -> Isometry3<f64> {
     Isometry3::new(Vector3::new(x, y, 0.0), Vector3::z() * yaw)
 }

@@ -6,6 +6,7 @@
 pub mod args;
 pub mod clock;
 pub mod context;
+pub mod diagnostics;
 pub mod frame_queue;
 pub mod image_input;
 pub mod logging;

@@ -46,6 +46,17 @@ pub fn require(ok: bool, key: &str, value: impl std::fmt::Display, reason: &str)
     }
 }
 
+/// A `base_from_camera`-style parameter: empty (take it from TF) or six finite numbers
+/// [x, y, z, roll, pitch, yaw].
+pub fn require_pose_or_empty(key: &str, values: &[f64]) -> Result<(), ParamError> {
+    require(
+        values.is_empty() || (values.len() == 6 && values.iter().all(|v| v.is_finite())),
+        key,
+        format!("{values:?}"),
+        "must be six finite numbers [x, y, z, roll, pitch, yaw] or empty (TF)",
+    )
+}
+
 /// The parameters a node ended up with.
 #[derive(Debug, Clone)]
 pub struct LoadedParameters<T> {

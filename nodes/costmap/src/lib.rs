@@ -4,8 +4,8 @@
 //! `nav_msgs/OccupancyGrid` (0–100, −1 unobserved, for viewers) and a `navid_msgs/CostGrid`
 //! (exact costs, for the planner).
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use navid_core::camera::{body_from_optical, planar};
+use nalgebra::Isometry3;
+use navid_core::camera::{optical_mount, planar};
 use navid_core::costmap::Occupancy;
 use navid_core::local_map::{Fusion, LocalMap};
 use navid_core::pose_track::PoseTrack;
@@ -17,6 +17,7 @@ use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::std_msgs::Header;
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::params::require_pose_or_empty;
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
 use navid_ros::{require, NodeParameters, ParamError};
@@ -100,18 +101,7 @@ impl Default for CostmapParams {
 
 impl NodeParameters for CostmapParams {
     fn validate(&self) -> Result<(), ParamError> {
-        require(
-            self.base_from_camera.is_empty() || self.base_from_camera.len() == 6,
-            "base_from_camera",
-            format!("{:?}", self.base_from_camera),
-            "must be [x, y, z, roll, pitch, yaw] or empty (TF)",
-        )?;
-        require(
-            self.base_from_camera.iter().all(|v| v.is_finite()),
-            "base_from_camera",
-            format!("{:?}", self.base_from_camera),
-            "must be finite",
-        )?;
+        require_pose_or_empty("base_from_camera", &self.base_from_camera)?;
         require(
             self.diagnostics_period_s > 0.0,
             "diagnostics_period_s",
@@ -139,11 +129,9 @@ impl NodeParameters for CostmapParams {
 }
 
 impl CostmapParams {
+    /// `base_from_camera` as base_link ← optical frame, when given.
     pub fn base_from_optical(&self) -> Option<Isometry3<f64>> {
-        let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(self.base_from_camera.as_slice()).ok()?;
-        let body =
-            Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
-        Some(body * body_from_optical())
+        optical_mount(&self.base_from_camera)
     }
 }
 

@@ -9,12 +9,11 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams, FrameError};
-use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use navid_msgs::nav_msgs::{OccupancyGrid, Odometry};
 use navid_msgs::navid::CostGrid;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
-use navid_msgs::std_msgs::Header;
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::diagnostics::{StatusPublisher, WorkerOutput};
 use navid_ros::frame_queue::{FrameQueue, Item};
 use navid_ros::logging::Throttle;
 use navid_ros::{qos, RosNode};
@@ -31,16 +30,12 @@ enum Other {
     TfStatic(TFMessage),
 }
 
-enum Output {
-    Map(Box<CostmapOutput>),
-    Problem(String),
-    Status(DiagnosticStatus),
-}
+type Output = WorkerOutput<CostmapOutput>;
 
 /// What to send on for one frame's result (a frame waiting for odometry is normal: nothing).
 fn output(result: Result<CostmapOutput, FrameError>) -> Option<Output> {
     match result {
-        Ok(map) => Some(Output::Map(Box::new(map))),
+        Ok(map) => Some(Output::Result(Box::new(map))),
         Err(FrameError::WaitingForPose { .. }) => None,
         Err(FrameError::NoCameraInfo) => {
             Some(Output::Problem("waiting for camera_info; the newest depth frame is held".into()))
@@ -58,7 +53,7 @@ fn worker(
     loop {
         let out = match queue.pop(Duration::from_millis(200)) {
             Some(Item::Frame(depth)) => Some(match core.on_depth(&depth) {
-                Ok(map) => Output::Map(Box::new(map)),
+                Ok(map) => Output::Result(Box::new(map)),
                 Err(FrameError::NoCameraInfo) => {
                     Output::Problem("waiting for camera_info; the newest depth frame is held".into())
                 }
@@ -107,7 +102,7 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
     // Latched: a viewer that starts later still gets the current map.
     let occupancy_pub = node.publisher::<OccupancyGrid>("costmap", &qos::latched())?;
     let grid_pub = node.publisher::<CostGrid>("costmap/grid", &qos::latched())?;
-    let diagnostics = node.publisher::<DiagnosticArray>("/diagnostics", &qos::reliable(10))?;
+    let mut diagnostics = StatusPublisher::new(&mut node)?;
     tracing::info!(
         "{:?} map from {} with poses from {:?}, {} m voxels",
         p.fusion,
@@ -127,8 +122,6 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
         occupancy_pub.publish(map.occupancy_grid).map_err(|e| anyhow!("publishing costmap: {e:?}"))?;
         grid_pub.publish(map.cost_grid).map_err(|e| anyhow!("publishing costmap/grid: {e:?}"))
     };
-    let mut status: Option<DiagnosticStatus> = None;
-    let mut problems = Throttle::new(Duration::from_secs(1));
     let mut bad_input = Throttle::new(Duration::from_secs(1));
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
     let mut shutdown = node.shutdown();
@@ -148,23 +141,16 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
             },
             got = tf.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::Tf(t)) },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
-            Some(out) = rx.recv() => match out {
-                Output::Map(map) => publish(*map)?,
-                Output::Problem(why) => problems.warn(why),
-                Output::Status(s) => status = Some(s),
-            },
-            _ = ticker.tick() => if let Some(s) = &status {
-                let msg = DiagnosticArray { header: Header::new(node.now(), ""), status: vec![s.clone()] };
-                let _ = diagnostics.publish(msg);
-            },
+            Some(out) = rx.recv() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }
     }
     queue.close();
     let _ = worker.join();
     while let Ok(out) = rx.try_recv() {
-        if let Output::Map(map) = out {
-            publish(*map)?;
+        if let Output::Result(result) = out {
+            publish(*result)?;
         }
     }
     tokio::time::sleep(Duration::from_millis(200)).await;

@@ -6,8 +6,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use nalgebra::{Isometry3, Translation3, UnitQuaternion};
-use navid_core::camera::body_from_optical;
+use nalgebra::Isometry3;
+use navid_core::camera::optical_mount;
 use navid_core::depth_filter::remove_flying_pixels;
 use navid_core::depth_scale::GroundFitConfig;
 use navid_core::PinholeCamera;
@@ -17,6 +17,7 @@ use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::image::PixelBuffer;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::params::require_pose_or_empty;
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
@@ -84,18 +85,7 @@ impl Default for DepthParams {
 impl NodeParameters for DepthParams {
     fn validate(&self) -> Result<(), ParamError> {
         require(!self.model.is_empty(), "model", &self.model, "is required (a depth model directory)")?;
-        require(
-            self.base_from_camera.is_empty() || self.base_from_camera.len() == 6,
-            "base_from_camera",
-            format!("{:?}", self.base_from_camera),
-            "must be [x, y, z, roll, pitch, yaw] or empty (TF)",
-        )?;
-        require(
-            self.base_from_camera.iter().all(|v| v.is_finite()),
-            "base_from_camera",
-            format!("{:?}", self.base_from_camera),
-            "must be finite",
-        )?;
+        require_pose_or_empty("base_from_camera", &self.base_from_camera)?;
         require(
             self.fixed_scale > 0.0 && self.fixed_scale.is_finite(),
             "fixed_scale",
@@ -149,10 +139,7 @@ impl DepthParams {
 
     /// `base_from_camera` as base_link ← optical frame, when given.
     pub fn base_from_optical(&self) -> Option<Isometry3<f64>> {
-        let [x, y, z, roll, pitch, yaw] = <[f64; 6]>::try_from(self.base_from_camera.as_slice()).ok()?;
-        let body =
-            Isometry3::from_parts(Translation3::new(x, y, z), UnitQuaternion::from_euler_angles(roll, pitch, yaw));
-        Some(body * body_from_optical())
+        optical_mount(&self.base_from_camera)
     }
 }
 

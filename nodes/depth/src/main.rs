@@ -8,10 +8,9 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Context};
 use navid_depth_node::{DepthCore, DepthFrame, DepthParams};
-use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
-use navid_msgs::std_msgs::Header;
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::diagnostics::{StatusPublisher, WorkerOutput};
 use navid_ros::frame_queue::{FrameQueue, Item};
 use navid_ros::logging::Throttle;
 use navid_ros::{qos, ImageInput, ReceivedImage, RosNode};
@@ -26,11 +25,7 @@ enum Other {
     Tf(TFMessage),
 }
 
-enum Output {
-    Frame(Box<DepthFrame>),
-    Problem(String),
-    Status(DiagnosticStatus),
-}
+type Output = WorkerOutput<DepthFrame>;
 
 fn worker(
     mut core: DepthCore,
@@ -41,14 +36,14 @@ fn worker(
     loop {
         let out = match queue.pop(Duration::from_millis(200)) {
             Some(Item::Frame(image)) => match core.on_image(image) {
-                Ok(Some(frame)) => Some(Output::Frame(Box::new(frame))),
+                Ok(Some(frame)) => Some(Output::Result(Box::new(frame))),
                 Ok(None) => {
                     Some(Output::Problem("waiting for camera_info; the newest frame is held until it arrives".into()))
                 }
                 Err(e) => Some(Output::Problem(e.to_string())),
             },
             Some(Item::Other(Other::Info(info))) => match core.on_camera_info(*info) {
-                Some(Ok(Some(frame))) => Some(Output::Frame(Box::new(frame))),
+                Some(Ok(Some(frame))) => Some(Output::Result(Box::new(frame))),
                 Some(Err(e)) => Some(Output::Problem(e.to_string())),
                 _ => None,
             },
@@ -86,7 +81,7 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
     let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
     let depth_pub = node.publisher::<Image>("depth/image", &qos::reliable(10))?;
     let info_pub = node.publisher::<CameraInfo>("depth/camera_info", &qos::reliable(10))?;
-    let diagnostics = node.publisher::<DiagnosticArray>("/diagnostics", &qos::reliable(10))?;
+    let mut diagnostics = StatusPublisher::new(&mut node)?;
     tracing::info!("depth from {}", images.topic());
 
     let queue = Arc::new(FrameQueue::new(p.drop_frames));
@@ -96,8 +91,6 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
         let queue = queue.clone();
         std::thread::Builder::new().name("depth".into()).spawn(move || worker(core, queue, tx, name))?
     };
-    let mut status: Option<DiagnosticStatus> = None;
-    let mut problems = Throttle::new(Duration::from_secs(1));
     let mut bad_input = Throttle::new(Duration::from_secs(1));
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
     let mut shutdown = node.shutdown();
@@ -116,15 +109,8 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
                 Err(e) => bad_input.warn(format!("camera_info: {e}")),
             },
             got = tf_static.async_take() => if let Ok((tf, _)) = got { queue.push_other(Other::Tf(tf)) },
-            Some(out) = rx.recv() => match out {
-                Output::Frame(frame) => publish(*frame)?,
-                Output::Problem(why) => problems.warn(why),
-                Output::Status(s) => status = Some(s),
-            },
-            _ = ticker.tick() => if let Some(s) = &status {
-                let msg = DiagnosticArray { header: Header::new(node.now(), ""), status: vec![s.clone()] };
-                let _ = diagnostics.publish(msg);
-            },
+            Some(out) = rx.recv() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }
     }
@@ -133,8 +119,8 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
     queue.close();
     let _ = worker.join();
     while let Ok(out) = rx.try_recv() {
-        if let Output::Frame(frame) = out {
-            publish(*frame)?;
+        if let Output::Result(result) = out {
+            publish(*result)?;
         }
     }
     tokio::time::sleep(Duration::from_millis(200)).await;
