@@ -31,10 +31,16 @@ where
         )
         .unwrap();
     tokio::time::timeout(Duration::from_secs(30), client.wait_for_service(node)).await.expect("service never appeared");
-    tokio::time::timeout(Duration::from_secs(15), client.async_call_service(request))
-        .await
-        .expect("no response in time")
-        .expect("service call failed")
+    // A request written in the instant before the server's reader matched the client's writer
+    // is lost (volatile durability), as with any DDS service: ask again, as ros2 param would be
+    // run again. A real failure still fails after the third try.
+    for attempt in 1..=3 {
+        match tokio::time::timeout(Duration::from_secs(5), client.async_call_service(request.clone())).await {
+            Ok(response) => return response.expect("service call failed"),
+            Err(_) => eprintln!("{service}: no response within 5 s (attempt {attempt})"),
+        }
+    }
+    panic!("{service}: no response to three requests");
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
