@@ -96,6 +96,8 @@ pub struct Tsdf {
     n_z: usize,
     sdf: Vec<f32>,
     weight: Vec<f32>,
+    /// Frames integrated: rotates which pixels carve, so sparse carving covers every voxel.
+    frames: u64,
 }
 
 impl Tsdf {
@@ -106,7 +108,7 @@ impl Tsdf {
         let n_z = ((config.z_max_m - config.z_min_m) / config.voxel_m).ceil() as usize;
         let corner = Self::corner_for(&config, n_xy, center);
         let len = n_xy * n_xy * n_z;
-        Ok(Tsdf { config, corner, n_xy, n_z, sdf: vec![0.0; len], weight: vec![0.0; len] })
+        Ok(Tsdf { config, corner, n_xy, n_z, sdf: vec![0.0; len], weight: vec![0.0; len], frames: 0 })
     }
 
     fn corner_for(config: &TsdfConfig, n_xy: usize, center: [f64; 2]) -> [i64; 2] {
@@ -197,6 +199,14 @@ impl Tsdf {
         let cfg = self.config.clone();
         let origin = Point3::from(odom_from_optical.translation.vector);
         let mut stats = IntegrationStats::default();
+        // Every `carve_stride`-th pixel carves, from an offset that moves each frame: at a few
+        // metres the carving rays of one frame are farther apart than a voxel, and a fixed grid
+        // of them would leave the voxels in between (a departed obstacle) uncarved for good.
+        let stride = cfg.carve_stride.max(1);
+        let phase = self.frames as usize % (stride * stride);
+        let (du, dv) = (phase % stride, phase / stride);
+        let carving = |u: usize, v: usize| cfg.carve_stride > 0 && u % stride == du && v % stride == dv;
+        self.frames += 1;
         for v in 0..h {
             for u in 0..w {
                 let d = depth[v * w + u] as f64;
@@ -224,7 +234,7 @@ impl Tsdf {
                     }
                     s += cfg.voxel_m;
                 }
-                if cfg.carve_stride > 0 && u % cfg.carve_stride == 0 && v % cfg.carve_stride == 0 {
+                if carving(u, v) {
                     let mut t = cfg.min_range_m;
                     while t < range - cfg.truncation_m {
                         if let Some(idx) = self.index(&(origin + dir * t)) {

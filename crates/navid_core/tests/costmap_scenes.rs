@@ -51,3 +51,36 @@ fn an_empty_view_gives_a_valid_grid_of_unobserved_cost() {
     )
     .is_ok());
 }
+
+/// A box that goes away (a person walking off) leaves the map once the floor and wall behind it
+/// have been seen for a while: free-space carving overwrites its voxels. Without carving the
+/// stale obstacle stays.
+#[test]
+fn an_obstacle_that_moves_away_is_carved_out() {
+    let cam = camera();
+    let b = Aabb { min: [2.0, -0.3, 0.0], max: [2.4, 0.3, 0.9] };
+    let wall = Aabb { min: [4.0, -3.0, 0.0], max: [4.2, 3.0, 2.0] };
+    let pose = camera_pose(0.0, 0.0, 0.0);
+    let cfg = CostmapConfig::default();
+    let box_cell_is_obstacle = |carve_stride: usize| {
+        let tsdf_cfg = TsdfConfig { carve_stride, ..TsdfConfig::default() };
+        let mut tsdf = Tsdf::new(tsdf_cfg, [0.0, 0.0]).unwrap();
+        for _ in 0..5 {
+            tsdf.integrate(&render(&cam, &pose, &[Aabb { ..b }, Aabb { ..wall }], true), &cam, &pose).unwrap();
+        }
+        let seen = |tsdf: &Tsdf| {
+            let (origin, n, occ) = occupancy(tsdf, [0.0, 0.0], &cfg);
+            // The cell of the box's front face (x 2.0-2.05), at its centre.
+            let (i, j) = (((2.025 - origin[0]) / 0.05) as usize, ((0.025 - origin[1]) / 0.05) as usize);
+            occ.obstacle[j * n + i]
+        };
+        assert!(seen(&tsdf), "the box is there first");
+        // The box leaves; 3 s of the empty room at 10 Hz.
+        for _ in 0..30 {
+            tsdf.integrate(&render(&cam, &pose, &[Aabb { ..wall }], true), &cam, &pose).unwrap();
+        }
+        seen(&tsdf)
+    };
+    assert!(!box_cell_is_obstacle(3), "carving removes the stale obstacle");
+    assert!(box_cell_is_obstacle(0), "without carving it lingers");
+}
