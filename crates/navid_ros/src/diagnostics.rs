@@ -55,3 +55,82 @@ impl StatusPublisher {
         }
     }
 }
+
+/// A node's processing thread: what it does with each queued item, and its status.
+pub trait FrameWorker {
+    type Frame;
+    type Other;
+    type Output;
+    /// Outputs for one item (none, one, or several when held frames are released).
+    fn handle(&mut self, item: crate::frame_queue::Item<Self::Frame, Self::Other>) -> Vec<WorkerOutput<Self::Output>>;
+    fn status(&self, dropped: u64) -> DiagnosticStatus;
+}
+
+/// Run `worker` on `queue` until the queue is closed and drained (or `send` reports that nobody
+/// listens). After each item, and at least every 200 ms, it sends the worker's status.
+pub fn run_worker<W: FrameWorker>(
+    mut worker: W,
+    queue: &crate::frame_queue::FrameQueue<W::Frame, W::Other>,
+    mut send: impl FnMut(WorkerOutput<W::Output>) -> bool,
+) {
+    loop {
+        let outputs = match queue.pop(Duration::from_millis(200)) {
+            Some(item) => worker.handle(item),
+            None if queue.is_closed() => return,
+            None => Vec::new(),
+        };
+        if !send(WorkerOutput::Status(worker.status(queue.dropped()))) {
+            return;
+        }
+        for o in outputs {
+            if !send(o) {
+                return;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::frame_queue::{FrameQueue, Item};
+
+    struct Doubler {
+        seen: u64,
+    }
+
+    impl FrameWorker for Doubler {
+        type Frame = u32;
+        type Other = ();
+        type Output = u32;
+        fn handle(&mut self, item: Item<u32, ()>) -> Vec<WorkerOutput<u32>> {
+            self.seen += 1;
+            match item {
+                Item::Frame(f) => vec![WorkerOutput::Result(Box::new(2 * f))],
+                Item::Other(()) => vec![WorkerOutput::Problem("other".into())],
+            }
+        }
+        fn status(&self, dropped: u64) -> DiagnosticStatus {
+            DiagnosticStatus { message: format!("{} seen, {dropped} dropped", self.seen), ..Default::default() }
+        }
+    }
+
+    #[test]
+    fn the_worker_drains_the_queue_then_stops_and_reports_status_after_each_item() {
+        let queue = FrameQueue::new(false);
+        queue.push_frame(1);
+        queue.push_other(());
+        queue.push_frame(5);
+        queue.close();
+        let mut got = Vec::new();
+        run_worker(Doubler { seen: 0 }, &queue, |o| {
+            got.push(match o {
+                WorkerOutput::Result(v) => format!("r{v}"),
+                WorkerOutput::Problem(p) => p,
+                WorkerOutput::Status(s) => s.message,
+            });
+            true
+        });
+        assert_eq!(got, ["1 seen, 0 dropped", "r2", "2 seen, 0 dropped", "other", "3 seen, 0 dropped", "r10"]);
+    }
+}

@@ -9,11 +9,12 @@ use std::time::Duration;
 
 use anyhow::anyhow;
 use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams, FrameError};
+use navid_msgs::diagnostic_msgs::DiagnosticStatus;
 use navid_msgs::nav_msgs::{OccupancyGrid, Odometry};
 use navid_msgs::navid::CostGrid;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::diagnostics::{StatusPublisher, WorkerOutput};
+use navid_ros::diagnostics::{run_worker, FrameWorker, StatusPublisher, WorkerOutput};
 use navid_ros::frame_queue::{FrameQueue, Item};
 use navid_ros::logging::Throttle;
 use navid_ros::{qos, RosNode};
@@ -44,47 +45,32 @@ fn output(result: Result<CostmapOutput, FrameError>) -> Option<Output> {
     }
 }
 
-fn worker(
-    mut core: CostmapCore,
-    queue: Arc<FrameQueue<Image, Other>>,
-    tx: mpsc::UnboundedSender<Output>,
+struct Worker {
+    core: CostmapCore,
     name: String,
-) {
-    loop {
-        let out = match queue.pop(Duration::from_millis(200)) {
-            Some(Item::Frame(depth)) => Some(match core.on_depth(&depth) {
-                Ok(map) => Output::Result(Box::new(map)),
-                Err(FrameError::NoCameraInfo) => {
-                    Output::Problem("waiting for camera_info; the newest depth frame is held".into())
-                }
-                Err(e) => Output::Problem(format!("depth frame skipped: {e}")),
-            }),
-            Some(Item::Other(other)) => {
-                let released = match other {
-                    Other::Info(i) => core.on_camera_info(*i).into_iter().collect(),
-                    Other::Odom(o) => core.on_odom(&o),
-                    Other::Tf(t) => core.on_tf(&t),
-                    Other::TfStatic(t) => {
-                        core.on_tf_static(&t);
-                        Vec::new()
-                    }
-                };
-                for r in released {
-                    if let Some(o) = output(r) {
-                        let _ = tx.send(o);
-                    }
-                }
-                None
+}
+
+impl FrameWorker for Worker {
+    type Frame = Image;
+    type Other = Other;
+    type Output = CostmapOutput;
+
+    fn handle(&mut self, item: Item<Image, Other>) -> Vec<Output> {
+        let results = match item {
+            Item::Frame(depth) => vec![self.core.on_depth(&depth)],
+            Item::Other(Other::Info(i)) => self.core.on_camera_info(*i).into_iter().collect(),
+            Item::Other(Other::Odom(o)) => self.core.on_odom(&o),
+            Item::Other(Other::Tf(t)) => self.core.on_tf(&t),
+            Item::Other(Other::TfStatic(t)) => {
+                self.core.on_tf_static(&t);
+                Vec::new()
             }
-            None if queue.is_closed() => break,
-            None => None,
         };
-        let _ = tx.send(Output::Status(core.status(&name, queue.dropped())));
-        if let Some(o) = out {
-            if tx.send(o).is_err() {
-                break;
-            }
-        }
+        results.into_iter().filter_map(output).collect()
+    }
+
+    fn status(&self, dropped: u64) -> DiagnosticStatus {
+        self.core.status(&self.name, dropped)
     }
 }
 
@@ -116,7 +102,9 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
     let name = node.fully_qualified_name();
     let worker = {
         let queue = queue.clone();
-        std::thread::Builder::new().name("costmap".into()).spawn(move || worker(core, queue, tx, name))?
+        std::thread::Builder::new()
+            .name("costmap".into())
+            .spawn(move || run_worker(Worker { core, name }, &queue, |o| tx.send(o).is_ok()))?
     };
     let publish = |map: CostmapOutput| -> anyhow::Result<()> {
         occupancy_pub.publish(map.occupancy_grid).map_err(|e| anyhow!("publishing costmap: {e:?}"))?;

@@ -8,9 +8,10 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Context};
 use navid_depth_node::{DepthCore, DepthFrame, DepthParams};
+use navid_msgs::diagnostic_msgs::DiagnosticStatus;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::diagnostics::{StatusPublisher, WorkerOutput};
+use navid_ros::diagnostics::{run_worker, FrameWorker, StatusPublisher, WorkerOutput};
 use navid_ros::frame_queue::{FrameQueue, Item};
 use navid_ros::logging::Throttle;
 use navid_ros::{qos, ImageInput, ReceivedImage, RosNode};
@@ -27,39 +28,38 @@ enum Other {
 
 type Output = WorkerOutput<DepthFrame>;
 
-fn worker(
-    mut core: DepthCore,
-    queue: Arc<FrameQueue<ReceivedImage, Other>>,
-    tx: mpsc::UnboundedSender<Output>,
+struct Worker {
+    core: DepthCore,
     name: String,
-) {
-    loop {
-        let out = match queue.pop(Duration::from_millis(200)) {
-            Some(Item::Frame(image)) => match core.on_image(image) {
-                Ok(Some(frame)) => Some(Output::Result(Box::new(frame))),
-                Ok(None) => {
-                    Some(Output::Problem("waiting for camera_info; the newest frame is held until it arrives".into()))
-                }
-                Err(e) => Some(Output::Problem(e.to_string())),
-            },
-            Some(Item::Other(Other::Info(info))) => match core.on_camera_info(*info) {
-                Some(Ok(Some(frame))) => Some(Output::Result(Box::new(frame))),
-                Some(Err(e)) => Some(Output::Problem(e.to_string())),
-                _ => None,
-            },
-            Some(Item::Other(Other::Tf(tf))) => {
-                core.on_tf(&tf);
+}
+
+impl FrameWorker for Worker {
+    type Frame = ReceivedImage;
+    type Other = Other;
+    type Output = DepthFrame;
+
+    fn handle(&mut self, item: Item<ReceivedImage, Other>) -> Vec<Output> {
+        let result = match item {
+            Item::Frame(image) => Some(self.core.on_image(image)),
+            Item::Other(Other::Info(info)) => self.core.on_camera_info(*info),
+            Item::Other(Other::Tf(tf)) => {
+                self.core.on_tf(&tf);
                 None
             }
-            None if queue.is_closed() => break,
-            None => None,
         };
-        let _ = tx.send(Output::Status(core.status(&name, queue.dropped())));
-        if let Some(o) = out {
-            if tx.send(o).is_err() {
-                break;
+        let out = match result {
+            Some(Ok(Some(frame))) => Output::Result(Box::new(frame)),
+            Some(Ok(None)) => {
+                Output::Problem("waiting for camera_info; the newest frame is held until it arrives".into())
             }
-        }
+            Some(Err(e)) => Output::Problem(e.to_string()),
+            None => return Vec::new(),
+        };
+        vec![out]
+    }
+
+    fn status(&self, dropped: u64) -> DiagnosticStatus {
+        self.core.status(&self.name, dropped)
     }
 }
 
@@ -89,7 +89,9 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
     let name = node.fully_qualified_name();
     let worker = {
         let queue = queue.clone();
-        std::thread::Builder::new().name("depth".into()).spawn(move || worker(core, queue, tx, name))?
+        std::thread::Builder::new()
+            .name("depth".into())
+            .spawn(move || run_worker(Worker { core, name }, &queue, |o| tx.send(o).is_ok()))?
     };
     let mut bad_input = Throttle::new(Duration::from_secs(1));
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
