@@ -55,16 +55,14 @@ pub fn configs_from_params_file(path: &Path) -> Result<(TsdfConfig, CostmapConfi
     if let Some(inner) = doc.get("costmap_node").and_then(|n| n.get("ros__parameters")) {
         doc = inner.clone();
     }
-    let section = |key: &str| doc.get(key).cloned().unwrap_or(serde_yaml::Value::Null);
-    let parse = |key: &str| -> Result<serde_yaml::Value> { Ok(section(key)) };
-    let tsdf: TsdfConfig = match parse("tsdf")? {
-        serde_yaml::Value::Null => TsdfConfig::default(),
-        v => serde_yaml::from_value(v).with_context(|| format!("{}: tsdf", path.display()))?,
-    };
-    let costmap: CostmapConfig = match parse("costmap")? {
-        serde_yaml::Value::Null => CostmapConfig::default(),
-        v => serde_yaml::from_value(v).with_context(|| format!("{}: costmap", path.display()))?,
-    };
+    fn section<T: Default + serde::de::DeserializeOwned>(doc: &serde_yaml::Value, key: &str, path: &Path) -> Result<T> {
+        match doc.get(key) {
+            None | Some(serde_yaml::Value::Null) => Ok(T::default()),
+            Some(v) => serde_yaml::from_value(v.clone()).with_context(|| format!("{}: {key}", path.display())),
+        }
+    }
+    let tsdf: TsdfConfig = section(&doc, "tsdf", path)?;
+    let costmap: CostmapConfig = section(&doc, "costmap", path)?;
     tsdf.validate().map_err(|e| anyhow::anyhow!("{}: tsdf: {e}", path.display()))?;
     Ok((tsdf, costmap))
 }

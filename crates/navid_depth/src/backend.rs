@@ -66,47 +66,53 @@ pub struct RuntimeOptions {
     pub threads: usize,
 }
 
-/// The backend this process runs, a line describing it, and its one environment (tract allows
-/// only one per process).
-struct Active {
-    backend: Backend,
-    description: String,
-    environment: ort::environment::Environment,
-}
-
-static ACTIVE: OnceLock<Active> = OnceLock::new();
+/// The backend this process runs, with its one environment (tract allows only one per process).
+static ACTIVE: OnceLock<ActiveBackend> = OnceLock::new();
 static INIT: Mutex<()> = Mutex::new(());
 
-/// The concrete backend `Auto` stands for here: ONNX Runtime when a library is given or found.
-pub fn resolve(options: &RuntimeOptions) -> Backend {
+/// The backend a process runs once [`activate`]d.
+pub struct ActiveBackend {
+    /// Tract or Onnxruntime (never Auto).
+    pub backend: Backend,
+    /// In words, with the library's version and path for ONNX Runtime.
+    pub description: String,
+    pub environment: ort::environment::Environment,
+}
+
+/// `options.backend` made concrete, with the library to load for ONNX Runtime: `Auto` is ONNX
+/// Runtime when its library is given or found, else tract.
+fn resolve(options: &RuntimeOptions) -> Result<(Backend, Option<PathBuf>), DepthError> {
+    let library = || options.onnxruntime_library.clone().map(Ok).unwrap_or_else(find_onnxruntime);
     match options.backend {
-        Backend::Auto if options.onnxruntime_library.is_some() || find_onnxruntime().is_ok() => Backend::Onnxruntime,
-        Backend::Auto => Backend::Tract,
-        other => other,
+        Backend::Tract => Ok((Backend::Tract, None)),
+        Backend::Onnxruntime => Ok((Backend::Onnxruntime, Some(library().map_err(DepthError::Backend)?))),
+        Backend::Auto => Ok(match library() {
+            Ok(path) => (Backend::Onnxruntime, Some(path)),
+            Err(_) => (Backend::Tract, None),
+        }),
     }
 }
 
-/// Make `options.backend` the process's backend (idempotent): its description and environment.
-/// `Auto` picks ONNX Runtime when its library is found, else tract.
-pub fn activate(options: &RuntimeOptions) -> Result<(&'static str, ort::environment::Environment), DepthError> {
+/// Make `options.backend` the process's backend (idempotent). `Auto` takes the one already
+/// running, or picks ONNX Runtime when its library is found, else tract.
+pub fn activate(options: &RuntimeOptions) -> Result<&'static ActiveBackend, DepthError> {
     let _guard = INIT.lock().unwrap_or_else(|p| p.into_inner());
-    let backend = resolve(options);
     if let Some(active) = ACTIVE.get() {
-        if options.backend != Backend::Auto && active.backend != backend {
+        if options.backend != Backend::Auto && active.backend != options.backend {
             return Err(DepthError::Backend(format!(
                 "this process already runs the {} backend; one process uses one backend",
                 active.backend.as_str()
             )));
         }
-        return Ok((&active.description, active.environment.clone()));
+        return Ok(active);
     }
-    let description = match backend {
-        Backend::Onnxruntime => activate_onnxruntime(options.onnxruntime_library.as_deref())?,
-        _ => activate_tract()?,
+    let (backend, library) = resolve(options)?;
+    let description = match library {
+        Some(path) => activate_onnxruntime(&path)?,
+        None => activate_tract()?,
     };
     let environment = ort::init().with_name("navid_depth").build().map_err(|e| DepthError::Backend(e.to_string()))?;
-    let active = ACTIVE.get_or_init(|| Active { backend, description, environment });
-    Ok((&active.description, active.environment.clone()))
+    Ok(ACTIVE.get_or_init(|| ActiveBackend { backend, description, environment }))
 }
 
 #[cfg(feature = "tract")]
@@ -120,14 +126,10 @@ fn activate_tract() -> Result<String, DepthError> {
     Err(DepthError::Backend("this build has no tract backend (cargo feature `tract`)".into()))
 }
 
-fn activate_onnxruntime(explicit: Option<&Path>) -> Result<String, DepthError> {
-    let path = match explicit {
-        Some(p) => p.to_path_buf(),
-        None => find_onnxruntime().map_err(DepthError::Backend)?,
-    };
+fn activate_onnxruntime(path: &Path) -> Result<String, DepthError> {
     // SAFETY: loading a shared library runs its initialisers; libonnxruntime's are benign. The
     // library stays loaded for the life of the process (ort keeps function pointers into it).
-    let lib = unsafe { libloading::Library::new(&path) }
+    let lib = unsafe { libloading::Library::new(path) }
         .map_err(|e| DepthError::Backend(format!("cannot load {}: {e}", path.display())))?;
     let (api, version) = unsafe {
         let get_base: libloading::Symbol<unsafe extern "system" fn() -> *const ort::sys::OrtApiBase> = lib

@@ -102,13 +102,13 @@ impl DepthEstimator {
     pub fn load(path: &Path, runtime: &RuntimeOptions) -> Result<Self, DepthError> {
         let (yaml, onnx) = model_files(path)?;
         let config = DepthModelConfig::from_file(&yaml)?;
-        let (description, env) = activate(runtime)?;
-        let backend = crate::backend::resolve(runtime);
+        let active = activate(runtime)?;
+        let backend = active.backend;
         if backend == crate::Backend::Tract && runtime.execution_provider != ExecutionProvider::Cpu {
             return Err(DepthError::Backend("GPU execution providers need the onnxruntime backend".into()));
         }
         let model_err = |reason: String| DepthError::Model { path: onnx.clone(), reason };
-        let mut builder = Session::builder(&env).map_err(|e| DepthError::Backend(e.to_string()))?;
+        let mut builder = Session::builder(&active.environment).map_err(|e| DepthError::Backend(e.to_string()))?;
         if runtime.threads > 0 && backend == crate::Backend::Onnxruntime {
             builder = builder.with_intra_threads(runtime.threads).map_err(|e| DepthError::Backend(e.to_string()))?;
         }
@@ -135,7 +135,7 @@ impl DepthEstimator {
             input_name,
             output_name,
             model_path: onnx,
-            runtime: description.to_string(),
+            runtime: active.description.clone(),
         })
     }
 

@@ -2,6 +2,7 @@
 //! problems (logged at most once a second) and its latest status; the DDS loop publishes the
 //! status periodically as `diagnostic_msgs/DiagnosticArray`.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use navid_msgs::builtin_interfaces::Time;
@@ -9,6 +10,7 @@ use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use navid_msgs::std_msgs::Header;
 use ros2_client::Publisher;
 
+use crate::frame_queue::FrameQueue;
 use crate::logging::Throttle;
 use crate::node::{RosNode, TopicError};
 use crate::qos;
@@ -87,6 +89,59 @@ pub fn run_worker<W: FrameWorker>(
                 return;
             }
         }
+    }
+}
+
+/// A [`FrameWorker`] on its own thread, fed by a frame queue, reporting over a channel the
+/// node's async loop reads.
+pub struct WorkerThread<W: FrameWorker> {
+    queue: Arc<FrameQueue<W::Frame, W::Other>>,
+    outputs: tokio::sync::mpsc::UnboundedReceiver<WorkerOutput<W::Output>>,
+    thread: std::thread::JoinHandle<()>,
+}
+
+impl<W> WorkerThread<W>
+where
+    W: FrameWorker + Send + 'static,
+    W::Frame: Send + 'static,
+    W::Other: Send + 'static,
+    W::Output: Send + 'static,
+{
+    /// Start `worker` on a thread named `name`; `drop_frames` as for [`FrameQueue::new`].
+    pub fn spawn(name: &str, worker: W, drop_frames: bool) -> std::io::Result<Self> {
+        let queue = Arc::new(FrameQueue::new(drop_frames));
+        let (tx, outputs) = tokio::sync::mpsc::unbounded_channel();
+        let thread = {
+            let queue = queue.clone();
+            std::thread::Builder::new()
+                .name(name.into())
+                .spawn(move || run_worker(worker, &queue, |o| tx.send(o).is_ok()))?
+        };
+        Ok(WorkerThread { queue, outputs, thread })
+    }
+
+    /// The worker's input (shared, so the loop can feed it while awaiting [`Self::next`]).
+    pub fn queue(&self) -> Arc<FrameQueue<W::Frame, W::Other>> {
+        self.queue.clone()
+    }
+
+    /// The next output; None once the worker has stopped.
+    pub async fn next(&mut self) -> Option<WorkerOutput<W::Output>> {
+        self.outputs.recv().await
+    }
+
+    /// Stop after the items already queued and return the results still unpublished: nothing
+    /// the worker was given is lost at shutdown.
+    pub fn finish(mut self) -> Vec<W::Output> {
+        self.queue.close();
+        let _ = self.thread.join();
+        let mut results = Vec::new();
+        while let Ok(out) = self.outputs.try_recv() {
+            if let WorkerOutput::Result(r) = out {
+                results.push(*r);
+            }
+        }
+        results
     }
 }
 

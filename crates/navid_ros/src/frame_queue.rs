@@ -67,11 +67,6 @@ impl<F, O> FrameQueue<F, O> {
         self.lock().dropped
     }
 
-    /// Frames waiting.
-    pub fn pending_frames(&self) -> usize {
-        self.lock().items.iter().filter(|i| matches!(i, Item::Frame(_))).count()
-    }
-
     /// Wake the worker; `pop` returns what is left, then None.
     pub fn close(&self) {
         self.lock().closed = true;
@@ -105,7 +100,6 @@ mod tests {
         q.push_other("info");
         q.push_frame(2);
         q.push_frame(3);
-        assert_eq!(q.pending_frames(), 1);
         assert_eq!(drain(&q), ["info", "f3"]);
         assert_eq!(q.dropped(), 2);
     }

@@ -321,6 +321,8 @@ impl CostmapCore {
         if image.encoding != "32FC1" {
             return Err(FrameError::Encoding(image.encoding.clone()));
         }
+        // Before decoding: a frame that has to wait for odometry is decoded once, when it goes.
+        let pose = self.pose_at(image.header.stamp.to_secs_f64())?;
         let depth = image.to_pixel_buffer().and_then(|b| b.to_f32()).map_err(|e| FrameError::Image(e.to_string()))?;
         let camera =
             PinholeCamera::from_k(&info.k, info.width, info.height).map_err(|e| FrameError::Camera(e.to_string()))?;
@@ -335,8 +337,6 @@ impl CostmapCore {
                 FrameError::NoMounting { base: self.params.base_frame.clone(), frame: image.header.frame_id.clone() }
             })?,
         };
-        let stamp = image.header.stamp.to_secs_f64();
-        let pose = self.pose_at(stamp)?;
         let robot = [pose[0], pose[1]];
         let started = std::time::Instant::now();
         let odom_from_optical = planar(pose[0], pose[1], pose[2]) * base_from_optical;

@@ -4,7 +4,6 @@
 //! frame queue that drops stale depth frames (counted in /diagnostics).
 
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::anyhow;
@@ -14,11 +13,10 @@ use navid_msgs::nav_msgs::{OccupancyGrid, Odometry};
 use navid_msgs::navid::CostGrid;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::diagnostics::{run_worker, FrameWorker, StatusPublisher, WorkerOutput};
-use navid_ros::frame_queue::{FrameQueue, Item};
+use navid_ros::diagnostics::{FrameWorker, StatusPublisher, WorkerOutput, WorkerThread};
+use navid_ros::frame_queue::Item;
 use navid_ros::logging::Throttle;
 use navid_ros::{qos, RosNode};
-use tokio::sync::mpsc;
 
 fn main() -> ExitCode {
     navid_ros::run_node::<CostmapParams, _, _, _>("costmap_node", run)
@@ -97,15 +95,8 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
         p.tsdf.voxel_m
     );
 
-    let queue = Arc::new(FrameQueue::new(p.drop_frames));
-    let (tx, mut rx) = mpsc::unbounded_channel();
-    let name = node.fully_qualified_name();
-    let worker = {
-        let queue = queue.clone();
-        std::thread::Builder::new()
-            .name("costmap".into())
-            .spawn(move || run_worker(Worker { core, name }, &queue, |o| tx.send(o).is_ok()))?
-    };
+    let mut worker = WorkerThread::spawn("costmap", Worker { core, name: node.fully_qualified_name() }, p.drop_frames)?;
+    let queue = worker.queue();
     let publish = |map: CostmapOutput| -> anyhow::Result<()> {
         occupancy_pub.publish(map.occupancy_grid).map_err(|e| anyhow!("publishing costmap: {e:?}"))?;
         grid_pub.publish(map.cost_grid).map_err(|e| anyhow!("publishing costmap/grid: {e:?}"))
@@ -129,17 +120,13 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
             },
             got = tf.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::Tf(t)) },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
-            Some(out) = rx.recv() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }
     }
-    queue.close();
-    let _ = worker.join();
-    while let Ok(out) = rx.try_recv() {
-        if let Output::Result(result) = out {
-            publish(*result)?;
-        }
+    for result in worker.finish() {
+        publish(result)?;
     }
     tokio::time::sleep(Duration::from_millis(200)).await;
     Ok(())

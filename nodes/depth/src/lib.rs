@@ -220,9 +220,9 @@ impl DepthCore {
     pub fn on_camera_info(&mut self, info: CameraInfo) -> Option<Result<Option<DepthFrame>, DepthNodeError>> {
         self.camera_info = Some(info);
         let held = self.held.take()?;
-        self.counters.received -= 1;
         self.counters.waiting_for_info -= 1;
-        Some(self.on_image(held))
+        let result = self.process(held);
+        Some(self.record(result).map(Some))
     }
 
     pub fn on_tf(&mut self, msg: &TFMessage) {
@@ -239,12 +239,16 @@ impl DepthCore {
             return Ok(None);
         }
         let result = self.process(image);
+        self.record(result).map(Some)
+    }
+
+    /// Count a processed frame's outcome.
+    fn record(&mut self, result: Result<DepthFrame, DepthNodeError>) -> Result<DepthFrame, DepthNodeError> {
         match &result {
-            Ok(Some(_)) => {
+            Ok(_) => {
                 self.counters.published += 1;
                 self.last_error = None;
             }
-            Ok(None) => {}
             Err(e) => {
                 self.counters.rejected += 1;
                 self.last_error = Some(e.to_string());
@@ -253,10 +257,11 @@ impl DepthCore {
         result
     }
 
-    fn process(&mut self, image: ReceivedImage) -> Result<Option<DepthFrame>, DepthNodeError> {
+    /// Needs the CameraInfo (callers hold frames until it has come).
+    fn process(&mut self, image: ReceivedImage) -> Result<DepthFrame, DepthNodeError> {
         let stamp = format!("{:.3} s", image.header.stamp.to_secs_f64());
         let frame_err = |reason: String| DepthNodeError::Frame { stamp: stamp.clone(), reason };
-        let Some(info) = self.camera_info.clone() else { return Ok(None) };
+        let info = self.camera_info.clone().ok_or_else(|| frame_err("no camera_info yet".into()))?;
         let (w, h) = (image.pixels.width, image.pixels.height);
         if (info.width, info.height) != (w, h) {
             return Err(frame_err(format!("CameraInfo is {}x{} but the image is {w}x{h}", info.width, info.height)));
@@ -281,7 +286,7 @@ impl DepthCore {
         let pixels = PixelBuffer::from_f32(w, h, &estimate.depth).map_err(|e| frame_err(e.to_string()))?;
         let depth = pixels.to_image(image.header.clone());
         let camera_info = CameraInfo { header: image.header, ..info };
-        Ok(Some(DepthFrame { depth, camera_info, scale: estimate.scale }))
+        Ok(DepthFrame { depth, camera_info, scale: estimate.scale })
     }
 
     /// The node's diagnostic status; `dropped` comes from the frame queue.

@@ -3,7 +3,6 @@
 //! thread fed by a frame queue that drops stale frames (counted in /diagnostics).
 
 use std::process::ExitCode;
-use std::sync::Arc;
 use std::time::Duration;
 
 use anyhow::{anyhow, Context};
@@ -11,11 +10,10 @@ use navid_depth_node::{DepthCore, DepthFrame, DepthParams};
 use navid_msgs::diagnostic_msgs::DiagnosticStatus;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::diagnostics::{run_worker, FrameWorker, StatusPublisher, WorkerOutput};
-use navid_ros::frame_queue::{FrameQueue, Item};
+use navid_ros::diagnostics::{FrameWorker, StatusPublisher, WorkerOutput, WorkerThread};
+use navid_ros::frame_queue::Item;
 use navid_ros::logging::Throttle;
 use navid_ros::{qos, ImageInput, ReceivedImage, RosNode};
-use tokio::sync::mpsc;
 
 fn main() -> ExitCode {
     navid_ros::run_node::<DepthParams, _, _, _>("depth_node", run)
@@ -84,15 +82,8 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
     let mut diagnostics = StatusPublisher::new(&mut node)?;
     tracing::info!("depth from {}", images.topic());
 
-    let queue = Arc::new(FrameQueue::new(p.drop_frames));
-    let (tx, mut rx) = mpsc::unbounded_channel();
-    let name = node.fully_qualified_name();
-    let worker = {
-        let queue = queue.clone();
-        std::thread::Builder::new()
-            .name("depth".into())
-            .spawn(move || run_worker(Worker { core, name }, &queue, |o| tx.send(o).is_ok()))?
-    };
+    let mut worker = WorkerThread::spawn("depth", Worker { core, name: node.fully_qualified_name() }, p.drop_frames)?;
+    let queue = worker.queue();
     let mut bad_input = Throttle::new(Duration::from_secs(1));
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
     let mut shutdown = node.shutdown();
@@ -111,19 +102,13 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
                 Err(e) => bad_input.warn(format!("camera_info: {e}")),
             },
             got = tf_static.async_take() => if let Ok((tf, _)) = got { queue.push_other(Other::Tf(tf)) },
-            Some(out) = rx.recv() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }
     }
-    // Frames already taken by the worker are finished and published: nothing received is lost
-    // that the worker had started.
-    queue.close();
-    let _ = worker.join();
-    while let Ok(out) = rx.try_recv() {
-        if let Output::Result(result) = out {
-            publish(*result)?;
-        }
+    for result in worker.finish() {
+        publish(result)?;
     }
     tokio::time::sleep(Duration::from_millis(200)).await;
     Ok(())
