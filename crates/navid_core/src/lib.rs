@@ -4,13 +4,16 @@
 pub mod actions;
 pub mod camera;
 pub mod costgrid;
+pub mod control;
 pub mod costmap;
 pub mod ddpm;
 pub mod depth_filter;
 pub mod depth_scale;
+pub mod guidance;
 pub mod local_map;
 pub mod pose_track;
 pub mod resize;
+pub mod selection;
 pub mod tsdf;
 
 pub use actions::{waypoints_from_normalised, ActionStats};
