@@ -8,6 +8,7 @@ pub mod context;
 pub mod denormals;
 pub mod efficientnet;
 pub mod load;
+pub mod planner;
 pub mod policy;
 pub mod preprocess;
 pub mod sampling;

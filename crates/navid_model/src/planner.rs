@@ -1,0 +1,279 @@
+//! One planning cycle of NaviDiffusor: encode the observation context (and the goal image),
+//! draw N samples with the DDPM reverse loop, guide them with the cost gradient (navid_core's
+//! guidance), cost every candidate and select one (navid_core's selection). With
+//! `publish_unguided`, the same noise is also denoised without guidance for comparison. The noise
+//! comes from a generator seeded by the configured seed and the observation stamp, so a replay
+//! gives the same paths.
+
+use std::time::Instant;
+
+use candle_core::{Device, Tensor};
+use navid_core::ddpm::DdpmScheduler;
+use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig, PathCosts, PathObjective};
+use navid_core::selection::{select, Selection, SelectionConfig};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::config::ModelConfig;
+use crate::policy::Policy;
+use crate::preprocess::frames_to_tensor;
+use crate::sampling::sample_actions;
+use crate::ModelError;
+
+/// What the robot is asked to do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalMode {
+    /// Follow a goal image (from the topological map); collision guidance.
+    ImageGoal,
+    /// Reach a point in odom; the goal image is masked, goal + collision guidance.
+    PointGoal,
+    /// No goal (goal masked); collision guidance.
+    Explore,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerConfig {
+    pub samples: usize,
+    pub seed: u64,
+    pub guidance: GuidanceConfig,
+    pub costs: CostWeights,
+    pub selection: SelectionConfig,
+    /// Also denoise the same noise without guidance (for viewers and comparisons).
+    pub publish_unguided: bool,
+}
+
+impl Default for PlannerConfig {
+    fn default() -> Self {
+        PlannerConfig {
+            samples: 8,
+            seed: 0,
+            guidance: GuidanceConfig::default(),
+            costs: CostWeights::default(),
+            selection: SelectionConfig::default(),
+            publish_unguided: false,
+        }
+    }
+}
+
+impl PlannerConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if self.samples == 0 || self.samples > 256 {
+            return Err(format!("samples must be 1..=256, got {}", self.samples));
+        }
+        self.guidance.validate()?;
+        self.costs.validate()?;
+        self.selection.validate()
+    }
+}
+
+/// The inputs of one cycle. Frames are packed RGB8 at the model's image size.
+pub struct CycleInputs<'a> {
+    /// context_size + 1 frames, oldest first, the newest being the current observation.
+    pub observations: &'a [&'a [u8]],
+    pub mode: GoalMode,
+    /// Required in `ImageGoal` mode.
+    pub goal_image: Option<&'a [u8]>,
+    /// Required in `PointGoal` mode: the goal in the current base_link (metres).
+    pub goal_in_base: Option<[f64; 2]>,
+    /// The cost grid and base_link's pose in it; without it there is no collision cost.
+    pub grid: Option<GridInBase<'a>>,
+    /// The previously chosen path, already in the current base_link.
+    pub previous: Option<&'a [[f64; 2]]>,
+    /// The observation stamp in nanoseconds (seeds the noise).
+    pub stamp_ns: i64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Candidate {
+    pub waypoints: Vec<[f64; 2]>,
+    pub costs: PathCosts,
+}
+
+/// Wall time per stage (diagnostics only: nothing decides on it).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct StageTimes {
+    pub preprocess_ms: f64,
+    pub encode_ms: f64,
+    pub sampling_ms: f64,
+    pub unguided_ms: f64,
+    pub selection_ms: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CycleOutput {
+    pub candidates: Vec<Candidate>,
+    /// The same noise without guidance, when asked for.
+    pub unguided: Option<Vec<Candidate>>,
+    pub selection: Selection,
+    /// The distance head's temporal distance to the goal image (image-goal mode).
+    pub goal_distance: Option<f32>,
+    pub times: StageTimes,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error(transparent)]
+    Model(#[from] ModelError),
+    #[error("{mode:?} mode needs {what}")]
+    MissingInput { mode: GoalMode, what: &'static str },
+    #[error("{got} observation frames; the model's context needs {need}")]
+    Context { got: usize, need: usize },
+    #[error("no candidate has a finite cost")]
+    NoSelection,
+}
+
+impl From<candle_core::Error> for PlanError {
+    fn from(e: candle_core::Error) -> Self {
+        PlanError::Model(ModelError::Candle(e))
+    }
+}
+
+/// A 64-bit mix of the seed and the stamp (splitmix64's finaliser), so neighbouring stamps get
+/// unrelated noise.
+pub fn cycle_seed(seed: u64, stamp_ns: i64) -> u64 {
+    let mut z = seed ^ (stamp_ns as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+pub struct Planner {
+    pub model: ModelConfig,
+    pub policy: Policy,
+    pub config: PlannerConfig,
+    scheduler: DdpmScheduler,
+    device: Device,
+}
+
+impl Planner {
+    pub fn new(model: ModelConfig, policy: Policy, config: PlannerConfig) -> Result<Planner, PlanError> {
+        config.validate().map_err(ModelError::Config)?;
+        Ok(Planner { model, policy, config, scheduler: DdpmScheduler::nomad(), device: Device::Cpu })
+    }
+
+    /// The objective of one cycle: the model's action statistics, the configured weights, and
+    /// the costs the mode uses.
+    fn objective<'a>(&self, inputs: &CycleInputs<'a>) -> PathObjective<'a> {
+        PathObjective {
+            stats: self.model.action_stats,
+            spacing_m: self.model.metric_waypoint_spacing_m,
+            weights: self.config.costs.clone(),
+            grid: inputs.grid.clone(),
+            goal_in_base: if inputs.mode == GoalMode::PointGoal { inputs.goal_in_base } else { None },
+        }
+    }
+
+    fn candidates(&self, objective: &PathObjective, samples: &[f32]) -> Vec<Candidate> {
+        samples
+            .chunks_exact(self.model.trajectory_length * 2)
+            .map(|s| {
+                let waypoints = objective.waypoints(s);
+                let (costs, _) = objective.evaluate_waypoints(&waypoints);
+                Candidate { waypoints, costs }
+            })
+            .collect()
+    }
+
+    pub fn plan(&self, inputs: &CycleInputs) -> Result<CycleOutput, PlanError> {
+        let mut times = StageTimes::default();
+        let need = self.model.context_size + 1;
+        if inputs.observations.len() != need {
+            return Err(PlanError::Context { got: inputs.observations.len(), need });
+        }
+        let (goal_frame, masked) = match inputs.mode {
+            GoalMode::ImageGoal => {
+                let g = inputs.goal_image.ok_or(PlanError::MissingInput { mode: inputs.mode, what: "a goal image" })?;
+                (g, false)
+            }
+            GoalMode::PointGoal => {
+                if inputs.goal_in_base.is_none() {
+                    return Err(PlanError::MissingInput { mode: inputs.mode, what: "a point goal" });
+                }
+                (inputs.observations[need - 1], true)
+            }
+            GoalMode::Explore => (inputs.observations[need - 1], true),
+        };
+        let t = Instant::now();
+        let size = self.model.image_size;
+        let obs = frames_to_tensor(inputs.observations, size, &self.model.normalisation, &self.device)?;
+        let goal = frames_to_tensor(&[goal_frame], size, &self.model.normalisation, &self.device)?;
+        times.preprocess_ms = ms(t);
+        let t = Instant::now();
+        let condition = self.policy.encode(&obs, &goal, &[masked])?;
+        let goal_distance = if masked {
+            None
+        } else {
+            let d: Vec<f32> = self.policy.dist_pred_net.forward(&condition)?.flatten_all()?.to_vec1()?;
+            d.first().copied()
+        };
+        times.encode_ms = ms(t);
+
+        let objective = self.objective(inputs);
+        let horizon = self.model.trajectory_length;
+        let n = self.config.samples;
+        let seed = cycle_seed(self.config.seed, inputs.stamp_ns);
+        let t = Instant::now();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let guided = sample_actions(&self.policy, &self.scheduler, &condition, n, horizon, &mut rng, |step| {
+            objective.guide(&self.config.guidance, step.t, step.sample, step.predicted_clean, horizon);
+        })?;
+        times.sampling_ms = ms(t);
+        let unguided = if self.config.publish_unguided {
+            let t = Instant::now();
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            let s = sample_actions(&self.policy, &self.scheduler, &condition, n, horizon, &mut rng, |_| {})?;
+            times.unguided_ms = ms(t);
+            Some(self.candidates(&objective, &s))
+        } else {
+            None
+        };
+
+        let t = Instant::now();
+        let candidates = self.candidates(&objective, &guided);
+        let paths: Vec<Vec<[f64; 2]>> = candidates.iter().map(|c| c.waypoints.clone()).collect();
+        let totals: Vec<f64> = candidates.iter().map(|c| c.costs.total).collect();
+        let selection =
+            select(&paths, &totals, inputs.previous, &self.config.selection).ok_or(PlanError::NoSelection)?;
+        times.selection_ms = ms(t);
+        Ok(CycleOutput { candidates, unguided, selection, goal_distance, times })
+    }
+
+    /// The distance head's temporal distance from the current observation context to each goal
+    /// image (topological localisation), in one batch.
+    pub fn goal_distances(&self, observations: &[&[u8]], goals: &[&[u8]]) -> Result<Vec<f32>, PlanError> {
+        let need = self.model.context_size + 1;
+        if observations.len() != need {
+            return Err(PlanError::Context { got: observations.len(), need });
+        }
+        if goals.is_empty() {
+            return Ok(Vec::new());
+        }
+        let size = self.model.image_size;
+        let norm = &self.model.normalisation;
+        let obs = frames_to_tensor(observations, size, norm, &self.device)?;
+        let obs = obs.broadcast_as((goals.len(), obs.dim(1)?, size[1], size[0]))?.contiguous()?;
+        let goal_tensors: Vec<Tensor> =
+            goals.iter().map(|g| frames_to_tensor(&[*g], size, norm, &self.device)).collect::<Result<_, _>>()?;
+        let goal = Tensor::cat(&goal_tensors, 0)?;
+        let condition = self.policy.encode(&obs, &goal, &vec![false; goals.len()])?;
+        Ok(self.policy.dist_pred_net.forward(&condition)?.flatten_all()?.to_vec1()?)
+    }
+}
+
+fn ms(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64() * 1e3
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cycle_seeds_differ_between_neighbouring_stamps_and_repeat_for_the_same_one() {
+        assert_eq!(cycle_seed(3, 100), cycle_seed(3, 100));
+        assert_ne!(cycle_seed(3, 100), cycle_seed(3, 101));
+        assert_ne!(cycle_seed(3, 100), cycle_seed(4, 100));
+    }
+}
