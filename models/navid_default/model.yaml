@@ -21,6 +21,7 @@ metric_waypoint_spacing_m: 0.1
 normalisation:
   mean: [0.485, 0.456, 0.406]
   std: [0.229, 0.224, 0.225]
+frame_rate_hz: 4.0
 training:
   command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_default_train
     --cache /tmp/navid_cache --steps 8000 --seed 0

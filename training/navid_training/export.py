@@ -10,7 +10,7 @@ from safetensors.torch import save_file
 from .samples import IMAGENET_MEAN, IMAGENET_STD
 
 
-def model_yaml(name, arch, sampling, size, training=None) -> dict:
+def model_yaml(name, arch, sampling, size, training=None, rate_hz=4.0) -> dict:
     doc = {
         "name": name,
         "image_size": [int(size[0]), int(size[1])],
@@ -27,18 +27,19 @@ def model_yaml(name, arch, sampling, size, training=None) -> dict:
         "action_stats": {"min": list(sampling.action_min), "max": list(sampling.action_max)},
         "metric_waypoint_spacing_m": sampling.metric_spacing_m,
         "normalisation": {"mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)},
+        "frame_rate_hz": float(rate_hz),
     }
     if training is not None:
         doc["training"] = training
     return doc
 
 
-def export_model(out: Path, name, state_dict, arch, sampling, size, training=None):
+def export_model(out: Path, name, state_dict, arch, sampling, size, training=None, rate_hz=4.0):
     tensors = {k: v.detach().float().cpu().contiguous() for k, v in state_dict.items() if v.dtype.is_floating_point}
     tmp = out / "model.safetensors.partial"
     save_file(tensors, str(tmp))
     tmp.rename(out / "model.safetensors")
-    (out / "model.yaml").write_text(yaml.safe_dump(model_yaml(name, arch, sampling, size, training), sort_keys=False, default_flow_style=None))
+    (out / "model.yaml").write_text(yaml.safe_dump(model_yaml(name, arch, sampling, size, training, rate_hz), sort_keys=False, default_flow_style=None))
 
 
 def arch_from_yaml(doc: dict) -> dict:

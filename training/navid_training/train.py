@@ -199,7 +199,7 @@ def main(argv=None):
             "data": [str(d) for d in args.data], "logs": {"train": len(train_paths), "validation": len(val_paths)},
             "steps": step, "batch": args.batch, "seed": args.seed, "train_time_s": round(train_time, 1),
             "validation": log_rows[-1] if log_rows else None,
-        })
+        }, rate_hz=args.rate_hz)
 
     bar = tqdm(total=args.steps, initial=step, desc="train", unit="step", disable=not main_rank,
                mininterval=1 if sys.stderr.isatty() else 30)

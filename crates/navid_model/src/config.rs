@@ -53,9 +53,17 @@ pub struct ModelConfig {
     /// Metres per unit of the un-normalised waypoint deltas.
     pub metric_waypoint_spacing_m: f64,
     pub normalisation: ImageNormalisation,
+    /// Rate of the frames the model was trained on (context spacing and waypoint timing);
+    /// NoMaD and navid's training both use 4 Hz.
+    #[serde(default = "default_frame_rate_hz")]
+    pub frame_rate_hz: f64,
     /// Free-form provenance (data, command), carried along.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub training: Option<serde_yaml::Value>,
+}
+
+fn default_frame_rate_hz() -> f64 {
+    4.0
 }
 
 impl ModelConfig {
@@ -78,6 +86,9 @@ impl ModelConfig {
             return Err("metric_waypoint_spacing_m must be positive".into());
         }
         self.action_stats.validate()?;
+        if !(self.frame_rate_hz > 0.0 && self.frame_rate_hz.is_finite()) {
+            return Err(format!("frame_rate_hz {} must be positive", self.frame_rate_hz));
+        }
         if self.normalisation.std.iter().any(|s| *s <= 0.0) {
             return Err("normalisation std must be positive".into());
         }

@@ -13,6 +13,7 @@ pub mod logging;
 pub mod names;
 pub mod node;
 pub mod params;
+pub mod paths;
 pub mod qos;
 pub mod raw;
 pub mod signals;

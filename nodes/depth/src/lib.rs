@@ -3,7 +3,7 @@
 //! in metres with NaN where unknown, plus its diagnostics. The binary moves messages over DDS and
 //! runs this on a worker thread.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use nalgebra::Isometry3;
@@ -143,17 +143,7 @@ impl DepthParams {
     }
 }
 
-/// A relative path from the working directory, else from $NAVID_HOME (where navid is installed).
-pub fn resolve_data_path(path: &str) -> PathBuf {
-    let p = Path::new(path);
-    if p.is_absolute() || p.exists() {
-        return p.to_path_buf();
-    }
-    match std::env::var_os("NAVID_HOME") {
-        Some(home) if Path::new(&home).join(p).exists() => Path::new(&home).join(p),
-        _ => p.to_path_buf(),
-    }
-}
+pub use navid_ros::paths::resolve_data_path;
 
 #[derive(Debug, thiserror::Error)]
 pub enum DepthNodeError {

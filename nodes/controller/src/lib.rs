@@ -1,0 +1,261 @@
+//! The logic of `controller_node`: parameters (the hard limits 0.5 m/s and 0.4 rad/s can be
+//! lowered, never raised) and a state machine around navid_core's `Controller` that takes
+//! /plan, /goal_reached, odometry and the cost grid and gives the velocity command for a time.
+
+use nalgebra::{Isometry2, Vector2};
+use navid_core::control::{Command, ControlLaw, Controller, ControllerConfig, StopReason};
+use navid_msgs::builtin_interfaces::Time;
+use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
+use navid_msgs::nav_msgs::{Odometry, Path};
+use navid_msgs::navid::CostGrid as CostGridMsg;
+use navid_msgs::std_msgs::Header;
+use navid_ros::{require, NodeParameters, ParamError};
+use serde::{Deserialize, Serialize};
+
+/// The message type of /cmd_vel.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum CmdVelType {
+    #[default]
+    Twist,
+    TwistStamped,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerParams {
+    pub law: ControlLaw,
+    pub lookahead_m: f64,
+    pub pd_waypoint: usize,
+    pub pd_period_s: f64,
+    pub max_linear_mps: f64,
+    pub max_angular_rps: f64,
+    pub max_linear_accel_mps2: f64,
+    pub max_angular_accel_rps2: f64,
+    pub allow_reverse: bool,
+    pub rate_hz: f64,
+    pub plan_timeout_s: f64,
+    pub collision_monitor: bool,
+    pub monitor_horizon_s: f64,
+    pub monitor_cost: f32,
+    pub cmd_vel_type: CmdVelType,
+    pub base_frame: String,
+    pub odom_frame: String,
+    /// Also send one command per received plan, stamped with the plan's stamp (a lockstep
+    /// simulator with `cmd_vel_type:=twist_stamped` waits for exactly that answer).
+    pub answer_plans: bool,
+    pub diagnostics_period_s: f64,
+}
+
+impl Default for ControllerParams {
+    fn default() -> Self {
+        let c = ControllerConfig::default();
+        ControllerParams {
+            law: c.law,
+            lookahead_m: c.lookahead_m,
+            pd_waypoint: c.pd_waypoint,
+            pd_period_s: c.pd_period_s,
+            max_linear_mps: c.max_linear_mps,
+            max_angular_rps: c.max_angular_rps,
+            max_linear_accel_mps2: c.max_linear_accel_mps2,
+            max_angular_accel_rps2: c.max_angular_accel_rps2,
+            allow_reverse: c.allow_reverse,
+            rate_hz: c.rate_hz,
+            plan_timeout_s: c.plan_timeout_s,
+            collision_monitor: c.collision_monitor,
+            monitor_horizon_s: c.monitor_horizon_s,
+            monitor_cost: c.monitor_cost,
+            cmd_vel_type: CmdVelType::Twist,
+            base_frame: "base_link".into(),
+            odom_frame: "odom".into(),
+            answer_plans: false,
+            diagnostics_period_s: 1.0,
+        }
+    }
+}
+
+impl ControllerParams {
+    pub fn config(&self) -> ControllerConfig {
+        ControllerConfig {
+            law: self.law,
+            lookahead_m: self.lookahead_m,
+            pd_waypoint: self.pd_waypoint,
+            pd_period_s: self.pd_period_s,
+            max_linear_mps: self.max_linear_mps,
+            max_angular_rps: self.max_angular_rps,
+            max_linear_accel_mps2: self.max_linear_accel_mps2,
+            max_angular_accel_rps2: self.max_angular_accel_rps2,
+            allow_reverse: self.allow_reverse,
+            rate_hz: self.rate_hz,
+            plan_timeout_s: self.plan_timeout_s,
+            collision_monitor: self.collision_monitor,
+            monitor_horizon_s: self.monitor_horizon_s,
+            monitor_cost: self.monitor_cost,
+        }
+    }
+}
+
+impl NodeParameters for ControllerParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        self.config().validate().map_err(|e| ParamError::Invalid {
+            key: match &e {
+                navid_core::control::ControlError::AboveHardLimit { key, .. } => key.to_string(),
+                navid_core::control::ControlError::NotPositive { key, .. } => key.to_string(),
+            },
+            value: String::new(),
+            reason: e.to_string(),
+        })?;
+        require(self.monitor_cost.is_finite(), "monitor_cost", self.monitor_cost, "must be finite")?;
+        require(self.diagnostics_period_s > 0.0, "diagnostics_period_s", self.diagnostics_period_s, "must be positive")?;
+        Ok(())
+    }
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum InputError {
+    #[error("plan in frame '{got}', expected '{want}'")]
+    PlanFrame { got: String, want: String },
+    #[error("cost grid in frame '{got}', expected '{want}'")]
+    GridFrame { got: String, want: String },
+    #[error("cost grid: {0}")]
+    Grid(String),
+}
+
+#[derive(Default)]
+struct Counters {
+    plans: u64,
+    commands: u64,
+    stops: u64,
+}
+
+pub struct ControllerCore {
+    params: ControllerParams,
+    controller: Controller,
+    counters: Counters,
+    last: Option<Command>,
+}
+
+fn same_frame(a: &str, b: &str) -> bool {
+    a.trim_start_matches('/') == b.trim_start_matches('/')
+}
+
+impl ControllerCore {
+    pub fn new(params: ControllerParams) -> Result<Self, navid_core::control::ControlError> {
+        let controller = Controller::new(params.config())?;
+        Ok(ControllerCore { params, controller, counters: Counters::default(), last: None })
+    }
+
+    pub fn params(&self) -> &ControllerParams {
+        &self.params
+    }
+
+    /// A plan in base_link; an empty path is a valid "stop" plan.
+    pub fn on_plan(&mut self, path: &Path) -> Result<(), InputError> {
+        if !same_frame(&path.header.frame_id, &self.params.base_frame) {
+            return Err(InputError::PlanFrame { got: path.header.frame_id.clone(), want: self.params.base_frame.clone() });
+        }
+        let waypoints = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
+        self.controller.set_plan(path.header.stamp.to_secs_f64(), waypoints);
+        self.counters.plans += 1;
+        Ok(())
+    }
+
+    pub fn on_goal_reached(&mut self, reached: bool) {
+        self.controller.set_goal_reached(reached);
+    }
+
+    pub fn on_odom(&mut self, odom: &Odometry) {
+        let p = &odom.pose.pose;
+        let (x, y, yaw) = (p.position.x, p.position.y, p.orientation.yaw());
+        if [x, y, yaw].iter().all(|v| v.is_finite()) {
+            self.controller.set_pose(Isometry2::new(Vector2::new(x, y), yaw));
+        }
+    }
+
+    pub fn on_grid(&mut self, msg: &CostGridMsg) -> Result<(), InputError> {
+        if !same_frame(&msg.header.frame_id, &self.params.odom_frame) {
+            return Err(InputError::GridFrame { got: msg.header.frame_id.clone(), want: self.params.odom_frame.clone() });
+        }
+        let grid = navid_costmap_node::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
+        self.controller.set_grid(grid);
+        Ok(())
+    }
+
+    /// The command at `now_s` (the node's clock: wall or sim time).
+    pub fn tick(&mut self, now_s: f64) -> Command {
+        let cmd = self.controller.tick(now_s);
+        self.counters.commands += 1;
+        self.counters.stops += u64::from(cmd.stop.is_some());
+        self.last = Some(cmd);
+        cmd
+    }
+
+    pub fn status(&self, node_name: &str) -> DiagnosticStatus {
+        let c = &self.counters;
+        let mut values = vec![
+            KeyValue::new("plans", c.plans),
+            KeyValue::new("commands", c.commands),
+            KeyValue::new("stops", c.stops),
+        ];
+        if let Some(cmd) = &self.last {
+            values.push(KeyValue::new("linear_mps", format!("{:.3}", cmd.twist.linear)));
+            values.push(KeyValue::new("angular_rps", format!("{:.3}", cmd.twist.angular)));
+        }
+        let (level, message) = match self.last.and_then(|c| c.stop) {
+            Some(StopReason::GoalReached) => (DiagnosticStatus::OK, "stopped: goal reached".to_string()),
+            Some(why) => (DiagnosticStatus::WARN, format!("stopped: {}", why.describe())),
+            None if self.last.is_some() => (DiagnosticStatus::OK, "following the plan".to_string()),
+            None => (DiagnosticStatus::WARN, "not started".to_string()),
+        };
+        DiagnosticStatus { level, name: format!("{node_name}: controller"), message, hardware_id: String::new(), values }
+    }
+}
+
+/// A command as geometry_msgs/Twist.
+pub fn twist_msg(cmd: &Command) -> Twist {
+    Twist {
+        linear: Vector3 { x: cmd.twist.linear, y: 0.0, z: 0.0 },
+        angular: Vector3 { x: 0.0, y: 0.0, z: cmd.twist.angular },
+    }
+}
+
+/// A command as geometry_msgs/TwistStamped in base_link.
+pub fn twist_stamped_msg(cmd: &Command, stamp: Time, base_frame: &str) -> TwistStamped {
+    TwistStamped { header: Header::new(stamp, base_frame), twist: twist_msg(cmd) }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navid_msgs::geometry_msgs::{Pose, PoseStamped};
+
+    fn plan(stamp_s: f64, frame: &str) -> Path {
+        let header = Header::new(Time::from_secs_f64(stamp_s), frame);
+        let poses = (1..=8)
+            .map(|i| PoseStamped { header: header.clone(), pose: Pose::planar(0.125 * i as f64, 0.0, 0.0) })
+            .collect();
+        Path { header, poses }
+    }
+
+    #[test]
+    fn plans_drive_until_stale_and_wrong_frames_are_refused() {
+        let mut core = ControllerCore::new(ControllerParams::default()).expect("params");
+        assert_eq!(core.tick(0.0).stop, Some(StopReason::NoPlan));
+        assert!(matches!(core.on_plan(&plan(1.0, "odom")), Err(InputError::PlanFrame { .. })));
+        core.on_plan(&plan(1.0, "base_link")).expect("plan");
+        let cmd = core.tick(1.05);
+        assert!(cmd.stop.is_none() && cmd.twist.linear > 0.0);
+        assert_eq!(core.tick(1.6).stop, Some(StopReason::StalePlan));
+        let t = twist_stamped_msg(&cmd, Time::from_secs_f64(1.05), "base_link");
+        assert_eq!((t.twist.linear.x, t.header.frame_id.as_str()), (cmd.twist.linear, "base_link"));
+        assert!(core.status("/controller_node").message.contains("stale"));
+    }
+
+    #[test]
+    fn raising_the_hard_limits_is_a_parameter_error() {
+        let p = ControllerParams { max_angular_rps: 0.8, ..Default::default() };
+        let err = p.validate().expect_err("0.8 rad/s is above the limit");
+        assert!(err.to_string().contains("max_angular_rps"), "{err}");
+    }
+}

@@ -1,0 +1,525 @@
+//! The logic of `planner_node`: parameters, the observation context at the model's training
+//! rate, the robot pose from odometry, the cost grid, the goal (a point in any frame TF knows, or
+//! a goal image), and one planning cycle per camera frame (navid_model::planner) turned into
+//! `/plan` (nav_msgs/Path in base_link), `/plan/candidates` (visualization_msgs/MarkerArray) and
+//! a per-cycle diagnostic. Every decision depends only on message contents and stamps, and a
+//! frame waits until odometry (and, with `grid_sync: exact`, the cost grid) covers its stamp, so
+//! a lockstep replay reproduces the plans byte for byte.
+
+mod context;
+mod messages;
+
+pub use context::{ContextError, ContextQueue};
+pub use messages::{candidate_markers, cycle_status, path_msg};
+
+use candle_core::Device;
+use nalgebra::{Isometry2, Vector2};
+use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
+use navid_core::pose_track::PoseTrack;
+use navid_core::selection::{transform_path, SelectionConfig};
+use navid_core::CostGrid;
+use navid_model::planner::{CycleInputs, CycleOutput, GoalMode, PlanError, Planner, PlannerConfig};
+use navid_model::preprocess::resize_rgb;
+use navid_model::{load_policy, ModelConfig};
+use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::nav_msgs::{Odometry, Path};
+use navid_msgs::navid::CostGrid as CostGridMsg;
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_msgs::visualization_msgs::MarkerArray;
+use navid_ros::qos::SubscriptionQos;
+use navid_ros::tf::TfTree;
+use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
+use serde::{Deserialize, Serialize};
+
+/// How the cost grid is matched to camera frames.
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum GridSync {
+    /// The newest grid no older than `max_grid_age_s` (on a robot: no waiting).
+    #[default]
+    Latest,
+    /// A frame waits for the grid stamped at or after it (replays: the same grid every time).
+    Exact,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct PlannerParams {
+    /// A model directory (model.yaml + model.safetensors). Relative paths are tried from the
+    /// working directory, then from $NAVID_HOME.
+    pub model: String,
+    pub mode: GoalMode,
+    pub samples: usize,
+    pub seed: u64,
+    pub guidance: GuidanceConfig,
+    pub costs: CostWeights,
+    pub selection: SelectionConfig,
+    pub publish_unguided: bool,
+    pub image_transport: ImageTransport,
+    pub image_qos: SubscriptionQos,
+    pub odom_frame: String,
+    pub base_frame: String,
+    /// Spacing of the context frames; 0: the model's training rate (model.yaml `frame_rate_hz`).
+    pub context_rate_hz: f64,
+    pub grid_sync: GridSync,
+    /// With `grid_sync: latest`, a grid older than this (relative to the frame) is stale.
+    pub max_grid_age_s: f64,
+    /// A frame with no odometry within this after its stamp is planned with the newest pose
+    /// once a newer frame arrives; beyond it the frame is dropped.
+    pub pose_tolerance_s: f64,
+    /// The previous path is forgotten (no consistency) when older than this.
+    pub history_timeout_s: f64,
+    /// Point goals closer than this count as reached (published on `goal_reached`).
+    pub goal_tolerance_m: f64,
+    /// Drop a waiting camera frame when a newer one arrives.
+    pub drop_frames: bool,
+    pub diagnostics_period_s: f64,
+}
+
+impl Default for PlannerParams {
+    fn default() -> Self {
+        let planner = PlannerConfig::default();
+        PlannerParams {
+            model: "models/navid_default".into(),
+            mode: GoalMode::ImageGoal,
+            samples: planner.samples,
+            seed: planner.seed,
+            guidance: planner.guidance,
+            costs: planner.costs,
+            selection: planner.selection,
+            publish_unguided: planner.publish_unguided,
+            image_transport: ImageTransport::Raw,
+            image_qos: SubscriptionQos::SensorData,
+            odom_frame: "odom".into(),
+            base_frame: "base_link".into(),
+            context_rate_hz: 0.0,
+            grid_sync: GridSync::Latest,
+            max_grid_age_s: 1.0,
+            pose_tolerance_s: 0.1,
+            history_timeout_s: 2.0,
+            goal_tolerance_m: 0.3,
+            drop_frames: true,
+            diagnostics_period_s: 1.0,
+        }
+    }
+}
+
+impl NodeParameters for PlannerParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        require(!self.model.is_empty(), "model", &self.model, "is required (a policy model directory)")?;
+        self.planner_config().validate().map_err(|reason| ParamError::Invalid {
+            key: "samples/guidance/costs/selection".into(),
+            value: format!("{:?}", self.planner_config()),
+            reason,
+        })?;
+        require(
+            self.context_rate_hz >= 0.0 && self.context_rate_hz.is_finite(),
+            "context_rate_hz",
+            self.context_rate_hz,
+            "must be positive (or 0: the model's rate)",
+        )?;
+        for (key, v) in [
+            ("max_grid_age_s", self.max_grid_age_s),
+            ("pose_tolerance_s", self.pose_tolerance_s),
+            ("history_timeout_s", self.history_timeout_s),
+            ("goal_tolerance_m", self.goal_tolerance_m),
+            ("diagnostics_period_s", self.diagnostics_period_s),
+        ] {
+            require(v > 0.0 && v.is_finite(), key, v, "must be positive")?;
+        }
+        require(
+            !self.odom_frame.is_empty() && !self.base_frame.is_empty(),
+            "odom_frame",
+            &self.odom_frame,
+            "frames must be named",
+        )?;
+        Ok(())
+    }
+}
+
+impl PlannerParams {
+    pub fn planner_config(&self) -> PlannerConfig {
+        PlannerConfig {
+            samples: self.samples,
+            seed: self.seed,
+            guidance: self.guidance.clone(),
+            costs: self.costs.clone(),
+            selection: self.selection.clone(),
+            publish_unguided: self.publish_unguided,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlannerNodeError {
+    #[error("loading the model '{path}': {reason}")]
+    Model { path: String, reason: String },
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+}
+
+/// Why a camera frame produced no plan (logged at most once a second by the node).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum Skip {
+    #[error("camera frame: {0}")]
+    Image(String),
+    #[error("waiting for odometry at {stamp:.3} s")]
+    WaitingForPose { stamp: f64 },
+    #[error("no odometry near the frame at {stamp:.3} s")]
+    NoPose { stamp: f64 },
+    #[error("waiting for the cost grid of {stamp:.3} s")]
+    WaitingForGrid { stamp: f64 },
+    #[error("{0}")]
+    Context(#[from] ContextError),
+    #[error("no cost grid yet (guidance needs one; `guidance.enabled:=false` plans without)")]
+    NoGrid,
+    #[error("cost grid is {age_s:.2} s older than the frame (max_grid_age_s)")]
+    StaleGrid { age_s: f64 },
+    #[error("cost grid is in '{got}', not '{odom}'")]
+    GridFrame { got: String, odom: String },
+    #[error("no point goal yet (publish geometry_msgs/PoseStamped on goal_pose)")]
+    NoGoal,
+    #[error("no goal image yet (topomap/subgoal_image)")]
+    NoGoalImage,
+    #[error("point goal reached")]
+    GoalReached,
+    #[error("planning: {0}")]
+    Plan(String),
+}
+
+/// Everything one cycle publishes.
+pub struct PlanOutput {
+    pub path: Path,
+    pub candidates: MarkerArray,
+    pub cycle: DiagnosticStatus,
+    pub cycle_output: CycleOutput,
+}
+
+/// What a camera frame led to: a plan, the point goal just reached, or a reason for nothing.
+pub enum FrameResult {
+    Plan(Box<PlanOutput>),
+    GoalReached,
+    Skipped(Skip),
+}
+
+struct Frame {
+    stamp: f64,
+    stamp_ns: i64,
+    rgb: Vec<u8>,
+}
+
+struct Chosen {
+    stamp: f64,
+    odom_from_base: Isometry2<f64>,
+    path: Vec<[f64; 2]>,
+}
+
+#[derive(Default)]
+struct Counters {
+    frames: u64,
+    plans: u64,
+    skipped: u64,
+}
+
+/// Frames kept while waiting for odometry or the grid; beyond this the oldest is dropped.
+pub const MAX_WAITING_FRAMES: usize = 8;
+
+pub struct PlannerCore {
+    params: PlannerParams,
+    planner: Planner,
+    context: ContextQueue,
+    poses: PoseTrack,
+    grid: Option<(f64, CostGrid)>,
+    goal_in_odom: Option<[f64; 2]>,
+    goal_reached: bool,
+    goal_image: Option<Vec<u8>>,
+    tf: TfTree,
+    previous: Option<Chosen>,
+    waiting: Vec<Frame>,
+    counters: Counters,
+    last_skip: Option<String>,
+    last_times: Option<navid_model::planner::StageTimes>,
+}
+
+impl PlannerCore {
+    pub fn new(params: PlannerParams) -> Result<Self, PlannerNodeError> {
+        let path = navid_ros::paths::resolve_data_path(&params.model);
+        let (model, policy) = load_policy(&path, &Device::Cpu)
+            .map_err(|e| PlannerNodeError::Model { path: path.display().to_string(), reason: e.to_string() })?;
+        Self::with_model(params, model, policy)
+    }
+
+    pub fn with_model(
+        params: PlannerParams,
+        model: ModelConfig,
+        policy: navid_model::Policy,
+    ) -> Result<Self, PlannerNodeError> {
+        let rate = if params.context_rate_hz > 0.0 { params.context_rate_hz } else { model.frame_rate_hz };
+        let context = ContextQueue::new(model.context_size + 1, 1.0 / rate);
+        let planner = Planner::new(model, policy, params.planner_config())?;
+        Ok(PlannerCore {
+            params,
+            planner,
+            context,
+            poses: PoseTrack::new(Vec::new()),
+            grid: None,
+            goal_in_odom: None,
+            goal_reached: false,
+            goal_image: None,
+            tf: TfTree::default(),
+            previous: None,
+            waiting: Vec::new(),
+            counters: Counters::default(),
+            last_skip: None,
+            last_times: None,
+        })
+    }
+
+    pub fn params(&self) -> &PlannerParams {
+        &self.params
+    }
+
+    pub fn model(&self) -> &ModelConfig {
+        &self.planner.model
+    }
+
+    fn resize(&self, image: &ReceivedImage) -> Result<Vec<u8>, Skip> {
+        let rgb = image.pixels.to_rgb8().map_err(|e| Skip::Image(e.to_string()))?;
+        let [w, h] = self.planner.model.image_size;
+        resize_rgb(&rgb, image.pixels.width as usize, image.pixels.height as usize, w, h)
+            .map_err(|e| Skip::Image(e.to_string()))
+    }
+
+    pub fn on_tf_static(&mut self, msg: &TFMessage) {
+        self.tf.add(&msg.transforms);
+    }
+
+    /// Odometry; returns the results of waiting frames it releases.
+    pub fn on_odom(&mut self, odom: &Odometry) -> Vec<FrameResult> {
+        let p = &odom.pose.pose;
+        let (stamp, pose) = (odom.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]);
+        if [stamp, pose[0], pose[1], pose[2]].iter().all(|v| v.is_finite()) {
+            self.poses.push(stamp, pose);
+            self.poses.forget_before(stamp - 10.0);
+        }
+        self.release()
+    }
+
+    /// The cost grid (must be in the odom frame); returns the results of frames it releases.
+    pub fn on_grid(&mut self, msg: &CostGridMsg) -> Result<Vec<FrameResult>, Skip> {
+        if msg.header.frame_id.trim_start_matches('/') != self.params.odom_frame.trim_start_matches('/') {
+            return Err(Skip::GridFrame { got: msg.header.frame_id.clone(), odom: self.params.odom_frame.clone() });
+        }
+        let grid = navid_costmap_node::cost_grid_from_msg(msg).map_err(|e| Skip::Plan(e.to_string()))?;
+        self.grid = Some((msg.header.stamp.to_secs_f64(), grid));
+        Ok(self.release())
+    }
+
+    /// A point goal in any frame: odom, base_link (at its stamp) or one /tf_static relates to odom.
+    pub fn on_goal(&mut self, goal: &PoseStamped) -> Result<[f64; 2], String> {
+        let (x, y) = (goal.pose.position.x, goal.pose.position.y);
+        if !(x.is_finite() && y.is_finite()) {
+            return Err(format!("goal ({x}, {y}) is not finite"));
+        }
+        let frame = goal.header.frame_id.trim_start_matches('/');
+        let in_odom = if frame == self.params.odom_frame.trim_start_matches('/') {
+            [x, y]
+        } else if frame == self.params.base_frame.trim_start_matches('/') {
+            let stamp = goal.header.stamp.to_secs_f64();
+            if self.poses.is_empty() {
+                return Err("a goal in base_link needs odometry first".into());
+            }
+            let p = self.odom_from_base(self.poses.at_clamped(stamp));
+            let q = p * nalgebra::Point2::new(x, y);
+            [q.x, q.y]
+        } else {
+            let t = self.tf.lookup(&self.params.odom_frame, frame).ok_or_else(|| {
+                format!("no transform {} → {frame} on /tf_static for the goal", self.params.odom_frame)
+            })?;
+            let q = t * nalgebra::Point3::new(x, y, goal.pose.position.z);
+            [q.x, q.y]
+        };
+        self.goal_in_odom = Some(in_odom);
+        self.goal_reached = false;
+        self.previous = None;
+        Ok(in_odom)
+    }
+
+    pub fn on_goal_image(&mut self, image: &ReceivedImage) -> Result<(), Skip> {
+        self.goal_image = Some(self.resize(image)?);
+        Ok(())
+    }
+
+    fn odom_from_base(&self, pose: [f64; 3]) -> Isometry2<f64> {
+        Isometry2::new(Vector2::new(pose[0], pose[1]), pose[2])
+    }
+
+    /// A camera frame: joins the context and is planned once its inputs cover its stamp.
+    pub fn on_image(&mut self, image: &ReceivedImage) -> Vec<FrameResult> {
+        self.counters.frames += 1;
+        let rgb = match self.resize(image) {
+            Ok(rgb) => rgb,
+            Err(e) => return vec![self.skipped(e)],
+        };
+        let stamp_ns = image.header.stamp.to_nanos();
+        self.waiting.push(Frame { stamp: stamp_ns as f64 * 1e-9, stamp_ns, rgb });
+        let mut out = Vec::new();
+        if self.waiting.len() > MAX_WAITING_FRAMES {
+            let old = self.waiting.remove(0);
+            out.push(self.skipped(Skip::NoPose { stamp: old.stamp }));
+        }
+        out.extend(self.release());
+        out
+    }
+
+    /// Plan every waiting frame whose inputs are complete, in stamp order. A frame still waiting
+    /// when a newer one is ready is planned with the newest pose within `pose_tolerance_s`.
+    fn release(&mut self) -> Vec<FrameResult> {
+        let mut out = Vec::new();
+        while let Some(frame) = self.waiting.first() {
+            let covered_by_pose = self.poses.last_stamp().is_some_and(|t| t >= frame.stamp);
+            let grid_ok = self.params.grid_sync == GridSync::Latest
+                || !self.needs_grid()
+                || self.grid.as_ref().is_some_and(|(t, _)| *t >= frame.stamp);
+            let newer_waiting = self.waiting.len() > 1;
+            if !(covered_by_pose && grid_ok) && !newer_waiting {
+                break;
+            }
+            let frame = self.waiting.remove(0);
+            let pose = match self.pose_for(frame.stamp, covered_by_pose) {
+                Ok(p) => p,
+                Err(e) => {
+                    out.push(self.skipped(e));
+                    continue;
+                }
+            };
+            if !grid_ok {
+                out.push(self.skipped(Skip::WaitingForGrid { stamp: frame.stamp }));
+                continue;
+            }
+            out.push(self.plan(frame, pose));
+        }
+        out
+    }
+
+    fn pose_for(&self, stamp: f64, covered: bool) -> Result<[f64; 3], Skip> {
+        if covered {
+            return self.poses.at(stamp).ok_or(Skip::NoPose { stamp });
+        }
+        match self.poses.last_stamp() {
+            Some(last) if stamp - last <= self.params.pose_tolerance_s => Ok(self.poses.at_clamped(stamp)),
+            _ => Err(Skip::NoPose { stamp }),
+        }
+    }
+
+    fn needs_grid(&self) -> bool {
+        self.params.guidance.enabled
+    }
+
+    fn skipped(&mut self, why: Skip) -> FrameResult {
+        self.counters.skipped += 1;
+        self.last_skip = Some(why.to_string());
+        FrameResult::Skipped(why)
+    }
+
+    fn plan(&mut self, frame: Frame, pose: [f64; 3]) -> FrameResult {
+        let stamp = frame.stamp;
+        self.context.push(stamp, frame.rgb);
+        let observations: Vec<Vec<u8>> = match self.context.frames() {
+            Ok(f) => f.into_iter().map(<[u8]>::to_vec).collect(),
+            Err(e) => return self.skipped(e.into()),
+        };
+        let observations: Vec<&[u8]> = observations.iter().map(Vec::as_slice).collect();
+        let odom_from_base = self.odom_from_base(pose);
+        let grid_usable = match &self.grid {
+            Some((t, _)) => self.params.grid_sync == GridSync::Exact || stamp - t <= self.params.max_grid_age_s,
+            None => false,
+        };
+        if !grid_usable && self.needs_grid() {
+            let why = match &self.grid {
+                Some((t, _)) => Skip::StaleGrid { age_s: stamp - t },
+                None => Skip::NoGrid,
+            };
+            return self.skipped(why);
+        }
+        let goal_in_base = self.goal_in_odom.map(|g| {
+            let q = odom_from_base.inverse() * nalgebra::Point2::new(g[0], g[1]);
+            [q.x, q.y]
+        });
+        match self.params.mode {
+            GoalMode::PointGoal => match goal_in_base {
+                None => return self.skipped(Skip::NoGoal),
+                Some(g) if self.goal_reached || g[0].hypot(g[1]) < self.params.goal_tolerance_m => {
+                    let first = !self.goal_reached;
+                    self.goal_reached = true;
+                    return if first { FrameResult::GoalReached } else { self.skipped(Skip::GoalReached) };
+                }
+                Some(_) => {}
+            },
+            GoalMode::ImageGoal if self.goal_image.is_none() => return self.skipped(Skip::NoGoalImage),
+            _ => {}
+        }
+        let grid = match (&self.grid, grid_usable) {
+            (Some((_, g)), true) => Some(GridInBase { grid: g, grid_from_base: odom_from_base }),
+            _ => None,
+        };
+        let previous = self
+            .previous
+            .as_ref()
+            .filter(|p| stamp - p.stamp <= self.params.history_timeout_s && stamp >= p.stamp)
+            .map(|p| transform_path(&p.path, &(odom_from_base.inverse() * p.odom_from_base)));
+        let inputs = CycleInputs {
+            observations: &observations,
+            mode: self.params.mode,
+            goal_image: self.goal_image.as_deref(),
+            goal_in_base,
+            grid,
+            previous: previous.as_deref(),
+            stamp_ns: frame.stamp_ns,
+        };
+        let cycle = match self.planner.plan(&inputs) {
+            Ok(c) => c,
+            Err(e) => {
+                let why = Skip::Plan(e.to_string());
+                return self.skipped(why);
+            }
+        };
+        let header = navid_msgs::std_msgs::Header::new(
+            navid_msgs::builtin_interfaces::Time::from_nanos(frame.stamp_ns),
+            self.params.base_frame.clone(),
+        );
+        self.previous = Some(Chosen { stamp, odom_from_base, path: cycle.selection.path.clone() });
+        self.counters.plans += 1;
+        self.last_skip = None;
+        self.last_times = Some(cycle.times);
+        FrameResult::Plan(Box::new(PlanOutput {
+            path: path_msg(&cycle.selection.path, header.clone()),
+            candidates: candidate_markers(&cycle, header.clone()),
+            cycle: cycle_status(&cycle, self.params.mode, &header),
+            cycle_output: cycle,
+        }))
+    }
+
+    pub fn status(&self, node_name: &str, dropped: u64) -> DiagnosticStatus {
+        let c = &self.counters;
+        let mut values = vec![
+            KeyValue::new("mode", format!("{:?}", self.params.mode)),
+            KeyValue::new("frames", c.frames),
+            KeyValue::new("plans", c.plans),
+            KeyValue::new("frames_skipped", c.skipped),
+            KeyValue::new("frames_dropped", dropped),
+            KeyValue::new("goal_reached", self.goal_reached),
+        ];
+        if let Some(t) = &self.last_times {
+            values.push(KeyValue::new("last_encode_ms", format!("{:.1}", t.encode_ms)));
+            values.push(KeyValue::new("last_sampling_ms", format!("{:.1}", t.sampling_ms)));
+        }
+        let (level, message) = match (&self.last_skip, c.plans) {
+            (Some(why), _) => (DiagnosticStatus::WARN, why.clone()),
+            (None, 0) => (DiagnosticStatus::WARN, "no plan yet".to_string()),
+            (None, n) => (DiagnosticStatus::OK, format!("{n} plans")),
+        };
+        DiagnosticStatus { level, name: format!("{node_name}: planner"), message, hardware_id: String::new(), values }
+    }
+}

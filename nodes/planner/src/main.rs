@@ -1,0 +1,177 @@
+//! `planner_node`: camera frames + odometry + the cost grid + a goal (point or image) → /plan
+//! (nav_msgs/Path in base_link), /plan/candidates (MarkerArray) and /plan/diagnostics. Glue
+//! only: navid_planner_node's `PlannerCore` runs on a worker thread fed by a frame queue that
+//! drops stale camera frames (counted in /diagnostics).
+
+use std::process::ExitCode;
+use std::time::Duration;
+
+use anyhow::{anyhow, Context};
+use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
+use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::nav_msgs::{Odometry, Path};
+use navid_msgs::navid::CostGrid;
+use navid_msgs::std_msgs::{Bool, Header};
+use navid_msgs::tf2_msgs::TFMessage;
+use navid_msgs::visualization_msgs::MarkerArray;
+use navid_planner_node::{FrameResult, PlanOutput, PlannerCore, PlannerParams};
+use navid_ros::diagnostics::{FrameWorker, StatusPublisher, WorkerOutput, WorkerThread};
+use navid_ros::frame_queue::Item;
+use navid_ros::logging::Throttle;
+use navid_ros::{qos, ImageInput, ImageTransport, ReceivedImage, RosNode};
+
+fn main() -> ExitCode {
+    navid_ros::run_node::<PlannerParams, _, _, _>("planner_node", run)
+}
+
+enum Other {
+    Odom(Box<Odometry>),
+    Grid(Box<CostGrid>),
+    Goal(Box<PoseStamped>),
+    GoalImage(Box<ReceivedImage>),
+    TfStatic(TFMessage),
+}
+
+enum Publish {
+    Plan(Box<PlanOutput>),
+    GoalReached,
+}
+
+type Output = WorkerOutput<Publish>;
+
+fn output(result: FrameResult) -> Option<Output> {
+    match result {
+        FrameResult::Plan(p) => Some(Output::Result(Box::new(Publish::Plan(p)))),
+        FrameResult::GoalReached => Some(Output::Result(Box::new(Publish::GoalReached))),
+        FrameResult::Skipped(why) => Some(Output::Problem(format!("no plan: {why}"))),
+    }
+}
+
+struct Worker {
+    core: PlannerCore,
+    name: String,
+}
+
+impl FrameWorker for Worker {
+    type Frame = ReceivedImage;
+    type Other = Other;
+    type Output = Publish;
+
+    fn handle(&mut self, item: Item<ReceivedImage, Other>) -> Vec<Output> {
+        let results = match item {
+            Item::Frame(image) => self.core.on_image(&image),
+            Item::Other(Other::Odom(o)) => self.core.on_odom(&o),
+            Item::Other(Other::Grid(g)) => match self.core.on_grid(&g) {
+                Ok(r) => r,
+                Err(e) => return vec![Output::Problem(format!("costmap/grid ignored: {e}"))],
+            },
+            Item::Other(Other::Goal(g)) => {
+                return match self.core.on_goal(&g) {
+                    Ok(p) => {
+                        tracing::info!("point goal at ({:.2}, {:.2}) in {}", p[0], p[1], self.core.params().odom_frame);
+                        Vec::new()
+                    }
+                    Err(e) => vec![Output::Problem(format!("goal_pose ignored: {e}"))],
+                }
+            }
+            Item::Other(Other::GoalImage(i)) => {
+                return match self.core.on_goal_image(&i) {
+                    Ok(()) => Vec::new(),
+                    Err(e) => vec![Output::Problem(format!("goal image ignored: {e}"))],
+                }
+            }
+            Item::Other(Other::TfStatic(t)) => {
+                self.core.on_tf_static(&t);
+                Vec::new()
+            }
+        };
+        results.into_iter().filter_map(output).collect()
+    }
+
+    fn status(&self, dropped: u64) -> DiagnosticStatus {
+        self.core.status(&self.name, dropped)
+    }
+}
+
+async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
+    tracing::info!("parameters: {}", node.parameters_summary());
+    let p = node.params().clone();
+    let core = PlannerCore::new(p.clone()).with_context(|| format!("starting the planner with '{}'", p.model))?;
+    tracing::info!(
+        "model {} ({}x{}, context {} at {} Hz), {:?} mode, {} samples",
+        core.model().name,
+        core.model().image_size[0],
+        core.model().image_size[1],
+        core.model().context_size,
+        core.model().frame_rate_hz,
+        p.mode,
+        p.samples
+    );
+    let sensor_in = p.image_qos.profile(5);
+    let images = ImageInput::subscribe(&mut node, "camera/image_raw", p.image_transport, &sensor_in)?;
+    let goal_images = ImageInput::subscribe(&mut node, "topomap/subgoal_image", ImageTransport::Raw, &qos::latched())?;
+    let odom = node.subscription::<Odometry>("odom", &qos::reliable(100))?;
+    let grid = node.subscription::<CostGrid>("costmap/grid", &qos::latched())?;
+    let goal = node.subscription::<PoseStamped>("goal_pose", &qos::reliable(10))?;
+    let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
+    let plan_pub = node.publisher::<Path>("plan", &qos::reliable(10))?;
+    let candidates_pub = node.publisher::<MarkerArray>("plan/candidates", &qos::reliable(10))?;
+    let cycle_pub = node.publisher::<DiagnosticArray>("plan/diagnostics", &qos::reliable(10))?;
+    let reached_pub = node.publisher::<Bool>("goal_reached", &qos::latched())?;
+    let mut diagnostics = StatusPublisher::new(&mut node)?;
+    tracing::info!("planning on {}", images.topic());
+
+    let mut worker = WorkerThread::spawn("planner", Worker { core, name: node.fully_qualified_name() }, p.drop_frames)?;
+    let queue = worker.queue();
+    let publish = |out: Publish| -> anyhow::Result<()> {
+        match out {
+            Publish::Plan(plan) => {
+                let PlanOutput { path, candidates, cycle, .. } = *plan;
+                let header = Header::new(path.header.stamp, "");
+                candidates_pub.publish(candidates).map_err(|e| anyhow!("publishing plan/candidates: {e:?}"))?;
+                let _ = cycle_pub.publish(DiagnosticArray { header, status: vec![cycle] });
+                plan_pub.publish(path).map_err(|e| anyhow!("publishing plan: {e:?}"))
+            }
+            Publish::GoalReached => {
+                tracing::info!("point goal reached");
+                reached_pub.publish(Bool { data: true }).map_err(|e| anyhow!("publishing goal_reached: {e:?}"))
+            }
+        }
+    };
+    let mut bad_input = Throttle::new(Duration::from_secs(1));
+    let mut ticker = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));
+    let mut shutdown = node.shutdown();
+    loop {
+        tokio::select! {
+            got = images.next() => match got {
+                Ok(image) => queue.push_frame(image),
+                Err(e) => bad_input.warn(e),
+            },
+            got = goal_images.next() => match got {
+                Ok(image) => queue.push_other(Other::GoalImage(Box::new(image))),
+                Err(e) => bad_input.warn(e),
+            },
+            got = odom.async_take() => match got {
+                Ok((o, _)) => queue.push_other(Other::Odom(Box::new(o))),
+                Err(e) => bad_input.warn(format!("odom: {e}")),
+            },
+            got = grid.async_take() => match got {
+                Ok((g, _)) => queue.push_other(Other::Grid(Box::new(g))),
+                Err(e) => bad_input.warn(format!("costmap/grid: {e}")),
+            },
+            got = goal.async_take() => match got {
+                Ok((g, _)) => queue.push_other(Other::Goal(Box::new(g))),
+                Err(e) => bad_input.warn(format!("goal_pose: {e}")),
+            },
+            got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
+            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            _ = ticker.tick() => diagnostics.publish(node.now()),
+            _ = shutdown.wait() => break,
+        }
+    }
+    for result in worker.finish() {
+        publish(result)?;
+    }
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    Ok(())
+}

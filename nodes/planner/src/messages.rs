@@ -1,0 +1,97 @@
+//! The planner's outputs as ROS messages: the chosen path (nav_msgs/Path), every candidate as
+//! line strips (visualization_msgs/MarkerArray: guided in blue, unguided in grey, the chosen path
+//! in green), and one diagnostic status per cycle (costs per candidate, chosen index, rule,
+//! stage times).
+
+use navid_model::planner::{Candidate, CycleOutput, GoalMode};
+use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::geometry_msgs::{Point, Pose, PoseStamped, Vector3};
+use navid_msgs::nav_msgs::Path;
+use navid_msgs::std_msgs::{ColorRGBA, Header};
+use navid_msgs::visualization_msgs::{Marker, MarkerArray};
+
+/// Waypoints as a path; each pose faces along the path (toward the next waypoint).
+pub fn path_msg(waypoints: &[[f64; 2]], header: Header) -> Path {
+    let mut from = [0.0, 0.0];
+    let poses = waypoints
+        .iter()
+        .map(|w| {
+            let yaw = (w[1] - from[1]).atan2(w[0] - from[0]);
+            from = *w;
+            PoseStamped { header: header.clone(), pose: Pose::planar(w[0], w[1], yaw) }
+        })
+        .collect();
+    Path { header, poses }
+}
+
+fn strip(header: &Header, ns: &str, id: i32, points: &[[f64; 2]], width: f64, color: [f32; 4]) -> Marker {
+    let mut pts = vec![Point { x: 0.0, y: 0.0, z: 0.0 }];
+    pts.extend(points.iter().map(|p| Point { x: p[0], y: p[1], z: 0.0 }));
+    Marker {
+        header: header.clone(),
+        ns: ns.into(),
+        id,
+        type_: Marker::LINE_STRIP,
+        action: Marker::ADD,
+        pose: Pose::planar(0.0, 0.0, 0.0),
+        scale: Vector3 { x: width, y: 0.0, z: 0.0 },
+        color: ColorRGBA { r: color[0], g: color[1], b: color[2], a: color[3] },
+        points: pts,
+        ..Default::default()
+    }
+}
+
+/// All candidates of a cycle: a DELETEALL first (so old strips vanish), then `guided/i`,
+/// `unguided/i` and `chosen/0`.
+pub fn candidate_markers(cycle: &CycleOutput, header: Header) -> MarkerArray {
+    let mut markers =
+        vec![Marker { header: header.clone(), action: Marker::DELETEALL, ..Default::default() }];
+    for (i, c) in cycle.candidates.iter().enumerate() {
+        markers.push(strip(&header, "guided", i as i32, &c.waypoints, 0.01, [0.2, 0.4, 1.0, 0.8]));
+    }
+    for (i, c) in cycle.unguided.iter().flatten().enumerate() {
+        markers.push(strip(&header, "unguided", i as i32, &c.waypoints, 0.01, [0.6, 0.6, 0.6, 0.6]));
+    }
+    markers.push(strip(&header, "chosen", 0, &cycle.selection.path, 0.03, [0.1, 0.9, 0.2, 1.0]));
+    MarkerArray { markers }
+}
+
+fn describe(c: &Candidate, consistent: Option<bool>) -> String {
+    let mut s = format!("total={:.5} collision={:.4} goal={:.4}", c.costs.total, c.costs.collision, c.costs.goal);
+    if let Some(ok) = consistent {
+        s += &format!(" consistent={ok}");
+    }
+    s
+}
+
+/// One cycle as a diagnostic status (stamped like the frame it planned).
+pub fn cycle_status(cycle: &CycleOutput, mode: GoalMode, header: &Header) -> DiagnosticStatus {
+    let t = &cycle.times;
+    let mut values = vec![
+        KeyValue::new("stamp", format!("{:.3}", header.stamp.to_secs_f64())),
+        KeyValue::new("mode", format!("{mode:?}")),
+        KeyValue::new("chosen", cycle.selection.index),
+        KeyValue::new("rule", format!("{:?}", cycle.selection.rule)),
+        KeyValue::new("preprocess_ms", format!("{:.2}", t.preprocess_ms)),
+        KeyValue::new("encode_ms", format!("{:.2}", t.encode_ms)),
+        KeyValue::new("sampling_ms", format!("{:.2}", t.sampling_ms)),
+        KeyValue::new("unguided_ms", format!("{:.2}", t.unguided_ms)),
+        KeyValue::new("selection_ms", format!("{:.2}", t.selection_ms)),
+    ];
+    if let Some(d) = cycle.goal_distance {
+        values.push(KeyValue::new("goal_distance", format!("{d:.2}")));
+    }
+    for (i, c) in cycle.candidates.iter().enumerate() {
+        values.push(KeyValue::new(format!("candidate_{i}"), describe(c, cycle.selection.consistent.get(i).copied())));
+    }
+    for (i, c) in cycle.unguided.iter().flatten().enumerate() {
+        values.push(KeyValue::new(format!("unguided_{i}"), describe(c, None)));
+    }
+    DiagnosticStatus {
+        level: DiagnosticStatus::OK,
+        name: "planner: cycle".into(),
+        message: format!("chose candidate {} ({:?})", cycle.selection.index, cycle.selection.rule),
+        hardware_id: String::new(),
+        values,
+    }
+}

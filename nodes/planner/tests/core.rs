@@ -1,0 +1,122 @@
+//! PlannerCore driven directly with the bundled model: frames wait for odometry, the context
+//! fills at the training rate, missing inputs are reported, point goals are reached, and the
+//! same inputs give the same plans.
+
+use navid_costmap_node::cost_grid_msg;
+use navid_core::CostGrid;
+use navid_model::planner::GoalMode;
+use navid_msgs::builtin_interfaces::Time;
+use navid_msgs::geometry_msgs::{Pose, PoseStamped};
+use navid_msgs::image::{PixelBuffer, PixelEncoding};
+use navid_msgs::nav_msgs::Odometry;
+use navid_msgs::std_msgs::Header;
+use navid_planner_node::{FrameResult, GridSync, PlannerCore, PlannerParams, Skip};
+use navid_ros::ReceivedImage;
+
+fn params(mode: GoalMode) -> PlannerParams {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/navid_default");
+    PlannerParams { model: model.into(), mode, grid_sync: GridSync::Exact, ..Default::default() }
+}
+
+fn image(stamp_s: f64) -> ReceivedImage {
+    let (w, h) = (160u32, 120u32);
+    let k = (stamp_s * 10.0).round() as usize;
+    let data: Vec<u8> = (0..w * h).flat_map(|i| {
+        let (x, y) = ((i % w) as usize, (i / w) as usize);
+        let v = if y > 60 { 90 + y as u8 } else { 150 + (((x + k) / 10) % 2) as u8 * 40 };
+        [v, v, v.saturating_sub(20)]
+    }).collect();
+    ReceivedImage {
+        header: Header::new(Time::from_secs_f64(stamp_s), "camera_optical_frame"),
+        pixels: PixelBuffer::new(w, h, PixelEncoding::Rgb8, data).expect("pixels"),
+    }
+}
+
+fn odom(stamp_s: f64, x: f64) -> Odometry {
+    let mut o = Odometry::default();
+    o.header = Header::new(Time::from_secs_f64(stamp_s), "odom");
+    o.child_frame_id = "base_link".into();
+    o.pose.pose = Pose::planar(x, 0.0, 0.0);
+    o
+}
+
+fn grid(stamp_s: f64) -> navid_msgs::navid::CostGrid {
+    let g = CostGrid::new(0.05, [-3.0, -3.0], 120, 120, vec![0.0; 120 * 120], 0.3).expect("grid");
+    cost_grid_msg(&g, Header::new(Time::from_secs_f64(stamp_s), "odom"))
+}
+
+/// Feed 10 Hz frames with odometry and grids after each frame; the plans' paths.
+fn drive(core: &mut PlannerCore, frames: usize) -> (Vec<Vec<[f64; 2]>>, Vec<Skip>) {
+    let (mut plans, mut skips) = (Vec::new(), Vec::new());
+    for i in 0..frames {
+        let t = 10.0 + i as f64 * 0.1;
+        let mut results = core.on_image(&image(t));
+        results.extend(core.on_odom(&odom(t, 0.02 * i as f64)));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        for r in results {
+            match r {
+                FrameResult::Plan(p) => {
+                    plans.push(p.path.poses.iter().map(|q| [q.pose.position.x, q.pose.position.y]).collect())
+                }
+                FrameResult::Skipped(s) => skips.push(s),
+                FrameResult::GoalReached => panic!("no goal in this test"),
+            }
+        }
+    }
+    (plans, skips)
+}
+
+#[test]
+fn frames_plan_once_the_context_is_full_and_replays_repeat() {
+    let mut core = PlannerCore::new(params(GoalMode::Explore)).expect("planner");
+    let (plans, skips) = drive(&mut core, 14);
+    // 4 frames 0.25 s apart need 0.75 s of history: frames 0..=6 (0.6 s) are still collecting.
+    assert!(skips.iter().all(|s| matches!(s, Skip::Context(_))), "{skips:?}");
+    assert_eq!(skips.len(), 7, "{skips:?}");
+    assert_eq!(plans.len(), 7);
+    assert!(plans.iter().all(|p| p.len() == 8 && p.iter().all(|w| w[0].is_finite() && w[1].is_finite())));
+    let mut again = PlannerCore::new(params(GoalMode::Explore)).expect("planner");
+    assert_eq!(drive(&mut again, 14).0, plans, "same inputs, same plans");
+}
+
+#[test]
+fn missing_inputs_are_reported_not_guessed() {
+    let mut core = PlannerCore::new(params(GoalMode::PointGoal)).expect("planner");
+    let (plans, skips) = drive(&mut core, 10);
+    assert!(plans.is_empty());
+    assert!(matches!(skips.last(), Some(Skip::NoGoal)), "{skips:?}");
+    // A grid in the wrong frame is refused.
+    let mut g = grid(0.0);
+    g.header.frame_id = "map".into();
+    assert!(matches!(core.on_grid(&g), Err(Skip::GridFrame { .. })));
+
+    let mut core = PlannerCore::new(params(GoalMode::ImageGoal)).expect("planner");
+    let (_, skips) = drive(&mut core, 10);
+    assert!(matches!(skips.last(), Some(Skip::NoGoalImage)), "{skips:?}");
+}
+
+#[test]
+fn a_point_goal_is_planned_toward_then_reached_once() {
+    let mut core = PlannerCore::new(params(GoalMode::PointGoal)).expect("planner");
+    let goal = PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(2.0, 0.5, 0.0) };
+    // Before any odometry a goal in odom is fine; one in base_link needs a pose.
+    assert!(core.on_goal(&goal).is_ok());
+    let mut rel = goal.clone();
+    rel.header.frame_id = "base_link".into();
+    assert!(core.on_goal(&rel).is_err());
+    let (plans, _) = drive(&mut core, 10);
+    assert!(!plans.is_empty());
+    // A goal right under the robot is reached: one GoalReached, then skips.
+    let near = PoseStamped { header: goal.header.clone(), pose: Pose::planar(0.3, 0.05, 0.0) };
+    core.on_goal(&near).expect("goal");
+    let mut reached = 0;
+    for i in 10..14 {
+        let t = 10.0 + i as f64 * 0.1;
+        let mut results = core.on_image(&image(t));
+        results.extend(core.on_odom(&odom(t, 0.2)));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        reached += results.iter().filter(|r| matches!(r, FrameResult::GoalReached)).count();
+        assert!(!results.iter().any(|r| matches!(r, FrameResult::Plan(_))));
+    }
+    assert_eq!(reached, 1);
+}
