@@ -12,8 +12,10 @@ pub struct NodeKind {
 
 /// Every node kind that is built in this workspace.
 pub const NODE_KINDS: &[NodeKind] = &[
+    NodeKind { kind: "controller", package: "navid_controller_node", executable: "controller_node" },
     NodeKind { kind: "costmap", package: "navid_costmap_node", executable: "costmap_node" },
     NodeKind { kind: "depth", package: "navid_depth_node", executable: "depth_node" },
+    NodeKind { kind: "planner", package: "navid_planner_node", executable: "planner_node" },
     NodeKind { kind: "probe", package: "navid_probe", executable: "image_probe" },
     NodeKind { kind: "record", package: "navid_record", executable: "record_node" },
     NodeKind { kind: "replay", package: "navid_replay", executable: "replay_node" },

@@ -46,6 +46,31 @@ impl TfTree {
         }
         None
     }
+
+    /// Every frame above `frame` (itself first) with `ancestor_from_frame`.
+    fn ancestors(&self, frame: &str) -> Vec<(String, Isometry3<f64>)> {
+        let mut out = vec![(frame.trim_start_matches('/').to_string(), Isometry3::identity())];
+        for _ in 0..64 {
+            let (last, acc) = out[out.len() - 1].clone();
+            match self.edges.get(&last) {
+                Some((parent, t)) => out.push((parent.clone(), t * acc)),
+                None => break,
+            }
+        }
+        out
+    }
+
+    /// `target_from_source` between any two connected frames (through their lowest common
+    /// ancestor, so also downward: odom_from_map from a map → odom edge).
+    pub fn transform(&self, target: &str, source: &str) -> Option<Isometry3<f64>> {
+        let from_source = self.ancestors(source);
+        self.ancestors(target).into_iter().find_map(|(frame, frame_from_target)| {
+            from_source
+                .iter()
+                .find(|(f, _)| *f == frame)
+                .map(|(_, frame_from_source)| frame_from_target.inverse() * frame_from_source)
+        })
+    }
 }
 
 #[cfg(test)]
@@ -73,5 +98,19 @@ mod tests {
         assert!((t.translation.vector - nalgebra::Vector3::new(0.1, 1.0, 0.0)).norm() < 1e-12);
         assert_eq!(tf.lookup("camera_optical", "camera_optical"), Some(Isometry3::identity()));
         assert!(tf.lookup("map", "camera_optical").is_none());
+    }
+
+    #[test]
+    fn transforms_go_down_the_tree_too() {
+        let mut tf = TfTree::default();
+        tf.add(&[edge("map", "odom", 2.0, std::f64::consts::FRAC_PI_2), edge("map", "other", -1.0, 0.0)]);
+        // A point at map (2, 1) is odom (1, 0): odom sits at map x = 2, yawed +90°.
+        let odom_from_map = tf.transform("odom", "map").unwrap();
+        let p = odom_from_map * nalgebra::Point3::new(2.0, 1.0, 0.0);
+        assert!((p - nalgebra::Point3::new(1.0, 0.0, 0.0)).norm() < 1e-12, "{p}");
+        // Siblings meet at map.
+        let p = tf.transform("other", "odom").unwrap() * nalgebra::Point3::origin();
+        assert!((p - nalgebra::Point3::new(3.0, 0.0, 0.0)).norm() < 1e-12, "{p}");
+        assert!(tf.transform("odom", "nowhere").is_none());
     }
 }

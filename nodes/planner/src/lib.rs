@@ -72,6 +72,10 @@ pub struct PlannerParams {
     pub history_timeout_s: f64,
     /// Point goals closer than this count as reached (published on `goal_reached`).
     pub goal_tolerance_m: f64,
+    /// A point goal given as a parameter, [x, y] in `point_goal_frame` ([]: wait for goal_pose).
+    pub point_goal: Vec<f64>,
+    /// The frame of `point_goal`: odom, base_link, or one /tf_static relates to odom (map).
+    pub point_goal_frame: String,
     /// Drop a waiting camera frame when a newer one arrives.
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
@@ -99,6 +103,8 @@ impl Default for PlannerParams {
             pose_tolerance_s: 0.1,
             history_timeout_s: 2.0,
             goal_tolerance_m: 0.3,
+            point_goal: Vec::new(),
+            point_goal_frame: "odom".into(),
             drop_frames: true,
             diagnostics_period_s: 1.0,
         }
@@ -128,6 +134,12 @@ impl NodeParameters for PlannerParams {
         ] {
             require(v > 0.0 && v.is_finite(), key, v, "must be positive")?;
         }
+        require(
+            self.point_goal.is_empty() || (self.point_goal.len() == 2 && self.point_goal.iter().all(|v| v.is_finite())),
+            "point_goal",
+            format!("{:?}", self.point_goal),
+            "must be [] or [x, y]",
+        )?;
         require(
             !self.odom_frame.is_empty() && !self.base_frame.is_empty(),
             "odom_frame",
@@ -182,8 +194,6 @@ pub enum Skip {
     NoGoal,
     #[error("no goal image yet (topomap/subgoal_image)")]
     NoGoalImage,
-    #[error("point goal reached")]
-    GoalReached,
     #[error("planning: {0}")]
     Plan(String),
 }
@@ -196,10 +206,11 @@ pub struct PlanOutput {
     pub cycle_output: CycleOutput,
 }
 
-/// What a camera frame led to: a plan, the point goal just reached, or a reason for nothing.
+/// What a camera frame led to: a plan, the point goal reached (with an empty "stop" path for
+/// the frame, so a controller that answers plans keeps answering), or a reason for nothing.
 pub enum FrameResult {
     Plan(Box<PlanOutput>),
-    GoalReached,
+    GoalReached { first: bool, stop_plan: Path },
     Skipped(Skip),
 }
 
@@ -258,7 +269,7 @@ impl PlannerCore {
         let rate = if params.context_rate_hz > 0.0 { params.context_rate_hz } else { model.frame_rate_hz };
         let context = ContextQueue::new(model.context_size + 1, 1.0 / rate);
         let planner = Planner::new(model, policy, params.planner_config())?;
-        Ok(PlannerCore {
+        let mut core = PlannerCore {
             params,
             planner,
             context,
@@ -273,7 +284,9 @@ impl PlannerCore {
             counters: Counters::default(),
             last_skip: None,
             last_times: None,
-        })
+        };
+        core.goal_from_params();
+        Ok(core)
     }
 
     pub fn params(&self) -> &PlannerParams {
@@ -293,6 +306,20 @@ impl PlannerCore {
 
     pub fn on_tf_static(&mut self, msg: &TFMessage) {
         self.tf.add(&msg.transforms);
+        let _ = self.goal_from_params();
+    }
+
+    /// The `point_goal` parameter as the goal, once its frame can be resolved (at start for
+    /// odom, after /tf_static for map); `None` while it cannot (or when there is none).
+    pub fn goal_from_params(&mut self) -> Option<[f64; 2]> {
+        if self.params.point_goal.len() != 2 || self.goal_in_odom.is_some() || self.goal_reached {
+            return None;
+        }
+        let goal = PoseStamped {
+            header: navid_msgs::std_msgs::Header::new(Default::default(), self.params.point_goal_frame.clone()),
+            pose: navid_msgs::geometry_msgs::Pose::planar(self.params.point_goal[0], self.params.point_goal[1], 0.0),
+        };
+        self.on_goal(&goal).ok()
     }
 
     /// Odometry; returns the results of waiting frames it releases.
@@ -334,7 +361,7 @@ impl PlannerCore {
             let q = p * nalgebra::Point2::new(x, y);
             [q.x, q.y]
         } else {
-            let t = self.tf.lookup(&self.params.odom_frame, frame).ok_or_else(|| {
+            let t = self.tf.transform(&self.params.odom_frame, frame).ok_or_else(|| {
                 format!("no transform {} → {frame} on /tf_static for the goal", self.params.odom_frame)
             })?;
             let q = t * nalgebra::Point3::new(x, y, goal.pose.position.z);
@@ -453,7 +480,11 @@ impl PlannerCore {
                 Some(g) if self.goal_reached || g[0].hypot(g[1]) < self.params.goal_tolerance_m => {
                     let first = !self.goal_reached;
                     self.goal_reached = true;
-                    return if first { FrameResult::GoalReached } else { self.skipped(Skip::GoalReached) };
+                    let header = navid_msgs::std_msgs::Header::new(
+                        navid_msgs::builtin_interfaces::Time::from_nanos(frame.stamp_ns),
+                        self.params.base_frame.clone(),
+                    );
+                    return FrameResult::GoalReached { first, stop_plan: Path { header, poses: Vec::new() } };
                 }
                 Some(_) => {}
             },

@@ -34,7 +34,7 @@ enum Other {
 
 enum Publish {
     Plan(Box<PlanOutput>),
-    GoalReached,
+    GoalReached { first: bool, stop_plan: Path },
 }
 
 type Output = WorkerOutput<Publish>;
@@ -42,7 +42,9 @@ type Output = WorkerOutput<Publish>;
 fn output(result: FrameResult) -> Option<Output> {
     match result {
         FrameResult::Plan(p) => Some(Output::Result(Box::new(Publish::Plan(p)))),
-        FrameResult::GoalReached => Some(Output::Result(Box::new(Publish::GoalReached))),
+        FrameResult::GoalReached { first, stop_plan } => {
+            Some(Output::Result(Box::new(Publish::GoalReached { first, stop_plan })))
+        }
         FrameResult::Skipped(why) => Some(Output::Problem(format!("no plan: {why}"))),
     }
 }
@@ -132,9 +134,12 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
                 let _ = cycle_pub.publish(DiagnosticArray { header, status: vec![cycle] });
                 plan_pub.publish(path).map_err(|e| anyhow!("publishing plan: {e:?}"))
             }
-            Publish::GoalReached => {
-                tracing::info!("point goal reached");
-                reached_pub.publish(Bool { data: true }).map_err(|e| anyhow!("publishing goal_reached: {e:?}"))
+            Publish::GoalReached { first, stop_plan } => {
+                if first {
+                    tracing::info!("point goal reached");
+                    reached_pub.publish(Bool { data: true }).map_err(|e| anyhow!("publishing goal_reached: {e:?}"))?;
+                }
+                plan_pub.publish(stop_plan).map_err(|e| anyhow!("publishing plan: {e:?}"))
             }
         }
     };

@@ -59,7 +59,7 @@ fn drive(core: &mut PlannerCore, frames: usize) -> (Vec<Vec<[f64; 2]>>, Vec<Skip
                     plans.push(p.path.poses.iter().map(|q| [q.pose.position.x, q.pose.position.y]).collect())
                 }
                 FrameResult::Skipped(s) => skips.push(s),
-                FrameResult::GoalReached => panic!("no goal in this test"),
+                FrameResult::GoalReached { .. } => panic!("no goal in this test"),
             }
         }
     }
@@ -106,7 +106,8 @@ fn a_point_goal_is_planned_toward_then_reached_once() {
     assert!(core.on_goal(&rel).is_err());
     let (plans, _) = drive(&mut core, 10);
     assert!(!plans.is_empty());
-    // A goal right under the robot is reached: one GoalReached, then skips.
+    // A goal right under the robot is reached: the first frame says so, every frame after it
+    // gets an empty stop path.
     let near = PoseStamped { header: goal.header.clone(), pose: Pose::planar(0.3, 0.05, 0.0) };
     core.on_goal(&near).expect("goal");
     let mut reached = 0;
@@ -115,8 +116,39 @@ fn a_point_goal_is_planned_toward_then_reached_once() {
         let mut results = core.on_image(&image(t));
         results.extend(core.on_odom(&odom(t, 0.2)));
         results.extend(core.on_grid(&grid(t)).expect("grid"));
-        reached += results.iter().filter(|r| matches!(r, FrameResult::GoalReached)).count();
-        assert!(!results.iter().any(|r| matches!(r, FrameResult::Plan(_))));
+        for r in &results {
+            match r {
+                FrameResult::GoalReached { first, stop_plan } => {
+                    reached += usize::from(*first);
+                    assert!(stop_plan.poses.is_empty() && stop_plan.header.frame_id == "base_link");
+                }
+                FrameResult::Plan(_) => panic!("planned past the goal"),
+                FrameResult::Skipped(s) => panic!("skipped: {s}"),
+            }
+        }
     }
     assert_eq!(reached, 1);
+}
+
+#[test]
+fn a_goal_in_map_waits_for_tf_static_then_lands_in_odom() {
+    use navid_msgs::geometry_msgs::{Quaternion, Transform, TransformStamped, Vector3};
+    use navid_msgs::tf2_msgs::TFMessage;
+    let p = PlannerParams { point_goal: vec![3.0, 1.0], point_goal_frame: "map".into(), ..params(GoalMode::PointGoal) };
+    let mut core = PlannerCore::new(p).expect("planner");
+    assert_eq!(core.goal_from_params(), None, "map is unknown before /tf_static");
+    // odom's origin at map (1, 1), yawed +90°: map (3, 1) is odom (0, -2).
+    core.on_tf_static(&TFMessage {
+        transforms: vec![TransformStamped {
+            header: Header::new(Time::default(), "map"),
+            child_frame_id: "odom".into(),
+            transform: Transform {
+                translation: Vector3 { x: 1.0, y: 1.0, z: 0.0 },
+                rotation: Quaternion::from_yaw(std::f64::consts::FRAC_PI_2),
+            },
+        }],
+    });
+    let goal = PoseStamped { header: Header::new(Time::default(), "map"), pose: Pose::planar(3.0, 1.0, 0.0) };
+    let g = core.on_goal(&goal).expect("map goal");
+    assert!((g[0] - 0.0).abs() < 1e-9 && (g[1] + 2.0).abs() < 1e-9, "{g:?}");
 }

@@ -1,0 +1,142 @@
+//! The whole stack in a closed loop over DDS: sim_node in lockstep (each camera frame waits for
+//! the command stamped like it) → depth_node (bundled depth model) → costmap_node →
+//! planner_node (bundled policy, point goal in `map`, cost guidance) → controller_node → back to
+//! the simulator, recorded by record_node. Run twice: the robot reaches the goal without a
+//! collision, every command is within the hard limits, and both runs publish byte-identical
+//! /plan and /cmd_vel.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Stdio};
+use std::time::Duration;
+
+use navid_bag::Bag;
+use navid_e2e::{bin, ros_command, signal, wait_with_timeout};
+use navid_msgs::cdr::from_cdr;
+use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
+use navid_msgs::std_msgs::{Bool, UInt32};
+
+const GOAL: [f64; 2] = [4.89, 7.04];
+
+fn repo() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
+}
+
+fn start(name: &str, domain: u16, args: &[String]) -> Child {
+    let mut cmd = ros_command(&bin(name), domain);
+    cmd.current_dir(repo()).arg("--ros-args").args(["-r", &format!("__node:={}", name.trim_end_matches("_node"))]);
+    for a in args {
+        cmd.args(["-p", a]);
+    }
+    cmd.stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
+}
+
+fn stop(mut child: Child, what: &str) -> String {
+    signal(&child, libc::SIGINT);
+    let status = wait_with_timeout(&mut child, Duration::from_secs(20), what);
+    let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap_or_default();
+    assert!(status.success(), "{what} failed:\n{log}");
+    log
+}
+
+struct Run {
+    plans: Vec<Vec<u8>>,
+    commands: Vec<Vec<u8>>,
+    twists: Vec<TwistStamped>,
+    last_pose: [f64; 2],
+    collisions: u32,
+    goal_reached: bool,
+}
+
+fn closed_loop(domain: u16, out: &Path) -> Run {
+    let p = |s: &str| s.to_string();
+    let recorder = start(
+        "record_node",
+        domain,
+        &[format!("output:={}", out.display()), p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]")],
+    );
+    let depth = start("depth_node", domain, &[p("image_qos:=reliable"), p("drop_frames:=false")]);
+    let costmap = start("costmap_node", domain, &[p("depth_qos:=reliable"), p("drop_frames:=false")]);
+    let planner = start(
+        "planner_node",
+        domain,
+        &[
+            p("mode:=point_goal"),
+            format!("point_goal:=[{}, {}]", GOAL[0], GOAL[1]),
+            p("point_goal_frame:=map"),
+            p("grid_sync:=exact"),
+            p("image_qos:=reliable"),
+            p("drop_frames:=false"),
+        ],
+    );
+    let controller = start("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
+    let mut sim = start(
+        "sim_node",
+        domain,
+        &[
+            p("world:=worlds/eval/indoor_07.yaml"),
+            p("start:=[1.51, 4.94, 0.63]"),
+            p("mode:=lockstep"),
+            p("cmd_vel_type:=twist_stamped"),
+            p("control_period_s:=0.05"),
+            p("camera_rate_hz:=4.0"),
+            p("lockstep_timeout_s:=5.0"),
+            p("duration_s:=14.0"),
+        ],
+    );
+    let status = wait_with_timeout(&mut sim, Duration::from_secs(240), "sim_node");
+    let sim_log = std::io::read_to_string(sim.stderr.take().unwrap()).unwrap_or_default();
+    std::thread::sleep(Duration::from_millis(500));
+    let logs = [
+        stop(controller, "controller_node"),
+        stop(planner, "planner_node"),
+        stop(costmap, "costmap_node"),
+        stop(depth, "depth_node"),
+    ];
+    stop(recorder, "record_node");
+    assert!(status.success(), "sim_node failed:\n{sim_log}\n{}", logs.join("\n"));
+    // Waiting only happens while the planner collects its first context (3 frames).
+    let timeouts = sim_log.matches("no /cmd_vel within").count();
+    assert!(timeouts <= 3, "{timeouts} frames went unanswered:\n{sim_log}\n{}", logs.join("\n"));
+
+    let mut run =
+        Run { plans: vec![], commands: vec![], twists: vec![], last_pose: [0.0; 2], collisions: 0, goal_reached: false };
+    Bag::open(out).unwrap().scan(|ch, m| match ch.topic.as_str() {
+        "/plan" => run.plans.push(m.data.to_vec()),
+        "/cmd_vel" => {
+            run.commands.push(m.data.to_vec());
+            run.twists.push(from_cdr(m.data).unwrap());
+        }
+        "/sim/pose" => {
+            let pose: PoseStamped = from_cdr(m.data).unwrap();
+            run.last_pose = [pose.pose.position.x, pose.pose.position.y];
+        }
+        "/sim/collisions" => run.collisions = from_cdr::<UInt32>(m.data).unwrap().data,
+        "/goal_reached" => run.goal_reached |= from_cdr::<Bool>(m.data).unwrap().data,
+        _ => {}
+    });
+    run
+}
+
+#[test]
+fn the_stack_drives_to_a_point_goal_in_lockstep_and_repeats_itself() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = closed_loop(42, &dir.path().join("a.mcap"));
+    let miss = (a.last_pose[0] - GOAL[0]).hypot(a.last_pose[1] - GOAL[1]);
+    assert!(a.goal_reached, "goal not reached; robot ended {miss:.2} m from it at {:?}", a.last_pose);
+    assert!(miss < 0.45, "robot ended {miss:.2} m from the goal");
+    assert_eq!(a.collisions, 0);
+    // 14 s at 4 Hz, all but the first context's frames answered.
+    assert!(a.plans.len() >= 45, "{} plans", a.plans.len());
+    // One command answers each plan, and a last one stops the robot at shutdown.
+    assert_eq!(a.plans.len() + 1, a.commands.len());
+    assert_eq!(a.twists.last().map(|t| (t.twist.linear.x, t.twist.angular.z)), Some((0.0, 0.0)));
+    for t in &a.twists {
+        let (v, w) = (t.twist.linear.x, t.twist.angular.z);
+        assert!((0.0..=0.5).contains(&v) && w.abs() <= 0.4, "command {v} m/s, {w} rad/s");
+    }
+    let b = closed_loop(43, &dir.path().join("b.mcap"));
+    assert!(a.plans == b.plans, "the two runs planned differently");
+    // The shutdown stop carries the wall clock: compare the answers only.
+    let n = a.plans.len();
+    assert!(a.commands[..n] == b.commands[..n], "the two runs commanded differently");
+}
