@@ -18,7 +18,7 @@ nodes:
       control_period_s: 0.05
       camera_rate_hz: 4.0
       lockstep_timeout_s: 1.0
-      duration_s: 40.0
+      duration_s: 30.0
   - kind: depth
     name: depth
     params:

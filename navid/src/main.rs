@@ -33,12 +33,12 @@ enum Cmd {
         #[command(subcommand)]
         which: WorldCmd,
     },
-    /// Inspect policy models (a directory with model.yaml + model.safetensors).
     /// Cost maps offline: a log's depth and odometry through the TSDF and cost grid.
     Costmap {
         #[command(subcommand)]
         which: CostmapCmd,
     },
+    /// Inspect policy models (a directory with model.yaml + model.safetensors).
     Model {
         #[command(subcommand)]
         which: ModelCmd,
@@ -52,6 +52,15 @@ enum Cmd {
     Bench {
         #[command(subcommand)]
         which: BenchCmd,
+    },
+    /// The outcome of a recorded closed-loop run: goal reached, collisions, path length, time.
+    Report {
+        bag: PathBuf,
+        /// The goal in map (x y), for the final distance to it.
+        #[arg(long, num_args = 2)]
+        goal: Option<Vec<f64>>,
+        #[arg(long)]
+        json: Option<PathBuf>,
     },
 }
 
@@ -290,6 +299,25 @@ enum BenchCmd {
         /// Leave denormal floats on (to measure what flush-to-zero saves).
         #[arg(long)]
         no_ftz: bool,
+    },
+    /// One planning cycle per stage (preprocess, encoders, guided sampling, selection) with
+    /// cost guidance against a cost grid, p50/p95 over repeats.
+    Planner {
+        /// Policy model directory (default: the bundled models/navid_default).
+        #[arg(long, default_value = "models/navid_default")]
+        model: PathBuf,
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        #[arg(long, default_value_t = 30)]
+        repeats: usize,
+        /// image_goal, point_goal or explore.
+        #[arg(long, default_value = "point_goal")]
+        mode: String,
+        /// Also time the unguided twin (publish_unguided).
+        #[arg(long)]
+        unguided: bool,
+        #[arg(long)]
+        out: Option<PathBuf>,
     },
     /// Depth inference, TSDF integration and cost grid per frame (160x120 and 640x480 frames);
     /// depth through one backend per run (--backend), optionally a second model (--model).
@@ -534,6 +562,33 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let r = navid::model_bench::bench_model(&model, samples, repeats, !no_ftz)?;
             println!("{}", serde_json::to_string(&r)?);
             Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Report { bag, goal, json } => {
+            let goal = goal.map(|g| [g[0], g[1]]);
+            let r = navid::run_report::report(&bag, goal)?;
+            print!("{}", navid::run_report::text(&r));
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&r)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Bench { which: BenchCmd::Planner { model, samples, repeats, mode, unguided, out } } => {
+            let goal_mode: navid_model::planner::GoalMode =
+                serde_yaml::from_str(&mode).map_err(|e| anyhow::anyhow!("--mode {mode}: {e}"))?;
+            let rows = navid::planner_bench::bench_planner(&model, samples, repeats, goal_mode, unguided)?;
+            let command = format!(
+                "navid bench planner --samples {samples} --repeats {repeats} --mode {mode}{}",
+                if unguided { " --unguided" } else { "" }
+            );
+            let heading = format!(
+                "{}
+
+Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t <= 6); `{command}`",
+                navid::bench::machine_description(),
+                model.display()
+            );
+            emit_table(&navid::planner_bench::table(&rows, &heading), out.as_deref())
         }
         Cmd::Bench { which: BenchCmd::Perception { models, backend, threads, repeats, depth_only, out } } => {
             let runtime = navid_depth::RuntimeOptions {

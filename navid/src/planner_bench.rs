@@ -1,0 +1,99 @@
+//! `navid bench planner`: one planning cycle of the bundled (or a given) policy per stage —
+//! preprocessing, encoders, the guided reverse loop (10 steps × N samples, with the cost
+//! gradient after each guided step), the unguided twin when asked, selection — as p50/p95 over
+//! repeats, on a synthetic camera context and a cost grid with an obstacle on the way.
+
+use std::path::Path;
+use std::time::Instant;
+
+use anyhow::{Context, Result};
+use candle_core::Device;
+use nalgebra::{Isometry2, Vector2};
+use navid_core::guidance::GridInBase;
+use navid_core::CostGrid;
+use navid_model::load_policy;
+use navid_model::planner::{CycleInputs, GoalMode, Planner, PlannerConfig};
+
+use crate::bench::quantile;
+
+pub struct PlannerBenchRow {
+    pub stage: &'static str,
+    pub p50_ms: f64,
+    pub p95_ms: f64,
+}
+
+fn frame(w: usize, h: usize, phase: usize) -> Vec<u8> {
+    (0..w * h).flat_map(|i| {
+        let (x, y) = (i % w, i / w);
+        let v = if y > h / 2 { 80 + (y * 120 / h) as u8 } else { 140 + (((x + phase) / 6) % 2) as u8 * 50 };
+        [v, v, v.saturating_sub(30)]
+    })
+    .collect()
+}
+
+/// A 12 m grid at 5 cm (the costmap default) with a blob of cost 0.6 m ahead.
+fn grid() -> Result<CostGrid> {
+    let (n, res) = (240usize, 0.05);
+    let cells = (0..n * n)
+        .map(|k| {
+            let p = [-6.0 + ((k % n) as f64 + 0.5) * res, -6.0 + ((k / n) as f64 + 0.5) * res];
+            let d = ((p[0] - 0.6).hypot(p[1]) - 0.1).max(0.0);
+            (1.0 - d / 0.6).max(0.0).powi(2) as f32
+        })
+        .collect();
+    Ok(CostGrid::new(res, [-6.0, -6.0], n, n, cells, 0.3)?)
+}
+
+pub fn bench_planner(model: &Path, samples: usize, repeats: usize, mode: GoalMode, unguided: bool) -> Result<Vec<PlannerBenchRow>> {
+    navid_model::denormals::flush_denormals();
+    let (config, policy) = load_policy(model, &Device::Cpu).with_context(|| format!("loading {}", model.display()))?;
+    let planner_config = PlannerConfig { samples, publish_unguided: unguided, ..Default::default() };
+    let planner = Planner::new(config, policy, planner_config)?;
+    let [w, h] = planner.model.image_size;
+    let frames: Vec<Vec<u8>> = (0..=planner.model.context_size).map(|k| frame(w, h, k)).collect();
+    let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+    let goal_image = frame(w, h, 7);
+    let grid = grid()?;
+    let mut stages: Vec<(&'static str, Vec<f64>)> =
+        ["preprocess", "encoders", "guided sampling", "unguided sampling", "selection", "cycle"]
+            .into_iter()
+            .map(|s| (s, Vec::new()))
+            .collect();
+    for r in 0..repeats + 2 {
+        let inputs = CycleInputs {
+            observations: &refs,
+            mode,
+            goal_image: Some(&goal_image),
+            goal_in_base: Some([2.0, 0.5]),
+            grid: Some(GridInBase { grid: &grid, grid_from_base: Isometry2::new(Vector2::zeros(), 0.0) }),
+            previous: None,
+            stamp_ns: r as i64 * 250_000_000,
+        };
+        let t0 = Instant::now();
+        let out = planner.plan(&inputs)?;
+        let total = t0.elapsed().as_secs_f64() * 1e3;
+        if r < 2 {
+            continue; // warm-up
+        }
+        let t = out.times;
+        for (k, v) in [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.unguided_ms, t.selection_ms, total].into_iter().enumerate() {
+            stages[k].1.push(v);
+        }
+    }
+    Ok(stages
+        .into_iter()
+        .filter(|(name, _)| unguided || *name != "unguided sampling")
+        .map(|(stage, v)| PlannerBenchRow { stage, p50_ms: quantile(&v, 0.5), p95_ms: quantile(&v, 0.95) })
+        .collect())
+}
+
+pub fn table(rows: &[PlannerBenchRow], heading: &str) -> String {
+    let mut out = format!("{heading}\n\n| stage | p50 (ms) | p95 (ms) |\n|---|---|---|\n");
+    for r in rows {
+        out += &format!("| {} | {:.1} | {:.1} |\n", r.stage, r.p50_ms, r.p95_ms);
+    }
+    if let Some(c) = rows.iter().find(|r| r.stage == "cycle") {
+        out += &format!("\nplanning rate at the p50 cycle: {:.1} Hz\n", 1e3 / c.p50_ms.max(1e-9));
+    }
+    out
+}

@@ -1,0 +1,87 @@
+//! `navid report`: the outcome of a recorded closed-loop run — goal reached, collisions, path
+//! length, sim time, plans and commands, the largest commanded speeds — from the simulator's
+//! ground truth and the stack's topics in the log.
+
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use navid_bag::Bag;
+use navid_msgs::cdr::from_cdr;
+use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
+use navid_msgs::std_msgs::{Bool, UInt32};
+use serde::Serialize;
+
+#[derive(Serialize, Debug, Default, PartialEq)]
+pub struct RunReport {
+    pub goal_reached: bool,
+    /// Distance from the last true pose to `goal` (map), when one was given.
+    pub final_goal_distance_m: Option<f64>,
+    pub collisions: u32,
+    pub path_length_m: f64,
+    pub sim_time_s: f64,
+    pub plans: usize,
+    pub commands: usize,
+    pub max_linear_mps: f64,
+    pub max_angular_rps: f64,
+}
+
+pub fn report(bag: &Path, goal: Option<[f64; 2]>) -> Result<RunReport> {
+    let bag_file = Bag::open(bag).with_context(|| format!("opening {}", bag.display()))?;
+    let mut r = RunReport::default();
+    let mut poses: Vec<(f64, [f64; 2])> = Vec::new();
+    let mut errors = 0usize;
+    bag_file.scan(|channel, msg| match channel.topic.as_str() {
+        "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
+            Ok(p) => poses.push((p.header.stamp.to_secs_f64(), [p.pose.position.x, p.pose.position.y])),
+            Err(_) => errors += 1,
+        },
+        "/sim/collisions" => match from_cdr::<UInt32>(msg.data) {
+            Ok(c) => r.collisions = r.collisions.max(c.data),
+            Err(_) => errors += 1,
+        },
+        "/goal_reached" => r.goal_reached |= from_cdr::<Bool>(msg.data).is_ok_and(|b| b.data),
+        "/plan" => r.plans += 1,
+        "/cmd_vel" => {
+            r.commands += 1;
+            // Either command type: TwistStamped or plain Twist.
+            let twist = from_cdr::<TwistStamped>(msg.data)
+                .map(|t| t.twist)
+                .or_else(|_| from_cdr::<navid_msgs::geometry_msgs::Twist>(msg.data));
+            if let Ok(t) = twist {
+                r.max_linear_mps = r.max_linear_mps.max(t.linear.x.abs());
+                r.max_angular_rps = r.max_angular_rps.max(t.angular.z.abs());
+            }
+        }
+        _ => {}
+    });
+    if errors > 0 {
+        anyhow::bail!("{}: {errors} undecodable /sim messages", bag.display());
+    }
+    if poses.is_empty() {
+        anyhow::bail!("{}: no /sim/pose (a run recorded from the simulator is needed)", bag.display());
+    }
+    poses.sort_by(|a, b| a.0.total_cmp(&b.0));
+    r.path_length_m = poses.windows(2).map(|w| (w[1].1[0] - w[0].1[0]).hypot(w[1].1[1] - w[0].1[1])).sum();
+    r.sim_time_s = poses[poses.len() - 1].0 - poses[0].0;
+    let last = poses[poses.len() - 1].1;
+    r.final_goal_distance_m = goal.map(|g| (last[0] - g[0]).hypot(last[1] - g[1]));
+    Ok(r)
+}
+
+pub fn text(r: &RunReport) -> String {
+    let mut s = format!(
+        "goal reached: {}\ncollisions: {}\npath length: {:.2} m in {:.1} s of sim time\nplans: {}, commands: {} (max {:.2} m/s, {:.2} rad/s)\n",
+        if r.goal_reached { "yes" } else { "no" },
+        r.collisions,
+        r.path_length_m,
+        r.sim_time_s,
+        r.plans,
+        r.commands,
+        r.max_linear_mps,
+        r.max_angular_rps
+    );
+    if let Some(d) = r.final_goal_distance_m {
+        s += &format!("final distance to the goal: {d:.2} m\n");
+    }
+    s
+}
