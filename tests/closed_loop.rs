@@ -52,7 +52,10 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
     let recorder = start(
         "record_node",
         domain,
-        &[format!("output:={}", out.display()), p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]")],
+        &[
+            format!("output:={}", out.display()),
+            p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]"),
+        ],
     );
     let depth = start("depth_node", domain, &[p("image_qos:=reliable"), p("drop_frames:=false")]);
     let costmap = start("costmap_node", domain, &[p("depth_qos:=reliable"), p("drop_frames:=false")]);
@@ -98,8 +101,14 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
     let timeouts = sim_log.matches("no /cmd_vel within").count();
     assert!(timeouts <= 3, "{timeouts} frames went unanswered:\n{sim_log}\n{}", logs.join("\n"));
 
-    let mut run =
-        Run { plans: vec![], commands: vec![], twists: vec![], last_pose: [0.0; 2], collisions: 0, goal_reached: false };
+    let mut run = Run {
+        plans: vec![],
+        commands: vec![],
+        twists: vec![],
+        last_pose: [0.0; 2],
+        collisions: 0,
+        goal_reached: false,
+    };
     Bag::open(out).unwrap().scan(|ch, m| match ch.topic.as_str() {
         "/plan" => run.plans.push(m.data.to_vec()),
         "/cmd_vel" => {

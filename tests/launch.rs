@@ -92,6 +92,9 @@ fn invalid_config_fails_before_starting_anything() {
     let out = launch_command(&cfg, 19).output().unwrap();
     let log = combined(&out);
     assert_eq!(out.status.code(), Some(1), "{log}");
-    assert!(log.contains("nodes[1] (warp_drive): unknown node kind (known: controller, costmap, depth, planner, probe"), "{log}");
+    assert!(
+        log.contains("nodes[1] (warp_drive): unknown node kind (known: controller, costmap, depth, planner, probe"),
+        "{log}"
+    );
     assert!(!log.contains("started"), "nothing may start:\n{log}");
 }

@@ -23,12 +23,13 @@ pub struct PlannerBenchRow {
 }
 
 fn frame(w: usize, h: usize, phase: usize) -> Vec<u8> {
-    (0..w * h).flat_map(|i| {
-        let (x, y) = (i % w, i / w);
-        let v = if y > h / 2 { 80 + (y * 120 / h) as u8 } else { 140 + (((x + phase) / 6) % 2) as u8 * 50 };
-        [v, v, v.saturating_sub(30)]
-    })
-    .collect()
+    (0..w * h)
+        .flat_map(|i| {
+            let (x, y) = (i % w, i / w);
+            let v = if y > h / 2 { 80 + (y * 120 / h) as u8 } else { 140 + (((x + phase) / 6) % 2) as u8 * 50 };
+            [v, v, v.saturating_sub(30)]
+        })
+        .collect()
 }
 
 /// A 12 m grid at 5 cm (the costmap default) with a blob of cost 0.6 m ahead.
@@ -44,7 +45,13 @@ fn grid() -> Result<CostGrid> {
     Ok(CostGrid::new(res, [-6.0, -6.0], n, n, cells, 0.3)?)
 }
 
-pub fn bench_planner(model: &Path, samples: usize, repeats: usize, mode: GoalMode, unguided: bool) -> Result<Vec<PlannerBenchRow>> {
+pub fn bench_planner(
+    model: &Path,
+    samples: usize,
+    repeats: usize,
+    mode: GoalMode,
+    unguided: bool,
+) -> Result<Vec<PlannerBenchRow>> {
     navid_model::denormals::flush_denormals();
     let (config, policy) = load_policy(model, &Device::Cpu).with_context(|| format!("loading {}", model.display()))?;
     let planner_config = PlannerConfig { samples, publish_unguided: unguided, ..Default::default() };
@@ -76,7 +83,9 @@ pub fn bench_planner(model: &Path, samples: usize, repeats: usize, mode: GoalMod
             continue; // warm-up
         }
         let t = out.times;
-        for (k, v) in [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.unguided_ms, t.selection_ms, total].into_iter().enumerate() {
+        for (k, v) in
+            [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.unguided_ms, t.selection_ms, total].into_iter().enumerate()
+        {
             stages[k].1.push(v);
         }
     }

@@ -212,7 +212,7 @@ impl Controller {
         let Some(plan) = &self.plan else { return self.stop(now_s, StopReason::NoPlan) };
         let age = now_s - plan.stamp_s;
         // A plan from the future by more than the timeout means clocks disagree: not trusted.
-        if !(age.abs() <= self.config.plan_timeout_s) {
+        if age.is_nan() || age.abs() > self.config.plan_timeout_s {
             return self.stop(now_s, StopReason::StalePlan);
         }
         let Some(raw) = self.law(&plan.waypoints) else { return self.stop(now_s, StopReason::EmptyPlan) };
@@ -370,10 +370,12 @@ mod tests {
     #[test]
     fn the_collision_monitor_stops_before_a_wall_but_lets_the_robot_turn() {
         // A wall 0.3 m ahead: cells at x ≥ 0.3 cost 1.
-        let cells: Vec<f32> =
-            (0..40).flat_map(|_| (0..40).map(|i| if -2.0 + (i as f64 + 0.5) * 0.1 >= 0.3 { 1.0 } else { 0.0 })).collect();
+        let cells: Vec<f32> = (0..40)
+            .flat_map(|_| (0..40).map(|i| if -2.0 + (i as f64 + 0.5) * 0.1 >= 0.3 { 1.0 } else { 0.0 }))
+            .collect();
         let grid = CostGrid::new(0.1, [-2.0, -2.0], 40, 40, cells, 0.3).expect("grid");
-        let mut c = Controller::new(ControllerConfig { max_linear_accel_mps2: 100.0, ..Default::default() }).expect("config");
+        let mut c =
+            Controller::new(ControllerConfig { max_linear_accel_mps2: 100.0, ..Default::default() }).expect("config");
         c.set_grid(grid);
         c.set_pose(Isometry2::new(Vector2::new(0.0, 0.0), 0.0));
         c.set_plan(0.0, ahead(8, 0.125, 0.0));
@@ -389,7 +391,12 @@ mod tests {
 
     #[test]
     fn one_step_pd_follows_the_reference_law() {
-        let config = ControllerConfig { law: ControlLaw::OneStepPd, max_linear_accel_mps2: 100.0, max_angular_accel_rps2: 100.0, ..Default::default() };
+        let config = ControllerConfig {
+            law: ControlLaw::OneStepPd,
+            max_linear_accel_mps2: 100.0,
+            max_angular_accel_rps2: 100.0,
+            ..Default::default()
+        };
         let mut c = Controller::new(config).expect("config");
         // Waypoint 2 at (0.06, 0.006): v = 0.24 m/s, ω = atan(0.1) / 0.25.
         c.set_plan(0.0, ahead(8, 0.02, 0.002));
@@ -416,8 +423,9 @@ mod tests {
                     0..=2 => {
                         let n = rng.random_range(0..10);
                         let scale = [0.01, 1.0, 100.0, 1e9][rng.random_range(0..4)];
-                        let mut w: Vec<[f64; 2]> =
-                            (0..n).map(|_| [rng.random_range(-1.0..1.0) * scale, rng.random_range(-1.0..1.0) * scale]).collect();
+                        let mut w: Vec<[f64; 2]> = (0..n)
+                            .map(|_| [rng.random_range(-1.0..1.0) * scale, rng.random_range(-1.0..1.0) * scale])
+                            .collect();
                         if n > 0 && rng.random_bool(0.05) {
                             w[0] = [f64::NAN, f64::INFINITY];
                         }

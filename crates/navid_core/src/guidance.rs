@@ -125,7 +125,7 @@ pub fn waypoint_weight(t: usize, n: usize) -> f64 {
 /// robot) and its Jacobian with respect to that segment, `None` for a zero-length segment.
 fn normal_of(segment: [f64; 2]) -> Option<([f64; 2], [[f64; 2]; 2])> {
     let len = segment[0].hypot(segment[1]);
-    if !(len > 1e-9) {
+    if len.is_nan() || len <= 1e-9 {
         return None;
     }
     let u = [segment[0] / len, segment[1] / len];
@@ -250,7 +250,14 @@ impl PathObjective<'_> {
 
     /// One guidance update of a batch (flat (N, horizon, 2)) after the denoising step at `t`:
     /// `x ← x − s_t ∇F`, the gradient taken where `config.target` says. Returns whether it guided.
-    pub fn guide(&self, config: &GuidanceConfig, t: usize, sample: &mut [f32], predicted_clean: &[f32], horizon: usize) -> bool {
+    pub fn guide(
+        &self,
+        config: &GuidanceConfig,
+        t: usize,
+        sample: &mut [f32],
+        predicted_clean: &[f32],
+        horizon: usize,
+    ) -> bool {
         if !config.guides_step(t) || horizon == 0 || (self.grid.is_none() && self.goal_in_base.is_none()) {
             return false;
         }
@@ -367,7 +374,10 @@ mod tests {
         // base_link the cost rises along +x.
         let cells: Vec<f32> = (0..40).flat_map(|j| (0..40).map(move |_| j as f32 * 0.05)).collect();
         let grid = CostGrid::new(0.1, [-2.0, -2.0], 40, 40, cells, 0.0).expect("grid");
-        let view = GridInBase { grid: &grid, grid_from_base: Isometry2::new(Vector2::new(0.0, 0.0), std::f64::consts::FRAC_PI_2) };
+        let view = GridInBase {
+            grid: &grid,
+            grid_from_base: Isometry2::new(Vector2::new(0.0, 0.0), std::f64::consts::FRAC_PI_2),
+        };
         let (_, g) = view.sample([0.3, 0.0]);
         assert!((g[0] - 0.5).abs() < 1e-6 && g[1].abs() < 1e-6, "gradient {g:?}");
     }

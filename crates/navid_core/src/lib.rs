@@ -3,8 +3,8 @@
 
 pub mod actions;
 pub mod camera;
-pub mod costgrid;
 pub mod control;
+pub mod costgrid;
 pub mod costmap;
 pub mod ddpm;
 pub mod depth_filter;

@@ -117,12 +117,9 @@ pub fn select(
     }
     let all = vec![true; candidates.len()];
     match config.mode {
-        SelectionMode::First => Some(Selection {
-            index: 0,
-            path: candidates[0].clone(),
-            consistent: all,
-            rule: SelectionRule::First,
-        }),
+        SelectionMode::First => {
+            Some(Selection { index: 0, path: candidates[0].clone(), consistent: all, rule: SelectionRule::First })
+        }
         SelectionMode::LowestCost => {
             let index = lowest(costs, |_| true)?;
             Some(Selection { index, path: candidates[index].clone(), consistent: all, rule: SelectionRule::LowestCost })
@@ -155,7 +152,12 @@ pub fn select(
                 Some(Selection { index, path, consistent, rule: SelectionRule::Consistent })
             } else {
                 let index = lowest(costs, |_| true)?;
-                Some(Selection { index, path: candidates[index].clone(), consistent, rule: SelectionRule::NoneConsistent })
+                Some(Selection {
+                    index,
+                    path: candidates[index].clone(),
+                    consistent,
+                    rule: SelectionRule::NoneConsistent,
+                })
             }
         }
     }
@@ -198,7 +200,8 @@ mod tests {
         assert!((dir + 60f64.to_radians()).abs() < 0.1, "old path now points {dir} rad");
         let ahead = straight(0.0, 1.0);
         let turn_right = straight(-1.0, 1.0);
-        let s = select(&[ahead, turn_right], &[0.0, 1.0], Some(&previous), &SelectionConfig::default()).expect("selection");
+        let s =
+            select(&[ahead, turn_right], &[0.0, 1.0], Some(&previous), &SelectionConfig::default()).expect("selection");
         assert_eq!(s.index, 1);
     }
 
@@ -210,7 +213,8 @@ mod tests {
         let s = select(&[a, b.clone()], &[0.4, 0.2], Some(&previous), &SelectionConfig::default()).expect("selection");
         assert_eq!((s.index, s.rule), (1, SelectionRule::NoneConsistent));
         assert_eq!(s.path, b);
-        let first = select(&[straight(0.1, 1.0), b], &[0.4, 0.2], None, &SelectionConfig::default()).expect("selection");
+        let first =
+            select(&[straight(0.1, 1.0), b], &[0.4, 0.2], None, &SelectionConfig::default()).expect("selection");
         assert_eq!((first.index, first.rule), (1, SelectionRule::NoHistory));
     }
 

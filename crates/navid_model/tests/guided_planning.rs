@@ -22,7 +22,7 @@ fn frame(w: usize, h: usize, phase: usize) -> Vec<u8> {
     let mut out = Vec::with_capacity(w * h * 3);
     for y in 0..h {
         for x in 0..w {
-            let stripe = if ((x + phase) / 8) % 2 == 0 { 40 } else { 0 };
+            let stripe = if ((x + phase) / 8).is_multiple_of(2) { 40 } else { 0 };
             let floor = if y > h / 2 { 60 + (y * 100 / h) as u8 } else { 150 };
             out.extend([floor + stripe, floor, floor.saturating_sub(stripe)]);
         }
@@ -44,7 +44,13 @@ fn disc_grid(c: [f64; 2], r: f64) -> CostGrid {
     CostGrid::new(res, origin, n, n, cells, 0.0).expect("grid")
 }
 
-fn run(planner: &Planner, mode: GoalMode, grid: Option<&CostGrid>, goal: Option<[f64; 2]>, stamp_ns: i64) -> CycleOutput {
+fn run(
+    planner: &Planner,
+    mode: GoalMode,
+    grid: Option<&CostGrid>,
+    goal: Option<[f64; 2]>,
+    stamp_ns: i64,
+) -> CycleOutput {
     let [w, h] = planner.model.image_size;
     let frames: Vec<Vec<u8>> = (0..=planner.model.context_size).map(|k| frame(w, h, k)).collect();
     let refs: Vec<&[u8]> = frames.iter().map(|f| f.as_slice()).collect();

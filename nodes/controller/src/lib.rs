@@ -107,7 +107,12 @@ impl NodeParameters for ControllerParams {
             reason: e.to_string(),
         })?;
         require(self.monitor_cost.is_finite(), "monitor_cost", self.monitor_cost, "must be finite")?;
-        require(self.diagnostics_period_s > 0.0, "diagnostics_period_s", self.diagnostics_period_s, "must be positive")?;
+        require(
+            self.diagnostics_period_s > 0.0,
+            "diagnostics_period_s",
+            self.diagnostics_period_s,
+            "must be positive",
+        )?;
         Ok(())
     }
 }
@@ -153,7 +158,10 @@ impl ControllerCore {
     /// A plan in base_link; an empty path is a valid "stop" plan.
     pub fn on_plan(&mut self, path: &Path) -> Result<(), InputError> {
         if !same_frame(&path.header.frame_id, &self.params.base_frame) {
-            return Err(InputError::PlanFrame { got: path.header.frame_id.clone(), want: self.params.base_frame.clone() });
+            return Err(InputError::PlanFrame {
+                got: path.header.frame_id.clone(),
+                want: self.params.base_frame.clone(),
+            });
         }
         let waypoints = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
         self.controller.set_plan(path.header.stamp.to_secs_f64(), waypoints);
@@ -175,7 +183,10 @@ impl ControllerCore {
 
     pub fn on_grid(&mut self, msg: &CostGridMsg) -> Result<(), InputError> {
         if !same_frame(&msg.header.frame_id, &self.params.odom_frame) {
-            return Err(InputError::GridFrame { got: msg.header.frame_id.clone(), want: self.params.odom_frame.clone() });
+            return Err(InputError::GridFrame {
+                got: msg.header.frame_id.clone(),
+                want: self.params.odom_frame.clone(),
+            });
         }
         let grid = navid_costmap_node::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
         self.controller.set_grid(grid);
@@ -208,7 +219,13 @@ impl ControllerCore {
             None if self.last.is_some() => (DiagnosticStatus::OK, "following the plan".to_string()),
             None => (DiagnosticStatus::WARN, "not started".to_string()),
         };
-        DiagnosticStatus { level, name: format!("{node_name}: controller"), message, hardware_id: String::new(), values }
+        DiagnosticStatus {
+            level,
+            name: format!("{node_name}: controller"),
+            message,
+            hardware_id: String::new(),
+            values,
+        }
     }
 }
 

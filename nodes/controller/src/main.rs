@@ -52,7 +52,13 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         }
     };
     let status = node.publisher::<DiagnosticArray>("/diagnostics", &qos::reliable(10))?;
-    tracing::info!("{:?} at {} Hz, |v| <= {} m/s, |w| <= {} rad/s", p.law, p.rate_hz, p.max_linear_mps, p.max_angular_rps);
+    tracing::info!(
+        "{:?} at {} Hz, |v| <= {} m/s, |w| <= {} rad/s",
+        p.law,
+        p.rate_hz,
+        p.max_linear_mps,
+        p.max_angular_rps
+    );
 
     let mut ticker = tokio::time::interval(Duration::from_secs_f64(1.0 / p.rate_hz));
     let mut diagnostics = tokio::time::interval(Duration::from_secs_f64(p.diagnostics_period_s));

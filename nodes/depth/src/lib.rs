@@ -334,6 +334,7 @@ mod tests {
     use navid_msgs::builtin_interfaces::Time;
     use navid_msgs::image::PixelEncoding;
     use navid_msgs::std_msgs::Header;
+    use std::path::Path;
 
     fn core(model: &str, base_from_camera: Vec<f64>) -> DepthCore {
         let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");

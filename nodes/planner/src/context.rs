@@ -8,7 +8,9 @@ use std::collections::VecDeque;
 pub enum ContextError {
     #[error("collecting context: {have_s:.2} s of frames, the model needs {need_s:.2} s")]
     Collecting { have_s: f64, need_s: f64 },
-    #[error("no camera frame within {tolerance_s:.3} s of {wanted_s:.3} s for the context (a gap in the camera stream)")]
+    #[error(
+        "no camera frame within {tolerance_s:.3} s of {wanted_s:.3} s for the context (a gap in the camera stream)"
+    )]
     Gap { wanted_s: f64, tolerance_s: f64 },
 }
 

@@ -410,7 +410,8 @@ impl PlannerCore {
                 || !self.needs_grid()
                 || self.grid.as_ref().is_some_and(|(t, _)| *t >= frame.stamp);
             let newer_waiting = self.waiting.len() > 1;
-            if !(covered_by_pose && grid_ok) && !newer_waiting {
+            let ready = covered_by_pose && grid_ok;
+            if !ready && !newer_waiting {
                 break;
             }
             let frame = self.waiting.remove(0);

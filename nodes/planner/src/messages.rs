@@ -44,8 +44,7 @@ fn strip(header: &Header, ns: &str, id: i32, points: &[[f64; 2]], width: f64, co
 /// All candidates of a cycle: a DELETEALL first (so old strips vanish), then `guided/i`,
 /// `unguided/i` and `chosen/0`.
 pub fn candidate_markers(cycle: &CycleOutput, header: Header) -> MarkerArray {
-    let mut markers =
-        vec![Marker { header: header.clone(), action: Marker::DELETEALL, ..Default::default() }];
+    let mut markers = vec![Marker { header: header.clone(), action: Marker::DELETEALL, ..Default::default() }];
     for (i, c) in cycle.candidates.iter().enumerate() {
         markers.push(strip(&header, "guided", i as i32, &c.waypoints, 0.01, [0.2, 0.4, 1.0, 0.8]));
     }

@@ -2,8 +2,8 @@
 //! fills at the training rate, missing inputs are reported, point goals are reached, and the
 //! same inputs give the same plans.
 
-use navid_costmap_node::cost_grid_msg;
 use navid_core::CostGrid;
+use navid_costmap_node::cost_grid_msg;
 use navid_model::planner::GoalMode;
 use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::geometry_msgs::{Pose, PoseStamped};
@@ -21,11 +21,13 @@ fn params(mode: GoalMode) -> PlannerParams {
 fn image(stamp_s: f64) -> ReceivedImage {
     let (w, h) = (160u32, 120u32);
     let k = (stamp_s * 10.0).round() as usize;
-    let data: Vec<u8> = (0..w * h).flat_map(|i| {
-        let (x, y) = ((i % w) as usize, (i / w) as usize);
-        let v = if y > 60 { 90 + y as u8 } else { 150 + (((x + k) / 10) % 2) as u8 * 40 };
-        [v, v, v.saturating_sub(20)]
-    }).collect();
+    let data: Vec<u8> = (0..w * h)
+        .flat_map(|i| {
+            let (x, y) = ((i % w) as usize, (i / w) as usize);
+            let v = if y > 60 { 90 + y as u8 } else { 150 + (((x + k) / 10) % 2) as u8 * 40 };
+            [v, v, v.saturating_sub(20)]
+        })
+        .collect();
     ReceivedImage {
         header: Header::new(Time::from_secs_f64(stamp_s), "camera_optical_frame"),
         pixels: PixelBuffer::new(w, h, PixelEncoding::Rgb8, data).expect("pixels"),
@@ -33,9 +35,11 @@ fn image(stamp_s: f64) -> ReceivedImage {
 }
 
 fn odom(stamp_s: f64, x: f64) -> Odometry {
-    let mut o = Odometry::default();
-    o.header = Header::new(Time::from_secs_f64(stamp_s), "odom");
-    o.child_frame_id = "base_link".into();
+    let mut o = Odometry {
+        header: Header::new(Time::from_secs_f64(stamp_s), "odom"),
+        child_frame_id: "base_link".into(),
+        ..Default::default()
+    };
     o.pose.pose = Pose::planar(x, 0.0, 0.0);
     o
 }
@@ -98,7 +102,8 @@ fn missing_inputs_are_reported_not_guessed() {
 #[test]
 fn a_point_goal_is_planned_toward_then_reached_once() {
     let mut core = PlannerCore::new(params(GoalMode::PointGoal)).expect("planner");
-    let goal = PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(2.0, 0.5, 0.0) };
+    let goal =
+        PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(2.0, 0.5, 0.0) };
     // Before any odometry a goal in odom is fine; one in base_link needs a pose.
     assert!(core.on_goal(&goal).is_ok());
     let mut rel = goal.clone();
