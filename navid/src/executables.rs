@@ -20,6 +20,7 @@ pub const NODE_KINDS: &[NodeKind] = &[
     NodeKind { kind: "record", package: "navid_record", executable: "record_node" },
     NodeKind { kind: "replay", package: "navid_replay", executable: "replay_node" },
     NodeKind { kind: "sim", package: "navid_sim_node", executable: "sim_node" },
+    NodeKind { kind: "topomap", package: "navid_topomap_node", executable: "topomap_node" },
 ];
 
 pub fn node_kind(kind: &str) -> Option<&'static NodeKind> {

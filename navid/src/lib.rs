@@ -12,6 +12,7 @@ pub mod model_tools;
 pub mod perception_bench;
 pub mod planner_bench;
 pub mod run_report;
+pub mod topomap_tools;
 pub mod world_tools;
 
 /// A progress bar in navid's style: elapsed, bar, count of `unit`, ETA and a message.

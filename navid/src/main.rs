@@ -53,6 +53,11 @@ enum Cmd {
         #[command(subcommand)]
         which: BenchCmd,
     },
+    /// Topological maps (routes of goal images) for image-goal navigation.
+    Topomap {
+        #[command(subcommand)]
+        which: TopomapCmd,
+    },
     /// The outcome of a recorded closed-loop run: goal reached, collisions, path length, time.
     Report {
         bag: PathBuf,
@@ -61,6 +66,25 @@ enum Cmd {
         goal: Option<Vec<f64>>,
         #[arg(long)]
         json: Option<PathBuf>,
+    },
+}
+
+#[derive(Subcommand)]
+enum TopomapCmd {
+    /// A map from a log: the camera frame at or after every --dt seconds of log time, with its
+    /// odometry pose (and /sim/pose when logged).
+    Build {
+        #[arg(long)]
+        bag: PathBuf,
+        #[arg(long, default_value_t = 1.0)]
+        dt: f64,
+        #[arg(long)]
+        out: PathBuf,
+        /// Camera topic (raw; its /compressed is read too).
+        #[arg(long, default_value = "/camera/image_raw")]
+        camera_topic: String,
+        #[arg(long, default_value = "/odom")]
+        odom_topic: String,
     },
 }
 
@@ -561,6 +585,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Cmd::Bench { which: BenchCmd::Model { model, samples, repeats, no_ftz } } => {
             let r = navid::model_bench::bench_model(&model, samples, repeats, !no_ftz)?;
             println!("{}", serde_json::to_string(&r)?);
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Topomap { which: TopomapCmd::Build { bag, dt, out, camera_topic, odom_topic } } => {
+            let opts =
+                navid::topomap_tools::BuildOptions { camera_topic: &camera_topic, odom_topic: &odom_topic, dt_s: dt };
+            let map = navid::topomap_tools::build_from_bag(&bag, &out, &opts)?;
+            println!("{}: {} nodes every {dt} s from {}", out.display(), map.nodes.len(), bag.display());
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Report { bag, goal, json } => {

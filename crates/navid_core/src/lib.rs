@@ -3,6 +3,7 @@
 
 pub mod actions;
 pub mod camera;
+pub mod context_queue;
 pub mod control;
 pub mod costgrid;
 pub mod costmap;
@@ -14,6 +15,7 @@ pub mod local_map;
 pub mod pose_track;
 pub mod resize;
 pub mod selection;
+pub mod topomap;
 pub mod tsdf;
 
 pub use actions::{waypoints_from_normalised, ActionStats};

@@ -6,11 +6,10 @@
 //! frame waits until odometry (and, with `grid_sync: exact`, the cost grid) covers its stamp, so
 //! a lockstep replay reproduces the plans byte for byte.
 
-mod context;
 mod messages;
 
-pub use context::{ContextError, ContextQueue};
 pub use messages::{candidate_markers, cycle_status, path_msg};
+pub use navid_core::context_queue::{ContextError, ContextQueue};
 
 use candle_core::Device;
 use nalgebra::{Isometry2, Vector2};

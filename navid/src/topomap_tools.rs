@@ -1,0 +1,97 @@
+//! `navid topomap build`: a topological map from a log — the first camera frame at or after
+//! every `dt` seconds of log time, with the robot's odometry pose (and the simulator's ground
+//! truth, when logged) at its stamp.
+
+use std::path::Path;
+
+use anyhow::{bail, Context, Result};
+use navid_bag::Bag;
+use navid_core::pose_track::PoseTrack;
+use navid_msgs::cdr::from_cdr;
+use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::nav_msgs::Odometry;
+use navid_msgs::sensor_msgs::{CompressedImage, Image};
+use navid_topomap_node::map::{image_name, NodeImage, TopoMap, TopoNode};
+
+pub struct BuildOptions<'a> {
+    pub camera_topic: &'a str,
+    pub odom_topic: &'a str,
+    pub dt_s: f64,
+}
+
+/// Camera frames of a log as (stamp, RGB8), from a raw or a compressed topic.
+pub fn camera_frames(bag: &Bag, topic: &str) -> Result<Vec<(f64, NodeImage)>> {
+    let compressed = format!("{}/compressed", topic.trim_end_matches('/'));
+    let mut frames = Vec::new();
+    let mut errors = Vec::new();
+    bag.scan(|channel, msg| {
+        let decoded = if channel.topic == topic {
+            from_cdr::<Image>(msg.data)
+                .map_err(|e| e.to_string())
+                .and_then(|i| Ok((i.header.stamp, i.to_pixel_buffer().map_err(|e| e.to_string())?)))
+        } else if channel.topic == compressed {
+            from_cdr::<CompressedImage>(msg.data)
+                .map_err(|e| e.to_string())
+                .and_then(|c| Ok((c.header.stamp, c.decode().map_err(|e| e.to_string())?)))
+        } else {
+            return;
+        };
+        match decoded.and_then(|(stamp, px)| Ok((stamp, px.to_rgb8().map_err(|e| e.to_string())?, px))) {
+            Ok((stamp, rgb, px)) => {
+                frames.push((stamp.to_secs_f64(), NodeImage { width: px.width, height: px.height, rgb }))
+            }
+            Err(e) => errors.push(e),
+        }
+    });
+    if let Some(e) = errors.first() {
+        bail!("{} undecodable camera frames, first: {e}", errors.len());
+    }
+    frames.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(frames)
+}
+
+pub fn build_from_bag(bag_path: &Path, out: &Path, opts: &BuildOptions) -> Result<TopoMap> {
+    if !(opts.dt_s > 0.0 && opts.dt_s.is_finite()) {
+        bail!("--dt must be positive, got {}", opts.dt_s);
+    }
+    let bag = Bag::open(bag_path).with_context(|| format!("opening {}", bag_path.display()))?;
+    let frames = camera_frames(&bag, opts.camera_topic).with_context(|| format!("reading {}", bag_path.display()))?;
+    if frames.is_empty() {
+        bail!("{}: no camera frames on {} (or its /compressed)", bag_path.display(), opts.camera_topic);
+    }
+    let (mut odom, mut truth) = (Vec::new(), Vec::new());
+    bag.scan(|channel, msg| {
+        if channel.topic == opts.odom_topic {
+            if let Ok(o) = from_cdr::<Odometry>(msg.data) {
+                let p = o.pose.pose;
+                odom.push((o.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]));
+            }
+        } else if channel.topic == "/sim/pose" {
+            if let Ok(p) = from_cdr::<PoseStamped>(msg.data) {
+                let q = p.pose;
+                truth.push((p.header.stamp.to_secs_f64(), [q.position.x, q.position.y, q.orientation.yaw()]));
+            }
+        }
+    });
+    let (odom, truth) = (PoseTrack::new(odom), PoseTrack::new(truth));
+    let pose = |track: &PoseTrack, t: f64| (!track.is_empty()).then(|| track.at_clamped(t));
+    let mut nodes = Vec::new();
+    let mut images = Vec::new();
+    let mut next_tick = frames[0].0;
+    for (stamp, image) in frames {
+        if stamp + 1e-9 < next_tick {
+            continue;
+        }
+        next_tick += opts.dt_s * ((stamp - next_tick) / opts.dt_s).floor().max(0.0) + opts.dt_s;
+        nodes.push(TopoNode {
+            image: image_name(nodes.len()),
+            stamp_s: stamp,
+            odom: pose(&odom, stamp),
+            map: pose(&truth, stamp),
+        });
+        images.push(image);
+    }
+    let map = TopoMap { version: 1, source: bag_path.display().to_string(), dt_s: opts.dt_s, nodes };
+    map.save(out, &images)?;
+    Ok(map)
+}

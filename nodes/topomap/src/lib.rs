@@ -1,0 +1,264 @@
+//! The logic of `topomap_node`: a topological map (a route of goal images, see [`map`]), the
+//! observation context at the model's training rate, and per camera frame the policy's distance
+//! head on the nodes near the last closest one (navid_core's `Localiser`), giving the subgoal
+//! image for the planner, the closest node and whether the goal node is reached.
+
+pub mod map;
+
+use std::path::PathBuf;
+
+use candle_core::Device;
+use navid_core::context_queue::{ContextError, ContextQueue};
+use navid_core::topomap::{Localisation, Localiser, LocaliserConfig};
+use navid_model::load_policy;
+use navid_model::planner::{Planner, PlannerConfig};
+use navid_model::preprocess::resize_rgb;
+use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::sensor_msgs::Image;
+use navid_msgs::std_msgs::Header;
+use navid_ros::qos::SubscriptionQos;
+use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
+use serde::{Deserialize, Serialize};
+
+pub use map::{NodeImage, TopoMap, TopoNode};
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default, deny_unknown_fields)]
+pub struct TopomapParams {
+    /// The map folder (topomap.yaml + images), from `navid topomap build`.
+    pub topomap: String,
+    /// The policy whose distance head localises (models/navid_default).
+    pub model: String,
+    pub start_node: i64,
+    /// -1: the last node.
+    pub goal_node: i64,
+    pub radius: usize,
+    pub close_threshold: f64,
+    pub smoothing: f64,
+    pub backward_confirm: usize,
+    pub context_rate_hz: f64,
+    pub image_transport: ImageTransport,
+    pub image_qos: SubscriptionQos,
+    pub diagnostics_period_s: f64,
+}
+
+impl Default for TopomapParams {
+    fn default() -> Self {
+        let l = LocaliserConfig::default();
+        TopomapParams {
+            topomap: String::new(),
+            model: "models/navid_default".into(),
+            start_node: 0,
+            goal_node: -1,
+            radius: l.radius,
+            close_threshold: l.close_threshold,
+            smoothing: l.smoothing,
+            backward_confirm: l.backward_confirm,
+            context_rate_hz: 0.0,
+            image_transport: ImageTransport::Raw,
+            image_qos: SubscriptionQos::SensorData,
+            diagnostics_period_s: 1.0,
+        }
+    }
+}
+
+impl TopomapParams {
+    pub fn localiser(&self) -> LocaliserConfig {
+        LocaliserConfig {
+            radius: self.radius,
+            close_threshold: self.close_threshold,
+            smoothing: self.smoothing,
+            backward_confirm: self.backward_confirm,
+        }
+    }
+}
+
+impl NodeParameters for TopomapParams {
+    fn validate(&self) -> Result<(), ParamError> {
+        require(
+            !self.topomap.is_empty(),
+            "topomap",
+            &self.topomap,
+            "is required (a folder from `navid topomap build`)",
+        )?;
+        require(self.start_node >= 0, "start_node", self.start_node, "must be a node index")?;
+        require(self.goal_node >= -1, "goal_node", self.goal_node, "must be a node index or -1 (the last)")?;
+        self.localiser().validate().map_err(|reason| ParamError::Invalid {
+            key: "smoothing/close_threshold".into(),
+            value: format!("{:?}", self.localiser()),
+            reason,
+        })?;
+        require(
+            self.context_rate_hz >= 0.0 && self.context_rate_hz.is_finite(),
+            "context_rate_hz",
+            self.context_rate_hz,
+            "must be positive (or 0: the model's rate)",
+        )?;
+        require(
+            self.diagnostics_period_s > 0.0,
+            "diagnostics_period_s",
+            self.diagnostics_period_s,
+            "must be positive",
+        )?;
+        Ok(())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum TopomapNodeError {
+    #[error(transparent)]
+    Map(#[from] map::TopoMapError),
+    #[error("loading the model '{path}': {reason}")]
+    Model { path: String, reason: String },
+    #[error("{key} {value} is beyond the map's {nodes} nodes")]
+    Node { key: &'static str, value: i64, nodes: usize },
+    #[error("node image {index}: {reason}")]
+    Image { index: usize, reason: String },
+}
+
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum Skip {
+    #[error("camera frame: {0}")]
+    Image(String),
+    #[error("{0}")]
+    Context(#[from] ContextError),
+    #[error("distance head: {0}")]
+    Model(String),
+}
+
+/// One frame's localisation, with what to publish.
+pub struct TopomapOutput {
+    pub localisation: Localisation,
+    /// The subgoal image when the subgoal changed (and on the first frame).
+    pub subgoal_image: Option<Image>,
+    /// True on the frame the goal node is first reached.
+    pub goal_just_reached: bool,
+    pub distances: Vec<(usize, f64)>,
+}
+
+pub struct TopomapCore {
+    params: TopomapParams,
+    planner: Planner,
+    context: ContextQueue,
+    localiser: Localiser,
+    /// Node images at the model's input size, and at full size (published).
+    small: Vec<Vec<u8>>,
+    full: Vec<NodeImage>,
+    last_subgoal: Option<usize>,
+    reached: bool,
+    frames: u64,
+    last_skip: Option<String>,
+    last: Option<Localisation>,
+}
+
+impl TopomapCore {
+    pub fn new(params: TopomapParams) -> Result<Self, TopomapNodeError> {
+        let dir = navid_ros::paths::resolve_data_path(&params.topomap);
+        let (map, images) = TopoMap::load(&dir)?;
+        let path: PathBuf = navid_ros::paths::resolve_data_path(&params.model);
+        let (model, policy) = load_policy(&path, &Device::Cpu)
+            .map_err(|e| TopomapNodeError::Model { path: path.display().to_string(), reason: e.to_string() })?;
+        let n = map.nodes.len();
+        let goal = if params.goal_node < 0 { n - 1 } else { params.goal_node as usize };
+        if goal >= n {
+            return Err(TopomapNodeError::Node { key: "goal_node", value: params.goal_node, nodes: n });
+        }
+        if params.start_node as usize >= n {
+            return Err(TopomapNodeError::Node { key: "start_node", value: params.start_node, nodes: n });
+        }
+        let [w, h] = model.image_size;
+        let small = images
+            .iter()
+            .enumerate()
+            .map(|(index, img)| {
+                resize_rgb(&img.rgb, img.width as usize, img.height as usize, w, h)
+                    .map_err(|e| TopomapNodeError::Image { index, reason: e.to_string() })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let rate = if params.context_rate_hz > 0.0 { params.context_rate_hz } else { model.frame_rate_hz };
+        let context = ContextQueue::new(model.context_size + 1, 1.0 / rate);
+        let planner = Planner::new(model, policy, PlannerConfig::default())
+            .map_err(|e| TopomapNodeError::Model { path: path.display().to_string(), reason: e.to_string() })?;
+        let localiser = Localiser::new(params.localiser(), params.start_node as usize, goal);
+        Ok(TopomapCore {
+            params,
+            planner,
+            context,
+            localiser,
+            small,
+            full: images,
+            last_subgoal: None,
+            reached: false,
+            frames: 0,
+            last_skip: None,
+            last: None,
+        })
+    }
+
+    pub fn params(&self) -> &TopomapParams {
+        &self.params
+    }
+
+    pub fn nodes(&self) -> usize {
+        self.small.len()
+    }
+
+    pub fn on_image(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
+        self.frames += 1;
+        let result = self.localise(image);
+        self.last_skip = result.as_ref().err().map(|e| e.to_string());
+        result
+    }
+
+    fn localise(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
+        let rgb = image.pixels.to_rgb8().map_err(|e| Skip::Image(e.to_string()))?;
+        let [w, h] = self.planner.model.image_size;
+        let small = resize_rgb(&rgb, image.pixels.width as usize, image.pixels.height as usize, w, h)
+            .map_err(|e| Skip::Image(e.to_string()))?;
+        self.context.push(image.header.stamp.to_secs_f64(), small);
+        let observations = self.context.frames()?;
+        let window: Vec<usize> = self.localiser.window().collect();
+        let goals: Vec<&[u8]> = window.iter().map(|&i| self.small[i].as_slice()).collect();
+        let d = self.planner.goal_distances(&observations, &goals).map_err(|e| Skip::Model(e.to_string()))?;
+        let distances: Vec<(usize, f64)> = window.iter().zip(d).map(|(&i, d)| (i, d as f64)).collect();
+        let localisation = self.localiser.update(&distances);
+        let changed = self.last_subgoal != Some(localisation.subgoal);
+        self.last_subgoal = Some(localisation.subgoal);
+        let subgoal_image = changed.then(|| {
+            let img = &self.full[localisation.subgoal];
+            let pixels = navid_msgs::image::PixelBuffer::new(
+                img.width,
+                img.height,
+                navid_msgs::image::PixelEncoding::Rgb8,
+                img.rgb.clone(),
+            );
+            pixels.map(|p| p.to_image(Header::new(image.header.stamp, image.header.frame_id.clone())))
+        });
+        let goal_just_reached = localisation.reached && !self.reached;
+        self.reached = localisation.reached;
+        self.last = Some(localisation);
+        Ok(TopomapOutput {
+            localisation,
+            subgoal_image: subgoal_image.and_then(Result::ok),
+            goal_just_reached,
+            distances,
+        })
+    }
+
+    pub fn status(&self, node_name: &str) -> DiagnosticStatus {
+        let mut values = vec![KeyValue::new("nodes", self.small.len()), KeyValue::new("frames", self.frames)];
+        if let Some(l) = &self.last {
+            values.push(KeyValue::new("closest_node", l.closest));
+            values.push(KeyValue::new("subgoal_node", l.subgoal));
+            values.push(KeyValue::new("goal_reached", l.reached));
+        }
+        let (level, message) = match (&self.last_skip, &self.last) {
+            (Some(why), _) => (DiagnosticStatus::WARN, why.clone()),
+            (None, Some(l)) => {
+                (DiagnosticStatus::OK, format!("at node {} of {}, subgoal {}", l.closest, self.small.len(), l.subgoal))
+            }
+            (None, None) => (DiagnosticStatus::WARN, "no camera frame yet".into()),
+        };
+        DiagnosticStatus { level, name: format!("{node_name}: topomap"), message, hardware_id: String::new(), values }
+    }
+}
