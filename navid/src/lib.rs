@@ -4,6 +4,7 @@ pub mod bag_tools;
 pub mod bench;
 pub mod costmap_tools;
 pub mod dataset;
+pub mod demo;
 pub mod executables;
 pub mod launch;
 pub mod model_bench;

@@ -53,6 +53,27 @@ enum Cmd {
         #[command(subcommand)]
         which: BenchCmd,
     },
+    /// The main job end to end: record a route with the expert, build its topological map, add
+    /// obstacles, then navigate it by image goal and by point goal through every node over DDS.
+    Demo {
+        #[arg(long, default_value = "worlds/eval/indoor_07.yaml")]
+        world: PathBuf,
+        /// Start pose in map: x y yaw.
+        #[arg(long, num_args = 3, default_values_t = [1.51, 4.94, 0.63])]
+        start: Vec<f64>,
+        /// The route's goal in map: x y.
+        #[arg(long, num_args = 2, default_values_t = [9.36, 7.14])]
+        goal: Vec<f64>,
+        #[arg(long, default_value_t = 2)]
+        obstacles: usize,
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Seconds of route between topological nodes.
+        #[arg(long, default_value_t = 1.0)]
+        dt: f64,
+        #[arg(long, default_value = "demo_output")]
+        out: PathBuf,
+    },
     /// Topological maps (routes of goal images) for image-goal navigation.
     Topomap {
         #[command(subcommand)]
@@ -592,6 +613,41 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 navid::topomap_tools::BuildOptions { camera_topic: &camera_topic, odom_topic: &odom_topic, dt_s: dt };
             let map = navid::topomap_tools::build_from_bag(&bag, &out, &opts)?;
             println!("{}: {} nodes every {dt} s from {}", out.display(), map.nodes.len(), bag.display());
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Demo { world, start, goal, obstacles, seed, dt, out } => {
+            let opts = navid::demo::DemoOptions {
+                world,
+                start: [start[0], start[1], start[2]],
+                goal: [goal[0], goal[1]],
+                obstacles,
+                seed,
+                dt_s: dt,
+                out: out.clone(),
+            };
+            let started = std::time::Instant::now();
+            let r = navid::demo::run(&opts)?;
+            println!(
+                "\nroute: {:.1} m, {} topological nodes, {} obstacles added (not in the map)",
+                r.route_length_m, r.nodes, r.obstacles
+            );
+            println!(
+                "\nimage goal ({}):\n{}",
+                out.join("demo_image_goal.mcap").display(),
+                navid::run_report::text(&r.image_goal)
+            );
+            println!(
+                "point goal ({}):\n{}",
+                out.join("demo_point_goal.mcap").display(),
+                navid::run_report::text(&r.point_goal)
+            );
+            println!(
+                "pictures: {}, {}, {}; {:.0} s in all",
+                out.join("demo_world.png").display(),
+                out.join("demo_image_goal.png").display(),
+                out.join("demo_point_goal.png").display(),
+                started.elapsed().as_secs_f64()
+            );
             Ok(ExitCode::SUCCESS)
         }
         Cmd::Report { bag, goal, json } => {

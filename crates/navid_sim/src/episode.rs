@@ -196,10 +196,42 @@ pub fn run_episode(
     out: &Path,
 ) -> Result<EpisodeSummary, EpisodeError> {
     let setup = |what: String| EpisodeError::Setup { world: world.name.clone(), what };
-    let (control_every, image_every) = config.schedule().map_err(setup)?;
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (start, goal, route) =
         world.sample_task(config, &mut rng).ok_or_else(|| setup("no reachable start/goal pair found".into()))?;
+    record_route(world, config, index, seed, (start, goal, route), out)
+}
+
+/// The expert driving from a given `start` to `goal` (a route planned in the world, with the
+/// config's perturbations), written to `out` like [`run_episode`]: how a topological map of a
+/// chosen route is recorded.
+pub fn run_route(
+    world: &WorldContext,
+    config: &EpisodeConfig,
+    seed: u64,
+    start: Pose2,
+    goal: [f64; 2],
+    out: &Path,
+) -> Result<EpisodeSummary, EpisodeError> {
+    let setup = |what: String| EpisodeError::Setup { world: world.name.clone(), what };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let route = plan_route(&world.grid, [start.x, start.y], goal, world.clearance_m, &config.perturbations, &mut rng)
+        .ok_or_else(|| {
+        setup(format!("no route from ({:.2}, {:.2}) to ({:.2}, {:.2})", start.x, start.y, goal[0], goal[1]))
+    })?;
+    record_route(world, config, 0, seed, (start, goal, route), out)
+}
+
+fn record_route(
+    world: &WorldContext,
+    config: &EpisodeConfig,
+    index: u64,
+    seed: u64,
+    (start, goal, route): (Pose2, [f64; 2], Vec<[f64; 2]>),
+    out: &Path,
+) -> Result<EpisodeSummary, EpisodeError> {
+    let setup = |what: String| EpisodeError::Setup { world: world.name.clone(), what };
+    let (control_every, image_every) = config.schedule().map_err(setup)?;
     let route_length_m = path_length(&route);
     let mut sim = Simulator::new(world.geometry.clone(), &config.sim, start, seed).map_err(setup)?;
     let tracker_config = TrackerConfig {

@@ -18,11 +18,21 @@ pub struct InjectionConfig {
     pub max_offset_m: f64,
     pub min_size_m: f64,
     pub max_size_m: f64,
+    /// Free space kept between a new obstacle and every existing solid (m), so it never closes a
+    /// doorway or a corridor: the route stays passable around it.
+    pub min_passage_m: f64,
 }
 
 impl Default for InjectionConfig {
     fn default() -> Self {
-        InjectionConfig { count: 3, keep_clear_m: 1.5, max_offset_m: 0.4, min_size_m: 0.3, max_size_m: 0.6 }
+        InjectionConfig {
+            count: 3,
+            keep_clear_m: 1.5,
+            max_offset_m: 0.4,
+            min_size_m: 0.3,
+            max_size_m: 0.6,
+            min_passage_m: 0.8,
+        }
     }
 }
 
@@ -61,7 +71,8 @@ pub fn inject_obstacles(world: &World, route: &[[f64; 2]], config: &InjectionCon
         if placed.iter().any(|(q, rq)| !far(*q, r + rq + 0.8)) {
             continue;
         }
-        if (scene.clearance(c[0] as f32, c[1] as f32) as f64) < r + 0.05 {
+        // The square's corners reach r·√2 from its centre.
+        if (scene.clearance(c[0] as f32, c[1] as f32) as f64) < r * std::f64::consts::SQRT_2 + config.min_passage_m {
             continue;
         }
         let height = (rng.random_range(0.4..1.2f64) * 100.0).round() / 100.0;
@@ -142,5 +153,8 @@ mod tests {
             assert!(near < 0.8, "near the route: {c:?} is {near} m away");
         }
         assert_eq!(out, inject_obstacles(&world, &route, &InjectionConfig::default(), 9), "seeded");
+        // The obstacles leave a way around them: the expert still finds a route.
+        let blocked = crate::episode::WorldContext::new(&out, &config);
+        assert!(blocked.grid.astar(s, g, 0.45).is_some(), "the injected obstacles close the route");
     }
 }
