@@ -2,8 +2,11 @@
 //! lowered, never raised) and a state machine around navid_core's `Controller` that takes
 //! /plan, /goal_reached, odometry and the cost grid and gives the velocity command for a time.
 
+use std::collections::VecDeque;
+
 use nalgebra::{Isometry2, Vector2};
 use navid_core::control::{Command, ControlLaw, Controller, ControllerConfig, StopReason};
+use navid_core::costgrid::CostGrid;
 use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
@@ -134,11 +137,21 @@ struct Counters {
     stops: u64,
 }
 
+/// Odometry and grids kept for answering plans by their stamps (a plan is at most a few
+/// frames old, odometry comes at up to 100 Hz).
+const POSE_HISTORY: usize = 256;
+const GRID_HISTORY: usize = 4;
+
 pub struct ControllerCore {
     params: ControllerParams,
     controller: Controller,
     counters: Counters,
     last: Option<Command>,
+    /// With `answer_plans`: recent poses and grids by stamp (ns), so a plan is answered with
+    /// the pose and grid of its own time, whatever arrived since: a replay gives the same
+    /// commands however fast the messages came.
+    poses: VecDeque<(i64, Isometry2<f64>)>,
+    grids: VecDeque<(i64, CostGrid)>,
 }
 
 fn same_frame(a: &str, b: &str) -> bool {
@@ -148,7 +161,14 @@ fn same_frame(a: &str, b: &str) -> bool {
 impl ControllerCore {
     pub fn new(params: ControllerParams) -> Result<Self, navid_core::control::ControlError> {
         let controller = Controller::new(params.config())?;
-        Ok(ControllerCore { params, controller, counters: Counters::default(), last: None })
+        Ok(ControllerCore {
+            params,
+            controller,
+            counters: Counters::default(),
+            last: None,
+            poses: VecDeque::new(),
+            grids: VecDeque::new(),
+        })
     }
 
     pub fn params(&self) -> &ControllerParams {
@@ -177,7 +197,12 @@ impl ControllerCore {
         let p = &odom.pose.pose;
         let (x, y, yaw) = (p.position.x, p.position.y, p.orientation.yaw());
         if [x, y, yaw].iter().all(|v| v.is_finite()) {
-            self.controller.set_pose(Isometry2::new(Vector2::new(x, y), yaw));
+            let pose = Isometry2::new(Vector2::new(x, y), yaw);
+            if self.params.answer_plans {
+                keep(&mut self.poses, odom.header.stamp.to_nanos(), pose, POSE_HISTORY);
+            } else {
+                self.controller.set_pose(pose);
+            }
         }
     }
 
@@ -189,8 +214,25 @@ impl ControllerCore {
             });
         }
         let grid = navid_costmap_node::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
-        self.controller.set_grid(grid);
+        if self.params.answer_plans {
+            keep(&mut self.grids, msg.header.stamp.to_nanos(), grid, GRID_HISTORY);
+        } else {
+            self.controller.set_grid(grid);
+        }
         Ok(())
+    }
+
+    /// The answer to a plan stamped `stamp` (`answer_plans`): the command for that time, with
+    /// the newest pose and grid not after it (the oldest kept when all are later).
+    pub fn answer(&mut self, stamp: Time) -> Command {
+        let t = stamp.to_nanos();
+        if let Some(pose) = at_or_before(&self.poses, t) {
+            self.controller.set_pose(*pose);
+        }
+        if let Some(grid) = at_or_before(&self.grids, t) {
+            self.controller.set_grid(grid.clone());
+        }
+        self.tick(stamp.to_secs_f64())
     }
 
     /// The command at `now_s` (the node's clock: wall or sim time).
@@ -227,6 +269,20 @@ impl ControllerCore {
             values,
         }
     }
+}
+
+/// Insert by stamp (messages may arrive out of order), keeping the newest `cap`.
+fn keep<T>(history: &mut VecDeque<(i64, T)>, stamp: i64, value: T, cap: usize) {
+    let at = history.partition_point(|(t, _)| *t <= stamp);
+    history.insert(at, (stamp, value));
+    while history.len() > cap {
+        history.pop_front();
+    }
+}
+
+fn at_or_before<T>(history: &VecDeque<(i64, T)>, stamp: i64) -> Option<&T> {
+    let n = history.partition_point(|(t, _)| *t <= stamp);
+    history.get(n.saturating_sub(1)).map(|(_, v)| v)
 }
 
 /// A command as geometry_msgs/Twist.
@@ -267,6 +323,34 @@ mod tests {
         let t = twist_stamped_msg(&cmd, Time::from_secs_f64(1.05), "base_link");
         assert_eq!((t.twist.linear.x, t.header.frame_id.as_str()), (cmd.twist.linear, "base_link"));
         assert!(core.status("/controller_node").message.contains("stale"));
+    }
+
+    fn odom_at(stamp_s: f64, x: f64, yaw: f64) -> Odometry {
+        let mut o = Odometry { header: Header::new(Time::from_secs_f64(stamp_s), "odom"), ..Default::default() };
+        o.pose.pose = Pose::planar(x, 0.0, yaw);
+        o
+    }
+
+    #[test]
+    fn answered_plans_use_the_pose_and_grid_of_their_own_stamp() {
+        let params = ControllerParams { answer_plans: true, max_linear_accel_mps2: 100.0, ..Default::default() };
+        let mut core = ControllerCore::new(params).expect("params");
+        // A wall at x ≥ 1.5 in odom; facing it from x = 0 the next second's arc is clear,
+        // from x = 1.2 it is not.
+        let cells: Vec<f32> = (0..40)
+            .flat_map(|_| (0..40).map(|i| if -2.0 + (i as f64 + 0.5) * 0.1 >= 1.5 { 1.0 } else { 0.0 }))
+            .collect();
+        let grid = CostGrid::new(0.1, [-2.0, -2.0], 40, 40, cells, 0.3).expect("grid");
+        let msg = navid_costmap_node::cost_grid_msg(&grid, Header::new(Time::from_secs_f64(0.9), "odom"));
+        core.on_grid(&msg).expect("grid");
+        // Odometry arrives out of order and runs ahead of the plan.
+        core.on_odom(&odom_at(1.5, 1.2, 0.0));
+        core.on_odom(&odom_at(1.0, 0.0, 0.0));
+        core.on_plan(&plan(1.0, "base_link")).expect("plan");
+        let early = core.answer(Time::from_secs_f64(1.0));
+        assert!(early.stop.is_none() && early.twist.linear > 0.0, "{early:?}");
+        core.on_plan(&plan(1.5, "base_link")).expect("plan");
+        assert_eq!(core.answer(Time::from_secs_f64(1.5)).stop, Some(StopReason::CollisionAhead));
     }
 
     #[test]

@@ -66,8 +66,7 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
     let mut bad_input = Throttle::new(Duration::from_secs(1));
     let mut shutdown = node.shutdown();
     let name = node.fully_qualified_name();
-    let tick = |core: &mut ControllerCore, now: Time, stop_log: &mut Throttle| -> anyhow::Result<()> {
-        let c = core.tick(now.to_secs_f64());
+    let send = |c: navid_core::control::Command, now: Time, stop_log: &mut Throttle| -> anyhow::Result<()> {
         if let Some(why) = c.stop {
             stop_log.warn(format!("zero velocity: {}", why.describe()));
         }
@@ -77,7 +76,10 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         tokio::select! {
             got = plans.async_take() => match got {
                 Ok((path, _)) => match core.on_plan(&path) {
-                    Ok(()) if p.answer_plans => tick(&mut core, path.header.stamp, &mut stop_log)?,
+                    Ok(()) if p.answer_plans => {
+                        let c = core.answer(path.header.stamp);
+                        send(c, path.header.stamp, &mut stop_log)?
+                    }
                     Ok(()) => {}
                     Err(e) => bad_input.warn(format!("plan ignored: {e}")),
                 },
@@ -92,7 +94,11 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
                 Ok((g, _)) => if let Err(e) = core.on_grid(&g) { bad_input.warn(format!("costmap/grid ignored: {e}")) },
                 Err(e) => bad_input.warn(format!("costmap/grid: {e}")),
             },
-            _ = ticker.tick(), if !p.answer_plans => tick(&mut core, node.now(), &mut stop_log)?,
+            _ = ticker.tick(), if !p.answer_plans => {
+                let now = node.now();
+                let c = core.tick(now.to_secs_f64());
+                send(c, now, &mut stop_log)?
+            }
             _ = diagnostics.tick() => {
                 let msg = DiagnosticArray { header: Header::new(node.now(), ""), status: vec![core.status(&name)] };
                 let _ = status.publish(msg);

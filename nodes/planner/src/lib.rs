@@ -6,7 +6,7 @@
 //! frame waits until odometry (and, with `grid_sync: exact`, the cost grid) covers its stamp, so
 //! a lockstep replay reproduces the plans byte for byte.
 
-mod messages;
+pub mod messages;
 
 pub use messages::{candidate_markers, cycle_status, path_msg};
 pub use navid_core::context_queue::{ContextError, ContextQueue};
@@ -179,7 +179,7 @@ pub enum Skip {
     WaitingForPose { stamp: f64 },
     #[error("no odometry near the frame at {stamp:.3} s")]
     NoPose { stamp: f64 },
-    #[error("waiting for the cost grid of {stamp:.3} s")]
+    #[error("no cost grid for the frame at {stamp:.3} s (grid_sync:=exact)")]
     WaitingForGrid { stamp: f64 },
     #[error("{0}")]
     Context(#[from] ContextError),
@@ -207,10 +207,12 @@ pub struct PlanOutput {
 
 /// What a camera frame led to: a plan, the point goal reached (with an empty "stop" path for
 /// the frame, so a controller that answers plans keeps answering), or a reason for nothing.
+/// A skipped frame keeps its stamp (nanoseconds), so the node can answer it on
+/// /plan/diagnostics: a lockstep replayer then knows the frame is done.
 pub enum FrameResult {
     Plan(Box<PlanOutput>),
     GoalReached { first: bool, stop_plan: Path },
-    Skipped(Skip),
+    Skipped { stamp_ns: i64, why: Skip },
 }
 
 struct Frame {
@@ -384,50 +386,61 @@ impl PlannerCore {
     /// A camera frame: joins the context and is planned once its inputs cover its stamp.
     pub fn on_image(&mut self, image: &ReceivedImage) -> Vec<FrameResult> {
         self.counters.frames += 1;
+        let stamp_ns = image.header.stamp.to_nanos();
         let rgb = match self.resize(image) {
             Ok(rgb) => rgb,
-            Err(e) => return vec![self.skipped(e)],
+            Err(e) => return vec![self.skipped(stamp_ns, e)],
         };
-        let stamp_ns = image.header.stamp.to_nanos();
         self.waiting.push(Frame { stamp: stamp_ns as f64 * 1e-9, stamp_ns, rgb });
         let mut out = Vec::new();
         if self.waiting.len() > MAX_WAITING_FRAMES {
             let old = self.waiting.remove(0);
-            out.push(self.skipped(Skip::NoPose { stamp: old.stamp }));
+            let why = if self.grid_covers(old.stamp) {
+                Skip::NoPose { stamp: old.stamp }
+            } else {
+                Skip::WaitingForGrid { stamp: old.stamp }
+            };
+            out.push(self.skipped(old.stamp_ns, why));
         }
         out.extend(self.release());
         out
     }
 
     /// Plan every waiting frame whose inputs are complete, in stamp order. A frame still waiting
-    /// when a newer one is ready is planned with the newest pose within `pose_tolerance_s`.
+    /// for odometry when a newer one is ready is planned with the newest pose within
+    /// `pose_tolerance_s`; with `grid_sync:=exact` a frame waits for its grid whatever comes
+    /// after it (at most `MAX_WAITING_FRAMES` frames wait).
     fn release(&mut self) -> Vec<FrameResult> {
         let mut out = Vec::new();
         while let Some(frame) = self.waiting.first() {
             let covered_by_pose = self.poses.last_stamp().is_some_and(|t| t >= frame.stamp);
-            let grid_ok = self.params.grid_sync == GridSync::Latest
-                || !self.needs_grid()
-                || self.grid.as_ref().is_some_and(|(t, _)| *t >= frame.stamp);
-            let newer_waiting = self.waiting.len() > 1;
-            let ready = covered_by_pose && grid_ok;
-            if !ready && !newer_waiting {
+            tracing::debug!(
+                "frame {:.3} waits: grid {:?}, odometry to {:?}, {} waiting",
+                frame.stamp,
+                self.grid.as_ref().map(|(t, _)| *t),
+                self.poses.last_stamp(),
+                self.waiting.len()
+            );
+            if !self.grid_covers(frame.stamp) {
+                break;
+            }
+            if !covered_by_pose && self.waiting.len() == 1 {
                 break;
             }
             let frame = self.waiting.remove(0);
-            let pose = match self.pose_for(frame.stamp, covered_by_pose) {
-                Ok(p) => p,
-                Err(e) => {
-                    out.push(self.skipped(e));
-                    continue;
-                }
-            };
-            if !grid_ok {
-                out.push(self.skipped(Skip::WaitingForGrid { stamp: frame.stamp }));
-                continue;
+            match self.pose_for(frame.stamp, covered_by_pose) {
+                Ok(pose) => out.push(self.plan(frame, pose)),
+                Err(e) => out.push(self.skipped(frame.stamp_ns, e)),
             }
-            out.push(self.plan(frame, pose));
         }
         out
+    }
+
+    /// Whether the grid a frame needs is here (always, unless `grid_sync:=exact` with guidance).
+    fn grid_covers(&self, stamp: f64) -> bool {
+        self.params.grid_sync == GridSync::Latest
+            || !self.needs_grid()
+            || self.grid.as_ref().is_some_and(|(t, _)| *t >= stamp)
     }
 
     fn pose_for(&self, stamp: f64, covered: bool) -> Result<[f64; 3], Skip> {
@@ -444,18 +457,18 @@ impl PlannerCore {
         self.params.guidance.enabled
     }
 
-    fn skipped(&mut self, why: Skip) -> FrameResult {
+    fn skipped(&mut self, stamp_ns: i64, why: Skip) -> FrameResult {
         self.counters.skipped += 1;
         self.last_skip = Some(why.to_string());
-        FrameResult::Skipped(why)
+        FrameResult::Skipped { stamp_ns, why }
     }
 
     fn plan(&mut self, frame: Frame, pose: [f64; 3]) -> FrameResult {
-        let stamp = frame.stamp;
+        let (stamp, stamp_ns) = (frame.stamp, frame.stamp_ns);
         self.context.push(stamp, frame.rgb);
         let observations: Vec<Vec<u8>> = match self.context.frames() {
             Ok(f) => f.into_iter().map(<[u8]>::to_vec).collect(),
-            Err(e) => return self.skipped(e.into()),
+            Err(e) => return self.skipped(stamp_ns, e.into()),
         };
         let observations: Vec<&[u8]> = observations.iter().map(Vec::as_slice).collect();
         let odom_from_base = self.odom_from_base(pose);
@@ -468,7 +481,7 @@ impl PlannerCore {
                 Some((t, _)) => Skip::StaleGrid { age_s: stamp - t },
                 None => Skip::NoGrid,
             };
-            return self.skipped(why);
+            return self.skipped(stamp_ns, why);
         }
         let goal_in_base = self.goal_in_odom.map(|g| {
             let q = odom_from_base.inverse() * nalgebra::Point2::new(g[0], g[1]);
@@ -476,7 +489,7 @@ impl PlannerCore {
         });
         match self.params.mode {
             GoalMode::PointGoal => match goal_in_base {
-                None => return self.skipped(Skip::NoGoal),
+                None => return self.skipped(stamp_ns, Skip::NoGoal),
                 Some(g) if self.goal_reached || g[0].hypot(g[1]) < self.params.goal_tolerance_m => {
                     let first = !self.goal_reached;
                     self.goal_reached = true;
@@ -488,7 +501,7 @@ impl PlannerCore {
                 }
                 Some(_) => {}
             },
-            GoalMode::ImageGoal if self.goal_image.is_none() => return self.skipped(Skip::NoGoalImage),
+            GoalMode::ImageGoal if self.goal_image.is_none() => return self.skipped(stamp_ns, Skip::NoGoalImage),
             _ => {}
         }
         let grid = match (&self.grid, grid_usable) {
@@ -513,7 +526,7 @@ impl PlannerCore {
             Ok(c) => c,
             Err(e) => {
                 let why = Skip::Plan(e.to_string());
-                return self.skipped(why);
+                return self.skipped(stamp_ns, why);
             }
         };
         let header = navid_msgs::std_msgs::Header::new(

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::{anyhow, Context};
+use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::nav_msgs::{Odometry, Path};
@@ -34,18 +35,36 @@ enum Other {
 
 enum Publish {
     Plan(Box<PlanOutput>),
-    GoalReached { first: bool, stop_plan: Path },
+    GoalReached {
+        first: bool,
+        stop_plan: Path,
+    },
+    /// The answer on /plan/diagnostics for a frame that got no plan.
+    Unplanned(DiagnosticArray),
 }
 
 type Output = WorkerOutput<Publish>;
 
-fn output(result: FrameResult) -> Option<Output> {
+fn unplanned(stamp_ns: i64, level: u8, message: String) -> Output {
+    let header = Header::new(Time::from_nanos(stamp_ns), "");
+    let status = navid_planner_node::messages::frame_status(level, message, &header);
+    Output::Result(Box::new(Publish::Unplanned(DiagnosticArray { header, status: vec![status] })))
+}
+
+fn outputs(result: FrameResult) -> Vec<Output> {
     match result {
-        FrameResult::Plan(p) => Some(Output::Result(Box::new(Publish::Plan(p)))),
+        FrameResult::Plan(p) => vec![Output::Result(Box::new(Publish::Plan(p)))],
         FrameResult::GoalReached { first, stop_plan } => {
-            Some(Output::Result(Box::new(Publish::GoalReached { first, stop_plan })))
+            let stamp_ns = stop_plan.header.stamp.to_nanos();
+            vec![
+                Output::Result(Box::new(Publish::GoalReached { first, stop_plan })),
+                unplanned(stamp_ns, DiagnosticStatus::OK, "point goal reached: stop".into()),
+            ]
         }
-        FrameResult::Skipped(why) => Some(Output::Problem(format!("no plan: {why}"))),
+        FrameResult::Skipped { stamp_ns, why } => {
+            let message = format!("no plan: {why}");
+            vec![unplanned(stamp_ns, DiagnosticStatus::WARN, message.clone()), Output::Problem(message)]
+        }
     }
 }
 
@@ -87,7 +106,7 @@ impl FrameWorker for Worker {
                 Vec::new()
             }
         };
-        results.into_iter().filter_map(output).collect()
+        results.into_iter().flat_map(outputs).collect()
     }
 
     fn status(&self, dropped: u64) -> DiagnosticStatus {
@@ -130,9 +149,13 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
             Publish::Plan(plan) => {
                 let PlanOutput { path, candidates, cycle, .. } = *plan;
                 let header = Header::new(path.header.stamp, "");
+                // The cycle's diagnostics go last: a lockstep replayer waiting on them finds the
+                // plan already sent.
+                plan_pub.publish(path).map_err(|e| anyhow!("publishing plan: {e:?}"))?;
                 candidates_pub.publish(candidates).map_err(|e| anyhow!("publishing plan/candidates: {e:?}"))?;
-                let _ = cycle_pub.publish(DiagnosticArray { header, status: vec![cycle] });
-                plan_pub.publish(path).map_err(|e| anyhow!("publishing plan: {e:?}"))
+                cycle_pub
+                    .publish(DiagnosticArray { header, status: vec![cycle] })
+                    .map_err(|e| anyhow!("publishing plan/diagnostics: {e:?}"))
             }
             Publish::GoalReached { first, stop_plan } => {
                 if first {
@@ -140,6 +163,9 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
                     reached_pub.publish(Bool { data: true }).map_err(|e| anyhow!("publishing goal_reached: {e:?}"))?;
                 }
                 plan_pub.publish(stop_plan).map_err(|e| anyhow!("publishing plan: {e:?}"))
+            }
+            Publish::Unplanned(msg) => {
+                cycle_pub.publish(msg).map_err(|e| anyhow!("publishing plan/diagnostics: {e:?}"))
             }
         }
     };

@@ -94,3 +94,15 @@ pub fn cycle_status(cycle: &CycleOutput, mode: GoalMode, header: &Header) -> Dia
         values,
     }
 }
+
+/// A frame that was not planned (skipped, or the point goal reached), as a diagnostic status
+/// stamped like the frame: every camera frame gets one answer on /plan/diagnostics.
+pub fn frame_status(level: u8, message: String, header: &Header) -> DiagnosticStatus {
+    DiagnosticStatus {
+        level,
+        name: "planner: cycle".into(),
+        message,
+        hardware_id: String::new(),
+        values: vec![KeyValue::new("stamp", format!("{:.3}", header.stamp.to_secs_f64()))],
+    }
+}

@@ -62,7 +62,7 @@ fn drive(core: &mut PlannerCore, frames: usize) -> (Vec<Vec<[f64; 2]>>, Vec<Skip
                 FrameResult::Plan(p) => {
                     plans.push(p.path.poses.iter().map(|q| [q.pose.position.x, q.pose.position.y]).collect())
                 }
-                FrameResult::Skipped(s) => skips.push(s),
+                FrameResult::Skipped { why, .. } => skips.push(why),
                 FrameResult::GoalReached { .. } => panic!("no goal in this test"),
             }
         }
@@ -128,7 +128,7 @@ fn a_point_goal_is_planned_toward_then_reached_once() {
                     assert!(stop_plan.poses.is_empty() && stop_plan.header.frame_id == "base_link");
                 }
                 FrameResult::Plan(_) => panic!("planned past the goal"),
-                FrameResult::Skipped(s) => panic!("skipped: {s}"),
+                FrameResult::Skipped { why, .. } => panic!("skipped: {why}"),
             }
         }
     }
@@ -156,4 +156,34 @@ fn a_goal_in_map_waits_for_tf_static_then_lands_in_odom() {
     let goal = PoseStamped { header: Header::new(Time::default(), "map"), pose: Pose::planar(3.0, 1.0, 0.0) };
     let g = core.on_goal(&goal).expect("map goal");
     assert!((g[0] - 0.0).abs() < 1e-9 && (g[1] + 2.0).abs() < 1e-9, "{g:?}");
+}
+
+/// With `grid_sync:=exact` a frame waits for its own grid even when newer frames arrive first
+/// (a lockstep replay sends the next frame before the cost map has answered), and every frame
+/// gets exactly one result, in order.
+#[test]
+fn exact_grid_sync_waits_for_each_frames_grid_in_order() {
+    let mut core = PlannerCore::new(params(GoalMode::Explore)).expect("planner");
+    let stamp = |r: &FrameResult| match r {
+        FrameResult::Plan(p) => p.path.header.stamp.to_secs_f64(),
+        FrameResult::Skipped { stamp_ns, .. } => *stamp_ns as f64 * 1e-9,
+        FrameResult::GoalReached { stop_plan, .. } => stop_plan.header.stamp.to_secs_f64(),
+    };
+    let mut answered = Vec::new();
+    let mut t = 1.0;
+    answered.extend(core.on_image(&image(t)));
+    answered.extend(core.on_odom(&odom(t, 0.0)));
+    for k in 1..8 {
+        let next = 1.0 + k as f64 * 0.25;
+        answered.extend(core.on_odom(&odom(next - 0.1, 0.0)));
+        answered.extend(core.on_image(&image(next)));
+        answered.extend(core.on_odom(&odom(next, 0.0)));
+        // The grid of the previous frame comes after the next frame.
+        answered.extend(core.on_grid(&grid(t)).expect("grid"));
+        t = next;
+    }
+    let stamps: Vec<f64> = answered.iter().map(stamp).collect();
+    let want: Vec<f64> = (0..7).map(|k| 1.0 + k as f64 * 0.25).collect();
+    assert_eq!(stamps, want);
+    assert!(answered.iter().skip(3).all(|r| matches!(r, FrameResult::Plan(_))), "frames after the context plan");
 }
