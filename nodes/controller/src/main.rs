@@ -41,7 +41,8 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
     tracing::info!("parameters: {}", node.parameters_summary());
     let p = node.params().clone();
     let mut core = ControllerCore::new(p.clone()).map_err(|e| anyhow!("controller configuration: {e}"))?;
-    let plans = node.subscription::<Path>("plan", &qos::reliable(10))?;
+    // Deep enough that a burst of plans (a lockstep replay) is answered, not overwritten.
+    let plans = node.subscription::<Path>("plan", &qos::reliable(100))?;
     let reached = node.subscription::<Bool>("goal_reached", &qos::latched())?;
     let odom = node.subscription::<Odometry>("odom", &qos::reliable(100))?;
     let grid = node.subscription::<CostGrid>("costmap/grid", &qos::latched())?;

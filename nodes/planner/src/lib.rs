@@ -408,8 +408,8 @@ impl PlannerCore {
 
     /// Plan every waiting frame whose inputs are complete, in stamp order. A frame still waiting
     /// for odometry when a newer one is ready is planned with the newest pose within
-    /// `pose_tolerance_s`; with `grid_sync:=exact` a frame waits for its grid whatever comes
-    /// after it (at most `MAX_WAITING_FRAMES` frames wait).
+    /// `pose_tolerance_s`; with `grid_sync:=exact` a frame waits for its grid and for odometry
+    /// at or after its stamp whatever comes after it (at most `MAX_WAITING_FRAMES` frames wait).
     fn release(&mut self) -> Vec<FrameResult> {
         let mut out = Vec::new();
         while let Some(frame) = self.waiting.first() {
@@ -424,7 +424,10 @@ impl PlannerCore {
             if !self.grid_covers(frame.stamp) {
                 break;
             }
-            if !covered_by_pose && self.waiting.len() == 1 {
+            // `exact` waits for odometry too: which of two topics arrives first must not decide
+            // the pose a frame is planned with.
+            let exact = self.params.grid_sync == GridSync::Exact;
+            if !covered_by_pose && (exact || self.waiting.len() == 1) {
                 break;
             }
             let frame = self.waiting.remove(0);

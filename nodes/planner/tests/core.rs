@@ -187,3 +187,18 @@ fn exact_grid_sync_waits_for_each_frames_grid_in_order() {
     assert_eq!(stamps, want);
     assert!(answered.iter().skip(3).all(|r| matches!(r, FrameResult::Plan(_))), "frames after the context plan");
 }
+
+/// With `grid_sync:=exact` a newer frame does not make an older one plan with a clamped pose:
+/// it waits for odometry at or after its stamp, whichever topic arrives first.
+#[test]
+fn exact_sync_waits_for_odometry_even_behind_a_newer_frame() {
+    let mut core = PlannerCore::new(params(GoalMode::Explore)).expect("planner");
+    let mut early = core.on_odom(&odom(0.95, 0.0));
+    early.extend(core.on_image(&image(1.0)));
+    early.extend(core.on_grid(&grid(1.0)).expect("grid"));
+    early.extend(core.on_image(&image(1.25)));
+    early.extend(core.on_grid(&grid(1.25)).expect("grid"));
+    assert!(early.is_empty(), "{} results before odometry covered the first frame", early.len());
+    let released = core.on_odom(&odom(1.3, 0.0));
+    assert_eq!(released.len(), 2, "both frames once odometry passes them");
+}
