@@ -13,9 +13,6 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
-use navid_sim::episode::{run_route, EpisodeConfig, ImageFormat, WorldContext};
-use navid_sim::expert::Perturbations;
-use navid_sim::{Pose2, World};
 
 use crate::run_report::{report, RunReport};
 
@@ -102,27 +99,9 @@ fn closed_loop(yaml: &str, bag: &Path) -> Result<()> {
 pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     // 1. The route, driven by the expert without perturbations, and its topological map.
-    let world = World::load(&opts.world).with_context(|| format!("loading {}", opts.world.display()))?;
-    let config = EpisodeConfig {
-        sim: navid_sim::sim::SimConfig { randomisation: None, ..Default::default() },
-        image_format: ImageFormat::Jpeg,
-        depth_every: 0,
-        perturbations: Perturbations {
-            detour_probability: 0.0,
-            lateral_offset_m: 0.0,
-            disturbance_rate_hz: 0.0,
-            disturbance_rps: 0.0,
-        },
-        ..Default::default()
-    };
-    let context = WorldContext::new(&world, &config);
     let route_bag = opts.out.join("demo_route.mcap");
-    let start = Pose2::new(opts.start[0], opts.start[1], opts.start[2]);
     eprintln!("[demo] recording the route with the expert ...");
-    let episode = run_route(&context, &config, opts.seed, start, opts.goal, &route_bag)?;
-    if !episode.success {
-        anyhow::bail!("the expert did not reach the route's goal ({:?})", opts.goal);
-    }
+    let episode = crate::topomap_tools::record_expert_route(&opts.world, opts.start, opts.goal, opts.seed, &route_bag)?;
     let topomap_dir = opts.out.join("demo_topomap");
     let build =
         crate::topomap_tools::BuildOptions { camera_topic: "/camera/image_raw", odom_topic: "/odom", dt_s: opts.dt_s };

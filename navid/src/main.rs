@@ -93,10 +93,23 @@ enum Cmd {
 #[derive(Subcommand)]
 enum TopomapCmd {
     /// A map from a log: the camera frame at or after every --dt seconds of log time, with its
-    /// odometry pose (and /sim/pose when logged).
+    /// odometry pose (and /sim/pose when logged). With --from-sim the log is first recorded:
+    /// the expert drives --world from --start to --goal (into OUT/route.mcap).
     Build {
+        #[arg(long, required_unless_present = "from_sim", conflicts_with = "from_sim")]
+        bag: Option<PathBuf>,
+        #[arg(long, requires_all = ["world", "start", "goal"])]
+        from_sim: bool,
         #[arg(long)]
-        bag: PathBuf,
+        world: Option<PathBuf>,
+        /// Start pose in map: x y yaw (with --from-sim).
+        #[arg(long, num_args = 3, allow_negative_numbers = true)]
+        start: Option<Vec<f64>>,
+        /// Goal in map: x y (with --from-sim).
+        #[arg(long, num_args = 2, allow_negative_numbers = true)]
+        goal: Option<Vec<f64>>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
         #[arg(long, default_value_t = 1.0)]
         dt: f64,
         #[arg(long)]
@@ -608,7 +621,26 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             println!("{}", serde_json::to_string(&r)?);
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Topomap { which: TopomapCmd::Build { bag, dt, out, camera_topic, odom_topic } } => {
+        Cmd::Topomap {
+            which: TopomapCmd::Build { bag, from_sim, world, start, goal, seed, dt, out, camera_topic, odom_topic },
+        } => {
+            let bag = match (bag, from_sim, world, start, goal) {
+                (Some(bag), false, ..) => bag,
+                (None, true, Some(world), Some(s), Some(g)) => {
+                    std::fs::create_dir_all(&out).with_context(|| format!("creating {}", out.display()))?;
+                    let bag = out.join("route.mcap");
+                    let e = navid::topomap_tools::record_expert_route(
+                        &world,
+                        [s[0], s[1], s[2]],
+                        [g[0], g[1]],
+                        seed,
+                        &bag,
+                    )?;
+                    println!("{}: the expert's route, {:.1} m", bag.display(), e.route_length_m);
+                    bag
+                }
+                _ => anyhow::bail!("give --bag, or --from-sim with --world, --start and --goal"),
+            };
             let opts =
                 navid::topomap_tools::BuildOptions { camera_topic: &camera_topic, odom_topic: &odom_topic, dt_s: dt };
             let map = navid::topomap_tools::build_from_bag(&bag, &out, &opts)?;

@@ -11,7 +11,37 @@ use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::sensor_msgs::{CompressedImage, Image};
+use navid_sim::episode::{run_route, EpisodeConfig, EpisodeSummary, ImageFormat, WorldContext};
+use navid_sim::expert::Perturbations;
+use navid_sim::{Pose2, World};
 use navid_topomap_node::map::{image_name, NodeImage, TopoMap, TopoNode};
+
+/// Drive `start` → `goal` in `world_path` with the expert, without perturbations or domain
+/// randomisation (a clean route to map), and record it to `bag` (JPEG camera, odometry,
+/// ground truth). Fails when the expert finds no route or does not arrive.
+pub fn record_expert_route(
+    world_path: &Path,
+    start: [f64; 3],
+    goal: [f64; 2],
+    seed: u64,
+    bag: &Path,
+) -> Result<EpisodeSummary> {
+    let world = World::load(world_path).with_context(|| format!("loading {}", world_path.display()))?;
+    let config = EpisodeConfig {
+        sim: navid_sim::sim::SimConfig { randomisation: None, ..Default::default() },
+        image_format: ImageFormat::Jpeg,
+        depth_every: 0,
+        perturbations: Perturbations::NONE,
+        ..Default::default()
+    };
+    let context = WorldContext::new(&world, &config);
+    let start_pose = Pose2::new(start[0], start[1], start[2]);
+    let episode = run_route(&context, &config, seed, start_pose, goal, bag)?;
+    if !episode.success {
+        bail!("the expert did not reach ({}, {}) from ({}, {})", goal[0], goal[1], start[0], start[1]);
+    }
+    Ok(episode)
+}
 
 pub struct BuildOptions<'a> {
     pub camera_topic: &'a str,
