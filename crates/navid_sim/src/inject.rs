@@ -54,7 +54,7 @@ pub fn inject_obstacles(world: &World, route: &[[f64; 2]], config: &InjectionCon
     let (start, goal) = (route[0], route[route.len() - 1]);
     let mut placed: Vec<([f64; 2], f64)> = Vec::new();
     let scene = SceneGeometry::new(world);
-    for _ in 0..config.count * 30 {
+    for _ in 0..config.count * 100 {
         if placed.len() >= config.count {
             break;
         }
