@@ -81,7 +81,9 @@ fn colcon_installs_every_node_where_ros2_run_finds_it() {
         .map(|t| PathBuf::from(t).join("colcon-build"))
         .unwrap_or_else(|| scratch.path().join("build"));
     share_one_cargo_target(&build_base, &packages);
-    let out = Command::new("colcon")
+    // scripts/colcon: colcon with a line limit that fits the workspace's `cargo metadata`.
+    let out = Command::new("python3")
+        .arg(repo.join("scripts/colcon"))
         .current_dir(scratch.path())
         // Sequential: the packages share one cargo target folder, which cargo locks.
         .args([

@@ -125,12 +125,19 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
     let duration_s = (episode.route_length_m / 0.25 + 20.0).min(240.0);
     let image_bag = opts.out.join("demo_image_goal.mcap");
     let topomap_node = format!(
-        "  - kind: topomap\n    name: topomap\n    params: {{topomap: {}, image_qos: reliable}}\n",
+        "  - kind: topomap\n    name: topomap\n    params: {{topomap: {}, image_qos: reliable, drop_frames: false, publish_every_frame: true}}\n",
         topomap_dir.display()
     );
     eprintln!("[demo] image goal through the topological map ...");
     closed_loop(
-        &launch_yaml(&world_with_obstacles, opts.start, duration_s, "mode: image_goal", &topomap_node, &image_bag),
+        &launch_yaml(
+            &world_with_obstacles,
+            opts.start,
+            duration_s,
+            "mode: image_goal, goal_image_sync: exact",
+            &topomap_node,
+            &image_bag,
+        ),
         &image_bag,
     )?;
     let point_bag = opts.out.join("demo_point_goal.mcap");

@@ -6,6 +6,7 @@
 pub mod args;
 pub mod clock;
 pub mod context;
+pub mod cost_grid;
 pub mod diagnostics;
 pub mod frame_queue;
 pub mod image_input;

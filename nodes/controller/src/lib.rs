@@ -213,7 +213,7 @@ impl ControllerCore {
                 want: self.params.odom_frame.clone(),
             });
         }
-        let grid = navid_costmap_node::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
+        let grid = navid_ros::cost_grid::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
         if self.params.answer_plans {
             keep(&mut self.grids, msg.header.stamp.to_nanos(), grid, GRID_HISTORY);
         } else {
@@ -341,7 +341,7 @@ mod tests {
             .flat_map(|_| (0..40).map(|i| if -2.0 + (i as f64 + 0.5) * 0.1 >= 1.5 { 1.0 } else { 0.0 }))
             .collect();
         let grid = CostGrid::new(0.1, [-2.0, -2.0], 40, 40, cells, 0.3).expect("grid");
-        let msg = navid_costmap_node::cost_grid_msg(&grid, Header::new(Time::from_secs_f64(0.9), "odom"));
+        let msg = navid_ros::cost_grid::cost_grid_msg(&grid, Header::new(Time::from_secs_f64(0.9), "odom"));
         core.on_grid(&msg).expect("grid");
         // Odometry arrives out of order and runs ahead of the plan.
         core.on_odom(&odom_at(1.5, 1.2, 0.0));

@@ -62,6 +62,9 @@ pub struct PlannerParams {
     /// Spacing of the context frames; 0: the model's training rate (model.yaml `frame_rate_hz`).
     pub context_rate_hz: f64,
     pub grid_sync: GridSync,
+    /// `exact` (image goals): a frame also waits for a subgoal image stamped at or after it, as
+    /// `topomap_node` with `publish_every_frame` sends; `latest`: the newest subgoal image.
+    pub goal_image_sync: GridSync,
     /// With `grid_sync: latest`, a grid older than this (relative to the frame) is stale.
     pub max_grid_age_s: f64,
     /// A frame with no odometry within this after its stamp is planned with the newest pose
@@ -98,6 +101,7 @@ impl Default for PlannerParams {
             base_frame: "base_link".into(),
             context_rate_hz: 0.0,
             grid_sync: GridSync::Latest,
+            goal_image_sync: GridSync::Latest,
             max_grid_age_s: 1.0,
             pose_tolerance_s: 0.1,
             history_timeout_s: 2.0,
@@ -245,7 +249,9 @@ pub struct PlannerCore {
     grid: Option<(f64, CostGrid)>,
     goal_in_odom: Option<[f64; 2]>,
     goal_reached: bool,
+    /// The subgoal image and its stamp (s).
     goal_image: Option<Vec<u8>>,
+    goal_image_stamp: f64,
     tf: TfTree,
     previous: Option<Chosen>,
     waiting: Vec<Frame>,
@@ -279,6 +285,7 @@ impl PlannerCore {
             goal_in_odom: None,
             goal_reached: false,
             goal_image: None,
+            goal_image_stamp: f64::NEG_INFINITY,
             tf: TfTree::default(),
             previous: None,
             waiting: Vec::new(),
@@ -339,7 +346,7 @@ impl PlannerCore {
         if msg.header.frame_id.trim_start_matches('/') != self.params.odom_frame.trim_start_matches('/') {
             return Err(Skip::GridFrame { got: msg.header.frame_id.clone(), odom: self.params.odom_frame.clone() });
         }
-        let grid = navid_costmap_node::cost_grid_from_msg(msg).map_err(|e| Skip::Plan(e.to_string()))?;
+        let grid = navid_ros::cost_grid::cost_grid_from_msg(msg).map_err(|e| Skip::Plan(e.to_string()))?;
         self.grid = Some((msg.header.stamp.to_secs_f64(), grid));
         Ok(self.release())
     }
@@ -374,9 +381,11 @@ impl PlannerCore {
         Ok(in_odom)
     }
 
-    pub fn on_goal_image(&mut self, image: &ReceivedImage) -> Result<(), Skip> {
+    /// A subgoal image; returns the results of frames it releases (`goal_image_sync: exact`).
+    pub fn on_goal_image(&mut self, image: &ReceivedImage) -> Result<Vec<FrameResult>, Skip> {
         self.goal_image = Some(self.resize(image)?);
-        Ok(())
+        self.goal_image_stamp = image.header.stamp.to_secs_f64();
+        Ok(self.release())
     }
 
     fn odom_from_base(&self, pose: [f64; 3]) -> Isometry2<f64> {
@@ -421,7 +430,7 @@ impl PlannerCore {
                 self.poses.last_stamp(),
                 self.waiting.len()
             );
-            if !self.grid_covers(frame.stamp) {
+            if !self.grid_covers(frame.stamp) || !self.goal_image_covers(frame.stamp) {
                 break;
             }
             // `exact` waits for odometry too: which of two topics arrives first must not decide
@@ -437,6 +446,14 @@ impl PlannerCore {
             }
         }
         out
+    }
+
+    /// Whether the subgoal image a frame needs is here (always, unless image goals with
+    /// `goal_image_sync:=exact`).
+    fn goal_image_covers(&self, stamp: f64) -> bool {
+        self.params.mode != GoalMode::ImageGoal
+            || self.params.goal_image_sync == GridSync::Latest
+            || self.goal_image_stamp >= stamp
     }
 
     /// Whether the grid a frame needs is here (always, unless `grid_sync:=exact` with guidance).

@@ -95,12 +95,10 @@ impl FrameWorker for Worker {
                     Err(e) => vec![Output::Problem(format!("goal_pose ignored: {e}"))],
                 }
             }
-            Item::Other(Other::GoalImage(i)) => {
-                return match self.core.on_goal_image(&i) {
-                    Ok(()) => Vec::new(),
-                    Err(e) => vec![Output::Problem(format!("goal image ignored: {e}"))],
-                }
-            }
+            Item::Other(Other::GoalImage(i)) => match self.core.on_goal_image(&i) {
+                Ok(r) => r,
+                Err(e) => return vec![Output::Problem(format!("goal image ignored: {e}"))],
+            },
             Item::Other(Other::TfStatic(t)) => {
                 self.core.on_tf_static(&t);
                 Vec::new()

@@ -3,7 +3,6 @@
 //! same inputs give the same plans.
 
 use navid_core::CostGrid;
-use navid_costmap_node::cost_grid_msg;
 use navid_model::planner::GoalMode;
 use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::geometry_msgs::{Pose, PoseStamped};
@@ -11,6 +10,7 @@ use navid_msgs::image::{PixelBuffer, PixelEncoding};
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::std_msgs::Header;
 use navid_planner_node::{FrameResult, GridSync, PlannerCore, PlannerParams, Skip};
+use navid_ros::cost_grid::cost_grid_msg;
 use navid_ros::ReceivedImage;
 
 fn params(mode: GoalMode) -> PlannerParams {
@@ -201,4 +201,19 @@ fn exact_sync_waits_for_odometry_even_behind_a_newer_frame() {
     assert!(early.is_empty(), "{} results before odometry covered the first frame", early.len());
     let released = core.on_odom(&odom(1.3, 0.0));
     assert_eq!(released.len(), 2, "both frames once odometry passes them");
+}
+
+/// With `goal_image_sync:=exact` an image-goal frame waits for the subgoal image stamped at or
+/// after it (topomap_node's answer for that frame), not the one that happened to be there.
+#[test]
+fn exact_goal_image_sync_waits_for_the_frames_subgoal() {
+    let p = PlannerParams { goal_image_sync: GridSync::Exact, ..params(GoalMode::ImageGoal) };
+    let mut core = PlannerCore::new(p).expect("planner");
+    core.on_goal_image(&image(0.5)).expect("goal image");
+    let mut early = core.on_image(&image(1.0));
+    early.extend(core.on_odom(&odom(1.0, 0.0)));
+    early.extend(core.on_grid(&grid(1.0)).expect("grid"));
+    assert!(early.is_empty(), "planned before its subgoal arrived");
+    let released = core.on_goal_image(&image(1.0)).expect("goal image");
+    assert_eq!(released.len(), 1);
 }

@@ -39,6 +39,12 @@ pub struct TopomapParams {
     pub context_rate_hz: f64,
     pub image_transport: ImageTransport,
     pub image_qos: SubscriptionQos,
+    /// Publish the subgoal image for every localised frame, stamped like the frame (for a
+    /// planner with `goal_image_sync: exact`), not only when it changes.
+    pub publish_every_frame: bool,
+    /// Drop frames that arrive while one is being localised (off: localise every frame, as a
+    /// lockstep run needs).
+    pub drop_frames: bool,
     pub diagnostics_period_s: f64,
 }
 
@@ -57,6 +63,8 @@ impl Default for TopomapParams {
             context_rate_hz: 0.0,
             image_transport: ImageTransport::Raw,
             image_qos: SubscriptionQos::SensorData,
+            publish_every_frame: false,
+            drop_frames: true,
             diagnostics_period_s: 1.0,
         }
     }
@@ -224,7 +232,7 @@ impl TopomapCore {
         let localisation = self.localiser.update(&distances);
         let changed = self.last_subgoal != Some(localisation.subgoal);
         self.last_subgoal = Some(localisation.subgoal);
-        let subgoal_image = changed.then(|| {
+        let subgoal_image = (changed || self.params.publish_every_frame).then(|| {
             let img = &self.full[localisation.subgoal];
             let pixels = navid_msgs::image::PixelBuffer::new(
                 img.width,

@@ -55,7 +55,7 @@ async fn run(mut node: RosNode<TopomapParams>) -> anyhow::Result<()> {
     let closest_pub = node.publisher::<UInt32>("topomap/closest_node", &qos::reliable(10))?;
     let reached_pub = node.publisher::<Bool>("goal_reached", &qos::latched())?;
     let mut diagnostics = StatusPublisher::new(&mut node)?;
-    let mut worker = WorkerThread::spawn("topomap", Worker { core, name: node.fully_qualified_name() }, true)?;
+    let mut worker = WorkerThread::spawn("topomap", Worker { core, name: node.fully_qualified_name() }, p.drop_frames)?;
     let queue = worker.queue();
     let publish = |out: TopomapOutput| -> anyhow::Result<()> {
         if let Some(img) = out.subgoal_image {
