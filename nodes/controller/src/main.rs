@@ -75,6 +75,18 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
     };
     loop {
         tokio::select! {
+            // Inputs before plans: a plan is answered with every grid and pose that had
+            // already arrived, not with whichever branch the runtime happened to pick.
+            biased;
+            got = reached.async_take() => if let Ok((b, _)) = got { core.on_goal_reached(b.data) },
+            got = odom.async_take() => match got {
+                Ok((o, _)) => core.on_odom(&o),
+                Err(e) => bad_input.warn(format!("odom: {e}")),
+            },
+            got = grid.async_take() => match got {
+                Ok((g, _)) => if let Err(e) = core.on_grid(&g) { bad_input.warn(format!("costmap/grid ignored: {e}")) },
+                Err(e) => bad_input.warn(format!("costmap/grid: {e}")),
+            },
             got = plans.async_take() => match got {
                 Ok((path, _)) => match core.on_plan(&path) {
                     Ok(()) if p.answer_plans => {
@@ -85,15 +97,6 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
                     Err(e) => bad_input.warn(format!("plan ignored: {e}")),
                 },
                 Err(e) => bad_input.warn(format!("plan: {e}")),
-            },
-            got = reached.async_take() => if let Ok((b, _)) = got { core.on_goal_reached(b.data) },
-            got = odom.async_take() => match got {
-                Ok((o, _)) => core.on_odom(&o),
-                Err(e) => bad_input.warn(format!("odom: {e}")),
-            },
-            got = grid.async_take() => match got {
-                Ok((g, _)) => if let Err(e) = core.on_grid(&g) { bad_input.warn(format!("costmap/grid ignored: {e}")) },
-                Err(e) => bad_input.warn(format!("costmap/grid: {e}")),
             },
             _ = ticker.tick(), if !p.answer_plans => {
                 let now = node.now();
