@@ -179,8 +179,6 @@ pub enum PlannerNodeError {
 pub enum Skip {
     #[error("camera frame: {0}")]
     Image(String),
-    #[error("waiting for odometry at {stamp:.3} s")]
-    WaitingForPose { stamp: f64 },
     #[error("no odometry near the frame at {stamp:.3} s")]
     NoPose { stamp: f64 },
     #[error("no cost grid for the frame at {stamp:.3} s (grid_sync:=exact)")]
