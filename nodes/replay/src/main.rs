@@ -84,15 +84,17 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
             ))),
             _ => None,
         };
-        // Lockstep: an input's answer is awaited once every message logged at the same instant
-        // is out (a camera frame's CameraInfo and odometry usually share its log time).
+        // Lockstep: an input's answer is awaited just before the next input logged later goes
+        // out. Everything between the two is published first: the messages logged at the same
+        // instant (a camera frame's CameraInfo) and the ones logged after it (the odometry
+        // that tells a node no earlier pose is still coming).
         let mut awaiting: Option<(u64, Stamp, String)> = None;
         for (index, msg) in &plan.schedule {
             if shutdown.is_requested() {
                 break 'playback;
             }
             if let (Some(stamps), Some((log_time, stamp, input))) = (stamps.as_mut(), awaiting.as_ref()) {
-                if msg.log_time > *log_time {
+                if msg.log_time > *log_time && p.is_lockstep_input(&plan.topics[*index].topic) {
                     stamps.wait_for(*stamp, input, &p, &mut shutdown).await?;
                     awaiting = None;
                 }
