@@ -3,6 +3,8 @@
 //! plan, the goal reached, or an arc about to cross high cost (a simple collision monitor).
 //! Time is the caller's (message stamps or sim time); nothing here reads a clock.
 
+use std::sync::Arc;
+
 use nalgebra::{Isometry2, Point2};
 use serde::{Deserialize, Serialize};
 
@@ -156,7 +158,7 @@ pub struct Controller {
     config: ControllerConfig,
     plan: Option<Plan>,
     goal_reached: bool,
-    grid: Option<CostGrid>,
+    grid: Option<Arc<CostGrid>>,
     grid_from_base: Option<Isometry2<f64>>,
     last: Twist2,
     last_tick_s: Option<f64>,
@@ -190,8 +192,9 @@ impl Controller {
     }
 
     /// The cost grid for the collision monitor and where base_link is in its frame.
-    pub fn set_grid(&mut self, grid: CostGrid) {
-        self.grid = Some(grid);
+    /// Shared, not copied: a lockstep controller hands over one of its recent grids per plan.
+    pub fn set_grid(&mut self, grid: impl Into<Arc<CostGrid>>) {
+        self.grid = Some(grid.into());
     }
 
     pub fn set_pose(&mut self, grid_from_base: Isometry2<f64>) {

@@ -3,6 +3,7 @@
 //! /plan, /goal_reached, odometry and the cost grid and gives the velocity command for a time.
 
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 use nalgebra::{Isometry2, Vector2};
 use navid_core::control::{Command, ControlLaw, Controller, ControllerConfig, StopReason};
@@ -151,7 +152,7 @@ pub struct ControllerCore {
     /// the pose and grid of its own time, whatever arrived since: a replay gives the same
     /// commands however fast the messages came.
     poses: VecDeque<(i64, Isometry2<f64>)>,
-    grids: VecDeque<(i64, CostGrid)>,
+    grids: VecDeque<(i64, Arc<CostGrid>)>,
 }
 
 fn same_frame(a: &str, b: &str) -> bool {
@@ -215,7 +216,7 @@ impl ControllerCore {
         }
         let grid = navid_ros::cost_grid::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
         if self.params.answer_plans {
-            keep(&mut self.grids, msg.header.stamp.to_nanos(), grid, GRID_HISTORY);
+            keep(&mut self.grids, msg.header.stamp.to_nanos(), Arc::new(grid), GRID_HISTORY);
         } else {
             self.controller.set_grid(grid);
         }
@@ -230,7 +231,7 @@ impl ControllerCore {
             self.controller.set_pose(*pose);
         }
         if let Some(grid) = at_or_before(&self.grids, t) {
-            self.controller.set_grid(grid.clone());
+            self.controller.set_grid(Arc::clone(grid));
         }
         self.tick(stamp.to_secs_f64())
     }

@@ -421,13 +421,6 @@ impl PlannerCore {
         let mut out = Vec::new();
         while let Some(frame) = self.waiting.first() {
             let covered_by_pose = self.poses.last_stamp().is_some_and(|t| t >= frame.stamp);
-            tracing::debug!(
-                "frame {:.3} waits: grid {:?}, odometry to {:?}, {} waiting",
-                frame.stamp,
-                self.grid.as_ref().map(|(t, _)| *t),
-                self.poses.last_stamp(),
-                self.waiting.len()
-            );
             if !self.grid_covers(frame.stamp) || !self.goal_image_covers(frame.stamp) {
                 break;
             }
