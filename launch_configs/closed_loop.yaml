@@ -30,6 +30,9 @@ nodes:
     params:
       depth_qos: reliable
       drop_frames: false
+      # Wait for the odometry of each depth frame's own stamp, not the newest pose: which of
+      # the two arrives first must not change the map (the run repeats byte for byte).
+      pose_tolerance_s: 0.0
   - kind: planner
     name: planner
     params:

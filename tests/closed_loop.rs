@@ -5,38 +5,16 @@
 //! collision, every command is within the hard limits, and both runs publish byte-identical
 //! /plan and /cmd_vel.
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::path::Path;
 use std::time::Duration;
 
 use navid_bag::Bag;
-use navid_e2e::{bin, ros_command, signal, wait_with_timeout};
+use navid_e2e::{start_node, stop_node, wait_with_timeout};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
 use navid_msgs::std_msgs::{Bool, UInt32};
 
 const GOAL: [f64; 2] = [4.89, 7.04];
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
-fn start(name: &str, domain: u16, args: &[String]) -> Child {
-    let mut cmd = ros_command(&bin(name), domain);
-    cmd.current_dir(repo()).arg("--ros-args").args(["-r", &format!("__node:={}", name.trim_end_matches("_node"))]);
-    for a in args {
-        cmd.args(["-p", a]);
-    }
-    cmd.stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
-}
-
-fn stop(mut child: Child, what: &str) -> String {
-    signal(&child, libc::SIGINT);
-    let status = wait_with_timeout(&mut child, Duration::from_secs(20), what);
-    let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap_or_default();
-    assert!(status.success(), "{what} failed:\n{log}");
-    log
-}
 
 struct Run {
     plans: Vec<Vec<u8>>,
@@ -49,7 +27,7 @@ struct Run {
 
 fn closed_loop(domain: u16, out: &Path) -> Run {
     let p = |s: &str| s.to_string();
-    let recorder = start(
+    let recorder = start_node(
         "record_node",
         domain,
         &[
@@ -57,9 +35,13 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]"),
         ],
     );
-    let depth = start("depth_node", domain, &[p("image_qos:=reliable"), p("drop_frames:=false")]);
-    let costmap = start("costmap_node", domain, &[p("depth_qos:=reliable"), p("drop_frames:=false")]);
-    let planner = start(
+    let depth = start_node("depth_node", domain, &[p("image_qos:=reliable"), p("drop_frames:=false")]);
+    let costmap = start_node(
+        "costmap_node",
+        domain,
+        &[p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")],
+    );
+    let planner = start_node(
         "planner_node",
         domain,
         &[
@@ -71,8 +53,9 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("drop_frames:=false"),
         ],
     );
-    let controller = start("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
-    let mut sim = start(
+    let controller =
+        start_node("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
+    let mut sim = start_node(
         "sim_node",
         domain,
         &[
@@ -90,12 +73,12 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
     let sim_log = std::io::read_to_string(sim.stderr.take().unwrap()).unwrap_or_default();
     std::thread::sleep(Duration::from_millis(500));
     let logs = [
-        stop(controller, "controller_node"),
-        stop(planner, "planner_node"),
-        stop(costmap, "costmap_node"),
-        stop(depth, "depth_node"),
+        stop_node(controller, "controller_node"),
+        stop_node(planner, "planner_node"),
+        stop_node(costmap, "costmap_node"),
+        stop_node(depth, "depth_node"),
     ];
-    stop(recorder, "record_node");
+    stop_node(recorder, "record_node");
     assert!(status.success(), "sim_node failed:\n{sim_log}\n{}", logs.join("\n"));
     // Waiting only happens while the planner collects its first context (3 frames).
     let timeouts = sim_log.matches("no /cmd_vel within").count();

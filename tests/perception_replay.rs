@@ -4,13 +4,11 @@
 //! grid stamped like it), so no frame is lost; record_node keeps the maps; the last one is scored
 //! against the world's true geometry (only where the true camera saw space: see score_masks).
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
 use std::time::Duration;
 
 use navid::costmap_tools::score_masks;
 use navid_bag::Bag;
-use navid_e2e::{bin, ros_command, signal, wait_with_timeout};
+use navid_e2e::{bin, repo_root, ros_command, start_node, stop_node};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::nav_msgs::OccupancyGrid;
 use navid_msgs::navid::CostGrid;
@@ -19,38 +17,21 @@ use navid_ros::tf::TfTree;
 
 const DOMAIN: u16 = 40;
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
-fn start(name: &str, args: &[String]) -> Child {
-    let mut cmd = ros_command(&bin(name), DOMAIN);
-    cmd.arg("--ros-args");
-    for a in args {
-        cmd.args(["-p", a]);
-    }
-    cmd.stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
-}
-
-fn stop(mut child: Child, what: &str) -> String {
-    signal(&child, libc::SIGINT);
-    let status = wait_with_timeout(&mut child, Duration::from_secs(20), what);
-    let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap_or_default();
-    assert!(status.success(), "{what} failed:\n{log}");
-    log
-}
-
 #[test]
 fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
-    let root = repo();
+    let root = repo_root();
     let bag = root.join("bags/sim_indoor_episode.mcap");
     let dir = tempfile::tempdir().unwrap();
     let recorded = dir.path().join("maps.mcap");
-    let recorder =
-        start("record_node", &[format!("output:={}", recorded.display()), "topics:=[/costmap, /costmap/grid]".into()]);
-    let costmap = start("costmap_node", &["depth_qos:=reliable".into(), "drop_frames:=false".into()]);
-    let depth = start(
+    let recorder = start_node(
+        "record_node",
+        DOMAIN,
+        &[format!("output:={}", recorded.display()), "topics:=[/costmap, /costmap/grid]".into()],
+    );
+    let costmap = start_node("costmap_node", DOMAIN, &["depth_qos:=reliable".into(), "drop_frames:=false".into()]);
+    let depth = start_node(
         "depth_node",
+        DOMAIN,
         &[
             format!("model:={}", root.join("models/navid_depth").display()),
             "image_transport:=compressed".into(),
@@ -68,9 +49,9 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         .unwrap();
     let replay_log = String::from_utf8_lossy(&replay.stderr).to_string();
     std::thread::sleep(Duration::from_millis(500));
-    let depth_log = stop(depth, "depth_node");
-    let costmap_log = stop(costmap, "costmap_node");
-    stop(recorder, "record_node");
+    let depth_log = stop_node(depth, "depth_node");
+    let costmap_log = stop_node(costmap, "costmap_node");
+    stop_node(recorder, "record_node");
     assert!(replay.status.success(), "replay:\n{replay_log}\ndepth_node:\n{depth_log}\ncostmap_node:\n{costmap_log}");
 
     let mut grids: Vec<CostGrid> = Vec::new();

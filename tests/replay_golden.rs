@@ -9,12 +9,11 @@
 //! `NAVID_UPDATE_GOLDEN=1 cargo test -p navid_e2e --test replay_golden`
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::process::{Child, Stdio};
+use std::path::Path;
 use std::time::Duration;
 
 use navid_bag::Bag;
-use navid_e2e::{bin, ros_command, signal, wait_with_timeout};
+use navid_e2e::{bin, repo_root, ros_command, start_node, stop_node};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::TwistStamped;
 use navid_msgs::nav_msgs::Path as PathMsg;
@@ -25,27 +24,6 @@ const GOAL: [f64; 2] = [10.69, 9.41];
 const GOLDEN: &str = "tests/golden/replay_plans.json";
 /// Metres for waypoints, m/s and rad/s for commands.
 const TOLERANCE: f64 = 1e-3;
-
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
-}
-
-fn start(name: &str, domain: u16, args: &[String]) -> Child {
-    let mut cmd = ros_command(&bin(name), domain);
-    cmd.current_dir(repo()).arg("--ros-args").args(["-r", &format!("__node:={}", name.trim_end_matches("_node"))]);
-    for a in args {
-        cmd.args(["-p", a]);
-    }
-    cmd.stderr(Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{name}: {e}"))
-}
-
-fn stop(mut child: Child, what: &str) -> String {
-    signal(&child, libc::SIGINT);
-    let status = wait_with_timeout(&mut child, Duration::from_secs(20), what);
-    let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap_or_default();
-    assert!(status.success(), "{what} failed:\n{log}");
-    log
-}
 
 /// What the golden file keeps: every plan's stamp and waypoints, every command.
 #[derive(Serialize, Deserialize, Debug, PartialEq)]
@@ -61,9 +39,9 @@ struct Run {
 }
 
 fn replay(domain: u16, out: &Path) -> Run {
-    let root = repo();
+    let root = repo_root();
     let p = |s: &str| s.to_string();
-    let recorder = start(
+    let recorder = start_node(
         "record_node",
         domain,
         &[
@@ -71,7 +49,7 @@ fn replay(domain: u16, out: &Path) -> Run {
             p("topics:=[/plan, /cmd_vel, /costmap/grid, /plan/diagnostics, /depth/image]"),
         ],
     );
-    let depth = start(
+    let depth = start_node(
         "depth_node",
         domain,
         // The golden file was made with ONNX Runtime (tests/requirements.txt installs it); tract
@@ -83,9 +61,12 @@ fn replay(domain: u16, out: &Path) -> Run {
             p("drop_frames:=false"),
         ],
     );
-    let costmap =
-        start("costmap_node", domain, &[p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")]);
-    let planner = start(
+    let costmap = start_node(
+        "costmap_node",
+        domain,
+        &[p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")],
+    );
+    let planner = start_node(
         "planner_node",
         domain,
         &[
@@ -98,7 +79,8 @@ fn replay(domain: u16, out: &Path) -> Run {
             p("drop_frames:=false"),
         ],
     );
-    let controller = start("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
+    let controller =
+        start_node("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
     std::thread::sleep(Duration::from_millis(1500));
     let replay = ros_command(&bin("replay_node"), domain)
         .args(["--ros-args", "-p", &format!("bag:={}", root.join("bags/sim_indoor_episode.mcap").display())])
@@ -110,12 +92,12 @@ fn replay(domain: u16, out: &Path) -> Run {
     let replay_log = String::from_utf8_lossy(&replay.stderr).to_string();
     std::thread::sleep(Duration::from_millis(500));
     let logs = [
-        stop(controller, "controller_node"),
-        stop(planner, "planner_node"),
-        stop(costmap, "costmap_node"),
-        stop(depth, "depth_node"),
+        stop_node(controller, "controller_node"),
+        stop_node(planner, "planner_node"),
+        stop_node(costmap, "costmap_node"),
+        stop_node(depth, "depth_node"),
     ];
-    stop(recorder, "record_node");
+    stop_node(recorder, "record_node");
     assert!(replay.status.success(), "replay:\n{replay_log}\n{}\n{}", logs.join("\n"), answered(out));
 
     let mut commands = Vec::new();
@@ -230,7 +212,7 @@ fn the_bundled_log_replays_through_the_stack_to_the_same_plans_and_commands() {
         differing_topics(&bag_a, &bag_b)
     );
 
-    let golden_path = repo().join(GOLDEN);
+    let golden_path = repo_root().join(GOLDEN);
     if std::env::var_os("NAVID_UPDATE_GOLDEN").is_some() {
         std::fs::create_dir_all(golden_path.parent().unwrap()).unwrap();
         std::fs::write(&golden_path, serde_json::to_string(&a.golden).unwrap() + "\n").unwrap();

@@ -62,3 +62,30 @@ pub fn signal(child: &std::process::Child, sig: i32) {
     // SAFETY: kill(2) on our own child's pid.
     unsafe { libc::kill(child.id() as i32, sig) };
 }
+
+/// The repository root (node parameters name bundled files relative to it).
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).parent().map(Path::to_path_buf).expect("tests/ has a parent")
+}
+
+/// Start the workspace node `exe` in `domain`, in the repository root, named after the
+/// executable without `_node`, with `-p` for each of `params` (`name:=value`); stderr is kept
+/// for [`stop_node`].
+pub fn start_node(exe: &str, domain: u16, params: &[String]) -> std::process::Child {
+    let mut cmd = ros_command(&bin(exe), domain);
+    cmd.current_dir(repo_root()).arg("--ros-args").args(["-r", &format!("__node:={}", exe.trim_end_matches("_node"))]);
+    for p in params {
+        cmd.args(["-p", p]);
+    }
+    cmd.stderr(std::process::Stdio::piped()).spawn().unwrap_or_else(|e| panic!("{exe}: {e}"))
+}
+
+/// Stop a node started by [`start_node`] with SIGINT, as `ros2 run` would on Ctrl-C; fails the
+/// test with its log unless it exits cleanly within 20 s. Returns its log.
+pub fn stop_node(mut child: std::process::Child, what: &str) -> String {
+    signal(&child, libc::SIGINT);
+    let status = wait_with_timeout(&mut child, Duration::from_secs(20), what);
+    let log = child.stderr.take().map(|e| std::io::read_to_string(e).unwrap_or_default()).unwrap_or_default();
+    assert!(status.success(), "{what} failed:\n{log}");
+    log
+}

@@ -59,7 +59,7 @@ nodes:
     params: {{model: models/navid_depth, image_qos: reliable, drop_frames: false}}
   - kind: costmap
     name: costmap
-    params: {{depth_qos: reliable, drop_frames: false}}
+    params: {{depth_qos: reliable, drop_frames: false, pose_tolerance_s: 0.0}}
 {extra_nodes}  - kind: planner
     name: planner
     params: {{{planner}, grid_sync: exact, image_qos: reliable, drop_frames: false, publish_unguided: true}}

@@ -7,6 +7,7 @@ pub mod config;
 pub mod context;
 pub mod denormals;
 pub mod efficientnet;
+pub mod fused;
 pub mod load;
 pub mod planner;
 pub mod policy;

@@ -2,18 +2,19 @@
 //! compression, context transformer), `noise_pred_net` and `dist_pred_net`.
 
 use candle_core::{Module, Tensor};
-use candle_nn::{conv2d, group_norm, linear, Conv2d, Conv2dConfig, GroupNorm, Linear, VarBuilder};
+use candle_nn::{conv2d, linear, Conv2d, Conv2dConfig, Linear, VarBuilder};
 
 use crate::config::EncoderConfig;
 use crate::context::{ContextConfig, ContextTransformer, DistanceHead};
 use crate::efficientnet::{EfficientNetB0, EFFICIENTNET_B0_FEATURES};
+use crate::fused::{Activation, GroupNormAct};
 use crate::unet1d::{ConditionalUnet1D, UnetConfig};
 use crate::ModelError;
 
 /// Stride-2 3x3 convolutions with GroupNorm and SiLU, then a global average:
 /// (B, C, H, W) -> (B, widths.last()).
 pub struct SmallCnnEncoder {
-    layers: Vec<(Conv2d, GroupNorm)>,
+    layers: Vec<(Conv2d, GroupNormAct)>,
 }
 
 impl SmallCnnEncoder {
@@ -29,7 +30,7 @@ impl SmallCnnEncoder {
         for (i, &w) in widths.iter().enumerate() {
             let cfg = Conv2dConfig { padding: 1, stride: 2, ..Default::default() };
             let conv = conv2d(c, w, 3, cfg, vb.pp(format!("layers.{}", 3 * i)))?;
-            let norm = group_norm(groups, w, 1e-5, vb.pp(format!("layers.{}", 3 * i + 1)))?;
+            let norm = GroupNormAct::new(groups, w, 1e-5, Activation::Silu, vb.pp(format!("layers.{}", 3 * i + 1)))?;
             layers.push((conv, norm));
             c = w;
         }
@@ -39,7 +40,7 @@ impl SmallCnnEncoder {
     pub fn forward(&self, x: &Tensor) -> Result<Tensor, ModelError> {
         let mut x = x.clone();
         for (conv, norm) in &self.layers {
-            x = norm.forward(&conv.forward(&x)?)?.silu()?;
+            x = norm.forward(&conv.forward(&x)?)?;
         }
         Ok(x.mean(3)?.mean(2)?)
     }

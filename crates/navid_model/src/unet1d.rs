@@ -3,10 +3,10 @@
 
 use candle_core::{DType, Device, Module, Tensor, D};
 use candle_nn::{
-    conv1d, conv_transpose1d, group_norm, linear, Conv1d, Conv1dConfig, ConvTranspose1d, ConvTranspose1dConfig,
-    GroupNorm, Linear, VarBuilder,
+    conv1d, conv_transpose1d, linear, Conv1d, Conv1dConfig, ConvTranspose1d, ConvTranspose1dConfig, Linear, VarBuilder,
 };
 
+use crate::fused::{Activation, GroupNormAct};
 use crate::ModelError;
 
 #[derive(Clone, Debug, PartialEq)]
@@ -49,33 +49,94 @@ impl UnetConfig {
 }
 
 fn mish(x: &Tensor) -> candle_core::Result<Tensor> {
-    // x * tanh(softplus(x)); softplus overflows to +inf for large x, where tanh gives 1.
-    x * ((x.exp()? + 1.0)?.log()?.tanh()?)
+    Activation::Mish.apply_tensor(x)
+}
+
+/// A stride-1, same-padded 1-D convolution as one matrix product over every (sample, step) row.
+/// candle's conv1d multiplies each sample of the batch separately (a batched product of
+/// T-row matrices); folding the batch into the rows makes one product of B·T rows instead.
+struct RowConv1d {
+    /// (C_in·k, C_out): the (C_out, C_in, k) kernel, flattened and transposed.
+    weight_t: Tensor,
+    bias: Option<Tensor>,
+    kernel: usize,
+}
+
+impl RowConv1d {
+    fn new(inp: usize, out: usize, kernel: usize, vb: VarBuilder) -> candle_core::Result<Self> {
+        let cfg = Conv1dConfig { padding: kernel / 2, ..Default::default() };
+        let conv = conv1d(inp, out, kernel, cfg, vb)?;
+        Ok(RowConv1d {
+            weight_t: conv.weight().reshape((out, inp * kernel))?.t()?.contiguous()?,
+            bias: conv.bias().cloned(),
+            kernel,
+        })
+    }
+
+    /// (B, C_in, T) → (B, C_out, T). The row matrix and the output's transposition are plain
+    /// loops: candle's strided copies (pad, stack, permute) cost more than the product here.
+    fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
+        let (b, c, t) = x.dims3()?;
+        let k = self.kernel;
+        let pad = k / 2;
+        let src: Vec<f32> = x.flatten_all()?.to_vec1()?;
+        // rows[(b·T + t), c·k + j] = x[b, c, t + j − pad], zero outside.
+        let width = c * k;
+        let mut rows = vec![0f32; b * t * width];
+        for bi in 0..b {
+            for ci in 0..c {
+                let channel = &src[(bi * c + ci) * t..(bi * c + ci + 1) * t];
+                for ti in 0..t {
+                    let row = &mut rows[(bi * t + ti) * width + ci * k..][..k];
+                    for (j, r) in row.iter_mut().enumerate() {
+                        if let Some(&v) = (ti + j).checked_sub(pad).and_then(|s| channel.get(s)) {
+                            *r = v;
+                        }
+                    }
+                }
+            }
+        }
+        let rows = Tensor::from_vec(rows, (b * t, width), x.device())?;
+        let mut y = rows.matmul(&self.weight_t)?;
+        if let Some(bias) = &self.bias {
+            y = y.broadcast_add(bias)?;
+        }
+        let out = y.dim(1)?;
+        let flat: Vec<f32> = y.flatten_all()?.to_vec1()?;
+        let mut transposed = vec![0f32; flat.len()];
+        for bi in 0..b {
+            for ti in 0..t {
+                for (o, &v) in flat[(bi * t + ti) * out..][..out].iter().enumerate() {
+                    transposed[(bi * out + o) * t + ti] = v;
+                }
+            }
+        }
+        Tensor::from_vec(transposed, (b, out, t), x.device())
+    }
 }
 
 struct Conv1dBlock {
-    conv: Conv1d,
-    norm: GroupNorm,
+    conv: RowConv1d,
+    norm_mish: GroupNormAct,
 }
 
 impl Conv1dBlock {
     fn new(inp: usize, out: usize, k: usize, groups: usize, vb: VarBuilder) -> candle_core::Result<Self> {
-        let cfg = Conv1dConfig { padding: k / 2, ..Default::default() };
         Ok(Conv1dBlock {
-            conv: conv1d(inp, out, k, cfg, vb.pp("block.0"))?,
-            norm: group_norm(groups, out, 1e-5, vb.pp("block.1"))?,
+            conv: RowConv1d::new(inp, out, k, vb.pp("block.0"))?,
+            norm_mish: GroupNormAct::new(groups, out, 1e-5, Activation::Mish, vb.pp("block.1"))?,
         })
     }
 
     fn forward(&self, x: &Tensor) -> candle_core::Result<Tensor> {
-        mish(&self.norm.forward(&self.conv.forward(x)?)?)
+        self.norm_mish.forward(&self.conv.forward(x)?)
     }
 }
 
 struct ResidualBlock {
     blocks: [Conv1dBlock; 2],
     cond_encoder: Linear,
-    residual: Option<Conv1d>,
+    residual: Option<RowConv1d>,
 }
 
 impl ResidualBlock {
@@ -87,16 +148,13 @@ impl ResidualBlock {
                 Conv1dBlock::new(out, out, k, g, vb.pp("blocks.1"))?,
             ],
             cond_encoder: linear(cond_dim, out, vb.pp("cond_encoder.1"))?,
-            residual: if inp != out {
-                Some(conv1d(inp, out, 1, Conv1dConfig::default(), vb.pp("residual_conv"))?)
-            } else {
-                None
-            },
+            residual: if inp != out { Some(RowConv1d::new(inp, out, 1, vb.pp("residual_conv"))?) } else { None },
         })
     }
 
-    fn forward(&self, x: &Tensor, cond: &Tensor) -> candle_core::Result<Tensor> {
-        let film = self.cond_encoder.forward(&mish(cond)?)?.unsqueeze(D::Minus1)?;
+    /// `mish_cond`: Mish of the condition, where every block's FiLM encoder starts.
+    fn forward(&self, x: &Tensor, mish_cond: &Tensor) -> candle_core::Result<Tensor> {
+        let film = self.cond_encoder.forward(mish_cond)?.unsqueeze(D::Minus1)?;
         let h = self.blocks[0].forward(x)?.broadcast_add(&film)?;
         let h = self.blocks[1].forward(&h)?;
         match &self.residual {
@@ -131,7 +189,7 @@ pub struct ConditionalUnet1D {
     mid: Vec<ResidualBlock>,
     up: Vec<(ResidualBlock, ResidualBlock, Resample)>,
     final_block: Conv1dBlock,
-    final_conv: Conv1d,
+    final_conv: RowConv1d,
 }
 
 impl ConditionalUnet1D {
@@ -192,7 +250,7 @@ impl ConditionalUnet1D {
             mid,
             up,
             final_block: Conv1dBlock::new(start, start, c.kernel_size, c.n_groups, vb.pp("final_conv.0"))?,
-            final_conv: conv1d(start, c.input_dim, 1, Conv1dConfig::default(), vb.pp("final_conv.1"))?,
+            final_conv: RowConv1d::new(start, c.input_dim, 1, vb.pp("final_conv.1"))?,
             config,
         })
     }
@@ -208,7 +266,8 @@ impl ConditionalUnet1D {
         let emb = t.broadcast_mul(&self.step_freqs)?;
         let emb = Tensor::cat(&[emb.sin()?, emb.cos()?], 1)?;
         let step = self.step_linear2.forward(&mish(&self.step_linear1.forward(&emb)?)?)?;
-        let cond = Tensor::cat(&[step, global_cond.clone()], 1)?;
+        // Every residual block's FiLM encoder starts with Mish of the same condition.
+        let cond = mish(&Tensor::cat(&[step, global_cond.clone()], 1)?)?;
         let mut x = sample.transpose(1, 2)?.contiguous()?;
         let mut skips = Vec::new();
         for (r1, r2, down) in &self.down {
@@ -232,5 +291,32 @@ impl ConditionalUnet1D {
     /// A CPU device, for callers that do not pick one.
     pub fn cpu() -> Device {
         Device::Cpu
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use candle_nn::VarMap;
+
+    #[test]
+    fn row_convolution_equals_candles_conv1d() {
+        for (inp, out, kernel, t) in [(2, 32, 3, 8), (32, 64, 5, 4), (64, 16, 1, 2), (3, 5, 3, 1)] {
+            let map = VarMap::new();
+            let vb = VarBuilder::from_varmap(&map, DType::F32, &Device::Cpu);
+            let rows = RowConv1d::new(inp, out, kernel, vb.pp("c")).expect("row conv");
+            // The same (randomly initialised) weights through candle's convolution.
+            let cfg = Conv1dConfig { padding: kernel / 2, ..Default::default() };
+            let reference = conv1d(inp, out, kernel, cfg, vb.pp("c")).expect("conv");
+            let n = 3 * inp * t;
+            let x: Vec<f32> = (0..n).map(|i| ((i * 29 % 53) as f32 - 26.0) * 0.11).collect();
+            let x = Tensor::from_vec(x, (3, inp, t), &Device::Cpu).expect("input");
+            let a: Vec<f32> = rows.forward(&x).and_then(|y| y.flatten_all()).and_then(|y| y.to_vec1()).expect("rows");
+            let b: Vec<f32> =
+                reference.forward(&x).and_then(|y| y.flatten_all()).and_then(|y| y.to_vec1()).expect("reference");
+            assert_eq!(a.len(), b.len());
+            let worst = a.iter().zip(&b).map(|(p, q)| (p - q).abs()).fold(0f32, f32::max);
+            assert!(worst <= 1e-5, "{inp}->{out} k{kernel} T{t}: differs by {worst}");
+        }
     }
 }
