@@ -2,9 +2,10 @@
 //!
 //! The policy's tensors are tiny (a UNet step is a batch of 8 sequences of 8 waypoints), so the
 //! separate ops cost more than their arithmetic: candle's GroupNorm is about ten ops and Mish four,
-//! each a strided pass that allocates its output. The arithmetic here is candle's own, in its
-//! order (the same sums, the same scalar rounding, the same libm calls), so the result equals the
-//! composed ops bit for bit; a test checks that. Other devices and types take the composed path.
+//! each a strided pass that allocates its output. The norm is candle's own arithmetic in its
+//! order (the same sums, the same scalar rounding), so with Silu the result equals the composed
+//! ops bit for bit; Mish takes one exp instead of three transcendental calls and stays within
+//! 1e-6 (relative) of them. Tests check both. Other devices and types take the composed path.
 
 use candle_core::cpu::kernels::VecOps;
 use candle_core::{CpuStorage, CustomOp1, DType, Layout, Module, Shape, Tensor};
@@ -23,8 +24,15 @@ impl Activation {
     #[inline(always)]
     fn apply(self, v: f32) -> f32 {
         match self {
-            // As the composed ops: exp, + 1 (an affine v·1 + 1), ln, tanh, product.
-            Activation::Mish => v * (v.exp() * 1.0 + 1.0).ln().tanh(),
+            // tanh(ln(1 + e^v)) = n / (n + 2) with n = e^v (e^v + 2): one exp instead of exp,
+            // ln and tanh (which were a third of a planning cycle). Above 20 the factor is 1 in
+            // f32, and n would overflow.
+            Activation::Mish if v > 20.0 => v,
+            Activation::Mish => {
+                let e = v.exp();
+                let n = e * (e + 2.0);
+                v * n / (n + 2.0)
+            }
             // candle's Silu.
             Activation::Silu => v / (1.0 + (-v).exp()),
         }
@@ -172,20 +180,46 @@ mod tests {
         t.and_then(|t| t.flatten_all()).and_then(|t| t.to_vec1()).expect("values")
     }
 
+    const SHAPES: [(usize, [usize; 3]); 3] = [(8, [8, 32, 8]), (4, [3, 16, 35]), (1, [2, 4, 1])];
+
     #[test]
-    fn fused_equals_the_composed_ops_bit_for_bit() {
-        for activation in [Activation::Mish, Activation::Silu] {
-            for (groups, shape) in [(8, vec![8, 32, 8]), (4, vec![3, 16, 5, 7]), (1, vec![2, 4, 1])] {
-                let layer = layer(groups, shape[1], activation);
-                let x = input(&shape);
-                assert_eq!(values(layer.forward(&x)), values(layer.forward_composed(&x)), "{activation:?} {shape:?}");
-            }
+    fn fused_silu_equals_the_composed_ops_bit_for_bit() {
+        for (groups, shape) in SHAPES {
+            let layer = layer(groups, shape[1], Activation::Silu);
+            let x = input(&shape);
+            assert_eq!(values(layer.forward(&x)), values(layer.forward_composed(&x)), "{shape:?}");
+        }
+    }
+
+    fn assert_close(a: &[f32], b: &[f32]) {
+        assert_eq!(a.len(), b.len());
+        for (i, (p, q)) in a.iter().zip(b).enumerate() {
+            assert!((p - q).abs() <= 1e-6 * q.abs().max(1.0), "element {i}: {p} vs {q}");
+        }
+    }
+
+    #[test]
+    fn fused_mish_matches_the_composed_ops() {
+        for (groups, shape) in SHAPES {
+            let layer = layer(groups, shape[1], Activation::Mish);
+            let x = input(&shape);
+            assert_close(&values(layer.forward(&x)), &values(layer.forward_composed(&x)));
+        }
+    }
+
+    #[test]
+    fn mish_in_one_exp_holds_over_the_whole_range() {
+        for i in -4000..=4000 {
+            let v = i as f32 * 0.025; // -100 ..= 100
+            let reference = v as f64 * (v as f64).exp().ln_1p().tanh();
+            let got = Activation::Mish.apply(v) as f64;
+            assert!((got - reference).abs() <= 1e-6 * reference.abs().max(1.0), "mish({v}) = {got}, not {reference}");
         }
     }
 
     #[test]
     fn a_strided_input_is_read_in_its_logical_order() {
-        let layer = layer(4, 16, Activation::Mish);
+        let layer = layer(4, 16, Activation::Silu);
         let x = input(&[2, 8, 16]).transpose(1, 2).expect("transpose"); // (2, 16, 8), not contiguous
         assert_eq!(values(layer.forward(&x)), values(layer.forward_composed(&x)));
     }
