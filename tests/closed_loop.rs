@@ -126,8 +126,11 @@ fn the_stack_drives_to_a_point_goal_in_lockstep_and_repeats_itself() {
         let (v, w) = (t.twist.linear.x, t.twist.angular.z);
         assert!((0.0..=0.5).contains(&v) && w.abs() <= 0.4, "command {v} m/s, {w} rad/s");
     }
-    let report = navid::run_report::report(&dir.path().join("a.mcap"), Some(GOAL)).unwrap();
-    assert!(report.goal_reached && report.collisions == 0 && report.max_linear_mps <= 0.5, "{report:?}");
+    let report = navid::run_report::report(&dir.path().join("a.mcap"), Some(GOAL), 0.5).unwrap();
+    assert!(
+        report.goal_reached && report.declared_reached && report.collisions == 0 && report.max_linear_mps <= 0.5,
+        "{report:?}"
+    );
     assert!(report.path_length_m > 3.0 && report.final_goal_distance_m.is_some_and(|d| (d - miss).abs() < 1e-9));
     let b = closed_loop(43, &dir.path().join("b.mcap"));
     assert!(a.plans == b.plans, "the two runs planned differently");

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Context, Result};
 
-use crate::run_report::{report, RunReport};
+use crate::run_report::{report, RunReport, DEFAULT_GOAL_RADIUS_M};
 
 pub struct DemoOptions {
     pub world: PathBuf,
@@ -152,7 +152,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
         nodes: map.nodes.len(),
         obstacles: added,
         route_length_m: episode.route_length_m,
-        image_goal: report(&image_bag, Some(opts.goal))?,
-        point_goal: report(&point_bag, Some(opts.goal))?,
+        image_goal: report(&image_bag, Some(opts.goal), DEFAULT_GOAL_RADIUS_M)?,
+        point_goal: report(&point_bag, Some(opts.goal), DEFAULT_GOAL_RADIUS_M)?,
     })
 }

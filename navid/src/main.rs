@@ -85,6 +85,9 @@ enum Cmd {
         /// The goal in map (x y), for the final distance to it.
         #[arg(long, num_args = 2)]
         goal: Option<Vec<f64>>,
+        /// With --goal: "reached" means the run ends within this many metres of it.
+        #[arg(long, default_value_t = navid::run_report::DEFAULT_GOAL_RADIUS_M)]
+        radius: f64,
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -682,9 +685,9 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Report { bag, goal, json } => {
+        Cmd::Report { bag, goal, radius, json } => {
             let goal = goal.map(|g| [g[0], g[1]]);
-            let r = navid::run_report::report(&bag, goal)?;
+            let r = navid::run_report::report(&bag, goal, radius)?;
             print!("{}", navid::run_report::text(&r));
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)?)

@@ -1,6 +1,8 @@
 //! `navid report`: the outcome of a recorded closed-loop run — goal reached, collisions, path
 //! length, sim time, plans and commands, the largest commanded speeds — from the simulator's
-//! ground truth and the stack's topics in the log.
+//! ground truth and the stack's topics in the log. With a goal, "reached" is the ground truth
+//! (the run ends within `radius` of it); what the stack itself declared on /goal_reached is kept
+//! apart, since an image-goal localiser can declare arrival in the wrong place.
 
 use std::path::Path;
 
@@ -13,7 +15,10 @@ use serde::Serialize;
 
 #[derive(Serialize, Debug, Default, PartialEq)]
 pub struct RunReport {
+    /// The run ended within the radius of the goal (without a goal: as declared).
     pub goal_reached: bool,
+    /// The stack published /goal_reached true.
+    pub declared_reached: bool,
     /// Distance from the last true pose to `goal` (map), when one was given.
     pub final_goal_distance_m: Option<f64>,
     pub collisions: u32,
@@ -25,7 +30,10 @@ pub struct RunReport {
     pub max_angular_rps: f64,
 }
 
-pub fn report(bag: &Path, goal: Option<[f64; 2]>) -> Result<RunReport> {
+/// The radius of "reached" when none is given (`navid report --radius`).
+pub const DEFAULT_GOAL_RADIUS_M: f64 = 0.5;
+
+pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunReport> {
     let bag_file = Bag::open(bag).with_context(|| format!("opening {}", bag.display()))?;
     let mut r = RunReport::default();
     let mut poses: Vec<(f64, [f64; 2])> = Vec::new();
@@ -39,7 +47,7 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>) -> Result<RunReport> {
             Ok(c) => r.collisions = r.collisions.max(c.data),
             Err(_) => errors += 1,
         },
-        "/goal_reached" => r.goal_reached |= from_cdr::<Bool>(msg.data).is_ok_and(|b| b.data),
+        "/goal_reached" => r.declared_reached |= from_cdr::<Bool>(msg.data).is_ok_and(|b| b.data),
         "/plan" => r.plans += 1,
         "/cmd_vel" => {
             r.commands += 1;
@@ -65,13 +73,22 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>) -> Result<RunReport> {
     r.sim_time_s = poses[poses.len() - 1].0 - poses[0].0;
     let last = poses[poses.len() - 1].1;
     r.final_goal_distance_m = goal.map(|g| (last[0] - g[0]).hypot(last[1] - g[1]));
+    r.goal_reached = match r.final_goal_distance_m {
+        Some(d) => d <= radius_m,
+        None => r.declared_reached,
+    };
     Ok(r)
 }
 
 pub fn text(r: &RunReport) -> String {
+    let reached = match (r.goal_reached, r.declared_reached, r.final_goal_distance_m.is_some()) {
+        (true, _, _) => "yes",
+        (false, true, true) => "no (the stack declared it)",
+        (false, _, _) => "no",
+    };
     let mut s = format!(
         "goal reached: {}\ncollisions: {}\npath length: {:.2} m in {:.1} s of sim time\nplans: {}, commands: {} (max {:.2} m/s, {:.2} rad/s)\n",
-        if r.goal_reached { "yes" } else { "no" },
+        reached,
         r.collisions,
         r.path_length_m,
         r.sim_time_s,
@@ -84,4 +101,45 @@ pub fn text(r: &RunReport) -> String {
         s += &format!("final distance to the goal: {d:.2} m\n");
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use navid_bag::{BagWriter, WriterOptions};
+    use navid_msgs::builtin_interfaces::Time;
+    use navid_msgs::geometry_msgs::{Point, Pose};
+    use navid_msgs::std_msgs::Header;
+
+    /// A run that drives 3 m along x and declares the goal reached at the end.
+    fn run(path: &Path) {
+        let mut w = BagWriter::create(path, &WriterOptions::default()).expect("bag");
+        let pose = w.add_channel_for::<PoseStamped>("/sim/pose", &[]).expect("channel");
+        let reached = w.add_channel_for::<Bool>("/goal_reached", &[]).expect("channel");
+        for i in 0..=30 {
+            let t = Time::from_secs_f64(i as f64 * 0.1);
+            let msg = PoseStamped {
+                header: Header::new(t, "map"),
+                pose: Pose { position: Point { x: i as f64 * 0.1, y: 0.0, z: 0.0 }, ..Default::default() },
+            };
+            w.write(pose, t.to_nanos() as u64, t.to_nanos() as u64, &msg).expect("write");
+        }
+        w.write(reached, 3_000_000_000, 3_000_000_000, &Bool { data: true }).expect("write");
+        w.finish().expect("finish");
+    }
+
+    #[test]
+    fn reached_is_the_ground_truth_and_the_stacks_claim_is_kept_apart() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let bag = dir.path().join("run.mcap");
+        run(&bag);
+        let near = report(&bag, Some([3.2, 0.0]), 0.5).expect("report");
+        assert!(near.goal_reached && near.declared_reached, "{near:?}");
+        assert!((near.path_length_m - 3.0).abs() < 1e-9);
+        let far = report(&bag, Some([9.0, 0.0]), 0.5).expect("report");
+        assert!(!far.goal_reached && far.declared_reached, "{far:?}");
+        assert!(text(&far).starts_with("goal reached: no (the stack declared it)"), "{}", text(&far));
+        // Without a goal only the claim is known.
+        assert!(report(&bag, None, 0.5).expect("report").goal_reached);
+    }
 }

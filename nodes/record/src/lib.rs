@@ -186,6 +186,10 @@ impl Recorder {
             w.finish()?;
         }
         let path = split_path(Path::new(&self.params.output), self.files.len());
+        // Like `ros2 bag record`: the output's folder is made when it does not exist yet.
+        if let Some(folder) = path.parent().filter(|f| !f.as_os_str().is_empty()) {
+            std::fs::create_dir_all(folder).map_err(|source| BagError::Io { path: folder.to_path_buf(), source })?;
+        }
         self.writer = Some(BagWriter::create(&path, &self.options)?);
         self.files.push(path);
         self.bytes_in_file = 0;
@@ -287,6 +291,15 @@ mod tests {
         assert_eq!(header_stamp_ns("sensor_msgs/msg/Image", &p), Some(5_000_000_007));
         assert_eq!(header_stamp_ns("std_msgs/msg/String", &p), None);
         assert_eq!(header_stamp_ns("my_msgs/msg/Unknown", &p), None);
+    }
+
+    #[test]
+    fn the_outputs_folder_is_made_when_missing() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("not/yet/run.mcap");
+        let r = Recorder::new(RecordParams { output: out.display().to_string(), ..RecordParams::default() }).unwrap();
+        assert_eq!(r.finish().unwrap().files, vec![out.clone()]);
+        assert!(Bag::open(&out).is_ok());
     }
 
     #[test]
