@@ -24,6 +24,8 @@ nodes:
     params:
       depth_qos: reliable
       drop_frames: false
+      # Each depth frame waits for its own odometry: the map does not depend on arrival order.
+      pose_tolerance_s: 0.0
   - kind: replay
     name: replay
     required: true

@@ -28,7 +28,12 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         DOMAIN,
         &[format!("output:={}", recorded.display()), "topics:=[/costmap, /costmap/grid]".into()],
     );
-    let costmap = start_node("costmap_node", DOMAIN, &["depth_qos:=reliable".into(), "drop_frames:=false".into()]);
+    // pose_tolerance_s 0: each depth frame waits for its own odometry, so the map is exact.
+    let costmap = start_node(
+        "costmap_node",
+        DOMAIN,
+        &["depth_qos:=reliable".into(), "drop_frames:=false".into(), "pose_tolerance_s:=0.0".into()],
+    );
     let depth = start_node(
         "depth_node",
         DOMAIN,
