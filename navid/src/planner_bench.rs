@@ -57,8 +57,10 @@ pub fn bench_planner(
     let planner_config = PlannerConfig { samples, publish_unguided: unguided, ..Default::default() };
     let planner = Planner::new(config, policy, planner_config)?;
     let [w, h] = planner.model.image_size;
-    let frames: Vec<Vec<u8>> = (0..=planner.model.context_size).map(|k| frame(w, h, k)).collect();
-    let refs: Vec<&[u8]> = frames.iter().map(Vec::as_slice).collect();
+    // A camera: every cycle's context is the previous one shifted by one new frame, so the
+    // observation-token cache works as it does live (one frame encoded per cycle).
+    let context = planner.model.context_size + 1;
+    let frames: Vec<Vec<u8>> = (0..repeats + 2 + context).map(|k| frame(w, h, k)).collect();
     let goal_image = frame(w, h, 7);
     let grid = grid()?;
     let mut stages: Vec<(&'static str, Vec<f64>)> =
@@ -67,6 +69,7 @@ pub fn bench_planner(
             .map(|s| (s, Vec::new()))
             .collect();
     for r in 0..repeats + 2 {
+        let refs: Vec<&[u8]> = frames[r..r + context].iter().map(Vec::as_slice).collect();
         let inputs = CycleInputs {
             observations: &refs,
             mode,

@@ -19,7 +19,7 @@ pub use config::{EncoderConfig, ModelConfig};
 pub use context::{ContextConfig, ContextTransformer, DistanceHead};
 pub use efficientnet::EfficientNetB0;
 pub use load::{load_policy, load_tensors, parameter_count, policy_from_tensors};
-pub use policy::{ImageEncoder, Policy, PolicyConfig, SmallCnnEncoder};
+pub use policy::{ImageEncoder, ObsTokenCache, Policy, PolicyConfig, SmallCnnEncoder};
 pub use unet1d::{ConditionalUnet1D, UnetConfig};
 
 #[derive(Debug, thiserror::Error)]

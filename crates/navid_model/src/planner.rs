@@ -5,6 +5,8 @@
 //! comes from a generator seeded by the configured seed and the observation stamp, so a replay
 //! gives the same paths.
 
+use std::hash::{Hash, Hasher};
+use std::sync::Mutex;
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
@@ -15,7 +17,7 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ModelConfig;
-use crate::policy::Policy;
+use crate::policy::{ObsTokenCache, Policy};
 use crate::preprocess::frames_to_tensor;
 use crate::sampling::sample_actions;
 use crate::ModelError;
@@ -145,12 +147,23 @@ pub struct Planner {
     pub config: PlannerConfig,
     scheduler: DdpmScheduler,
     device: Device,
+    /// Observation tokens of recent frames: each context frame is encoded once, not every cycle.
+    obs_tokens: Mutex<ObsTokenCache>,
+}
+
+/// A frame's cache key: a hash of its pixels (std's SipHash with fixed keys, the same in every
+/// run), so the same image always finds the same token.
+fn frame_key(frame: &[u8]) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    frame.hash(&mut h);
+    h.finish()
 }
 
 impl Planner {
     pub fn new(model: ModelConfig, policy: Policy, config: PlannerConfig) -> Result<Planner, PlanError> {
         config.validate().map_err(ModelError::Config)?;
-        Ok(Planner { model, policy, config, scheduler: DdpmScheduler::nomad(), device: Device::Cpu })
+        let obs_tokens = Mutex::new(ObsTokenCache::new(2 * (model.context_size + 1)));
+        Ok(Planner { model, policy, config, scheduler: DdpmScheduler::nomad(), device: Device::Cpu, obs_tokens })
     }
 
     /// The objective of one cycle: the model's action statistics, the configured weights, and
@@ -197,11 +210,19 @@ impl Planner {
         };
         let t = Instant::now();
         let size = self.model.image_size;
-        let obs = frames_to_tensor(inputs.observations, size, &self.model.normalisation, &self.device)?;
+        let frames = inputs
+            .observations
+            .iter()
+            .map(|f| Ok((frame_key(f), frames_to_tensor(&[f], size, &self.model.normalisation, &self.device)?)))
+            .collect::<Result<Vec<_>, PlanError>>()?;
         let goal = frames_to_tensor(&[goal_frame], size, &self.model.normalisation, &self.device)?;
         times.preprocess_ms = ms(t);
         let t = Instant::now();
-        let condition = self.policy.encode(&obs, &goal, &[masked])?;
+        let condition = {
+            // A poisoned lock only means another cycle panicked; the tokens are still valid.
+            let mut cache = self.obs_tokens.lock().unwrap_or_else(|e| e.into_inner());
+            self.policy.encode_frames(&frames, &goal, masked, &mut cache)?
+        };
         let goal_distance = if masked {
             None
         } else {

@@ -1,6 +1,8 @@
 //! navid's policy network in NoMaD's layout: `vision_encoder` (image encoders, token
 //! compression, context transformer), `noise_pred_net` and `dist_pred_net`.
 
+use std::collections::VecDeque;
+
 use candle_core::{Module, Tensor};
 use candle_nn::{conv2d, linear, Conv2d, Conv2dConfig, Linear, VarBuilder};
 
@@ -95,6 +97,38 @@ pub struct PolicyConfig {
     pub groups: usize,
 }
 
+/// Observation tokens (1, D) of the most recent frames, by frame key (see
+/// [`Policy::encode_frames`]); the oldest goes first when full.
+pub struct ObsTokenCache {
+    entries: VecDeque<(u64, Tensor)>,
+    capacity: usize,
+}
+
+impl ObsTokenCache {
+    pub fn new(capacity: usize) -> ObsTokenCache {
+        ObsTokenCache { entries: VecDeque::new(), capacity: capacity.max(1) }
+    }
+
+    fn get(&self, key: u64) -> Option<Tensor> {
+        self.entries.iter().find(|(k, _)| *k == key).map(|(_, t)| t.clone())
+    }
+
+    fn insert(&mut self, key: u64, token: Tensor) {
+        if self.entries.len() >= self.capacity {
+            self.entries.pop_front();
+        }
+        self.entries.push_back((key, token));
+    }
+
+    pub fn len(&self) -> usize {
+        self.entries.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.entries.is_empty()
+    }
+}
+
 pub struct Policy {
     pub config: PolicyConfig,
     obs_encoder: ImageEncoder,
@@ -131,6 +165,41 @@ impl Policy {
         } else {
             self.obs_encoder.forward(images)
         }
+    }
+
+    /// The condition (1, D) of one sample whose context frames come separately, each (1, 3, H, W)
+    /// with a key that identifies its content, oldest first; `goal` (1, 3, H, W). Consecutive
+    /// planning cycles share all but their newest frame, so a frame's observation token comes from
+    /// `cache` when an earlier cycle made it. Every frame is encoded alone, so a cached token
+    /// equals a fresh one bit for bit and the cache never changes a plan.
+    pub fn encode_frames(
+        &self,
+        frames: &[(u64, Tensor)],
+        goal: &Tensor,
+        goal_masked: bool,
+        cache: &mut ObsTokenCache,
+    ) -> Result<Tensor, ModelError> {
+        let ctx = self.config.context.context_size;
+        let Some((_, newest)) = frames.last().filter(|_| frames.len() == ctx + 1) else {
+            return Err(ModelError::Config(format!("{} frames; context {ctx} needs {}", frames.len(), ctx + 1)));
+        };
+        let newest_and_goal = Tensor::cat(&[newest, goal], 1)?;
+        let goal_tok = self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?;
+        let mut obs_tokens = Vec::with_capacity(frames.len());
+        for (key, frame) in frames {
+            let token = match cache.get(*key) {
+                Some(t) => t,
+                None => {
+                    let t = self.compress_obs.forward(&self.obs_encoder.forward(frame)?)?;
+                    cache.insert(*key, t.clone());
+                    t
+                }
+            };
+            obs_tokens.push(token);
+        }
+        let obs_tok = Tensor::cat(&obs_tokens, 0)?.unsqueeze(0)?;
+        let tokens = Tensor::cat(&[&obs_tok, &goal_tok], 1)?.contiguous()?;
+        self.context.forward(&tokens, &[goal_masked])
     }
 
     /// The condition (B, D) from `obs` (B, 3*(context+1), H, W, oldest frame first, normalised)

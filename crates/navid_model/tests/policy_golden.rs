@@ -7,7 +7,7 @@ mod common;
 use candle_core::{DType, Device};
 use candle_nn::VarBuilder;
 use common::{fixture, max_diff};
-use navid_model::Policy;
+use navid_model::{ObsTokenCache, Policy};
 
 #[test]
 fn policy_matches_pytorch() {
@@ -27,4 +27,35 @@ fn policy_matches_pytorch() {
     );
     eprintln!("max |candle - pytorch|: condition {dc:e}, noise {dn:e}, distance {dd:e}");
     assert!(dc < 1e-4 && dn < 1e-4 && dd < 1e-4, "condition {dc}, noise {dn}, distance {dd}");
+}
+
+/// The planner's path: each context frame encoded alone, tokens kept in a cache between cycles.
+#[test]
+fn per_frame_encoding_matches_pytorch_and_its_cache_changes_nothing() {
+    let dev = Device::Cpu;
+    let tensors = fixture("policy_golden.safetensors");
+    let get = |name: &str| common::get(&tensors, name);
+    let vb = VarBuilder::from_tensors(tensors.clone(), DType::F32, &dev).pp("weights");
+    let policy = Policy::new(common::small_policy_config(), vb).unwrap();
+    let (obs, goal) = (get("input.obs"), get("input.goal"));
+    // Sample 0's four frames (sample 1's goal is masked in the fixture).
+    let frame = |sample: usize, i: usize| obs.narrow(0, sample, 1).unwrap().narrow(1, 3 * i, 3).unwrap();
+    let frames: Vec<(u64, candle_core::Tensor)> = (0..4).map(|i| (i as u64, frame(0, i))).collect();
+    let goal0 = goal.narrow(0, 0, 1).unwrap();
+    let mut cache = ObsTokenCache::new(8);
+    let condition = policy.encode_frames(&frames, &goal0, false, &mut cache).unwrap();
+    let want = get("output.condition").narrow(0, 0, 1).unwrap();
+    let d = max_diff(&condition, &want);
+    assert!(d < 1e-4, "per-frame condition differs from PyTorch by {d}");
+    assert_eq!(cache.len(), 4);
+
+    // The next cycle: three frames from the cache, one new. The same as with an empty cache.
+    let next: Vec<(u64, candle_core::Tensor)> = frames[1..].iter().cloned().chain([(99, frame(1, 3))]).collect();
+    let warm = policy.encode_frames(&next, &goal0, false, &mut cache).unwrap();
+    let cold = policy.encode_frames(&next, &goal0, false, &mut ObsTokenCache::new(8)).unwrap();
+    let bits = |t: &candle_core::Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
+    assert_eq!(bits(&warm), bits(&cold), "a cached token changed the condition");
+    assert_eq!(cache.len(), 5);
+    // A wrong number of frames is an error, not a panic.
+    assert!(policy.encode_frames(&next[..3], &goal0, false, &mut cache).is_err());
 }
