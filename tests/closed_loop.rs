@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use navid_bag::Bag;
-use navid_e2e::{start_node, stop_node, wait_with_timeout};
+use navid_e2e::{start_node, stop_node, wait_with_timeout, PlanningStack};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
 use navid_msgs::std_msgs::{Bool, UInt32};
@@ -35,26 +35,7 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]"),
         ],
     );
-    let depth = start_node("depth_node", domain, &[p("image_qos:=reliable"), p("drop_frames:=false")]);
-    let costmap = start_node(
-        "costmap_node",
-        domain,
-        &[p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")],
-    );
-    let planner = start_node(
-        "planner_node",
-        domain,
-        &[
-            p("mode:=point_goal"),
-            format!("point_goal:=[{}, {}]", GOAL[0], GOAL[1]),
-            p("point_goal_frame:=map"),
-            p("grid_sync:=exact"),
-            p("image_qos:=reliable"),
-            p("drop_frames:=false"),
-        ],
-    );
-    let controller =
-        start_node("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
+    let stack = PlanningStack::start(domain, GOAL, "raw", &[]);
     let mut sim = start_node(
         "sim_node",
         domain,
@@ -72,17 +53,12 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
     let status = wait_with_timeout(&mut sim, Duration::from_secs(240), "sim_node");
     let sim_log = std::io::read_to_string(sim.stderr.take().unwrap()).unwrap_or_default();
     std::thread::sleep(Duration::from_millis(500));
-    let logs = [
-        stop_node(controller, "controller_node"),
-        stop_node(planner, "planner_node"),
-        stop_node(costmap, "costmap_node"),
-        stop_node(depth, "depth_node"),
-    ];
+    let logs = stack.stop();
     stop_node(recorder, "record_node");
-    assert!(status.success(), "sim_node failed:\n{sim_log}\n{}", logs.join("\n"));
+    assert!(status.success(), "sim_node failed:\n{sim_log}\n{logs}");
     // Waiting only happens while the planner collects its first context (3 frames).
     let timeouts = sim_log.matches("no /cmd_vel within").count();
-    assert!(timeouts <= 3, "{timeouts} frames went unanswered:\n{sim_log}\n{}", logs.join("\n"));
+    assert!(timeouts <= 3, "{timeouts} frames went unanswered:\n{sim_log}\n{logs}");
 
     let mut run = Run {
         plans: vec![],

@@ -13,7 +13,7 @@ use std::path::Path;
 use std::time::Duration;
 
 use navid_bag::Bag;
-use navid_e2e::{bin, repo_root, ros_command, start_node, stop_node};
+use navid_e2e::{bin, repo_root, ros_command, start_node, stop_node, PlanningStack};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::TwistStamped;
 use navid_msgs::nav_msgs::Path as PathMsg;
@@ -49,38 +49,9 @@ fn replay(domain: u16, out: &Path) -> Run {
             p("topics:=[/plan, /cmd_vel, /costmap/grid, /plan/diagnostics, /depth/image]"),
         ],
     );
-    let depth = start_node(
-        "depth_node",
-        domain,
-        // The golden file was made with ONNX Runtime (tests/requirements.txt installs it); tract
-        // differs by up to 1.3e-5 m, which can move a cost cell.
-        &[
-            p("backend:=onnxruntime"),
-            p("image_transport:=compressed"),
-            p("image_qos:=reliable"),
-            p("drop_frames:=false"),
-        ],
-    );
-    let costmap = start_node(
-        "costmap_node",
-        domain,
-        &[p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")],
-    );
-    let planner = start_node(
-        "planner_node",
-        domain,
-        &[
-            p("mode:=point_goal"),
-            format!("point_goal:=[{}, {}]", GOAL[0], GOAL[1]),
-            p("point_goal_frame:=map"),
-            p("grid_sync:=exact"),
-            p("image_transport:=compressed"),
-            p("image_qos:=reliable"),
-            p("drop_frames:=false"),
-        ],
-    );
-    let controller =
-        start_node("controller_node", domain, &[p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")]);
+    // The golden file was made with ONNX Runtime (tests/requirements.txt installs it); tract
+    // differs by up to 1.3e-5 m, which can move a cost cell.
+    let stack = PlanningStack::start(domain, GOAL, "compressed", &["backend:=onnxruntime"]);
     std::thread::sleep(Duration::from_millis(1500));
     let replay = ros_command(&bin("replay_node"), domain)
         .args(["--ros-args", "-p", &format!("bag:={}", root.join("bags/sim_indoor_episode.mcap").display())])
@@ -91,14 +62,9 @@ fn replay(domain: u16, out: &Path) -> Run {
         .unwrap();
     let replay_log = String::from_utf8_lossy(&replay.stderr).to_string();
     std::thread::sleep(Duration::from_millis(500));
-    let logs = [
-        stop_node(controller, "controller_node"),
-        stop_node(planner, "planner_node"),
-        stop_node(costmap, "costmap_node"),
-        stop_node(depth, "depth_node"),
-    ];
+    let logs = stack.stop();
     stop_node(recorder, "record_node");
-    assert!(replay.status.success(), "replay:\n{replay_log}\n{}\n{}", logs.join("\n"), answered(out));
+    assert!(replay.status.success(), "replay:\n{replay_log}\n{logs}\n{}", answered(out));
 
     let mut commands = Vec::new();
     let mut run = Run { plan_bytes: vec![], command_bytes: vec![], golden: Golden { plans: vec![], commands: vec![] } };

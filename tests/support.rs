@@ -89,3 +89,44 @@ pub fn stop_node(mut child: std::process::Child, what: &str) -> String {
     assert!(status.success(), "{what} failed:\n{log}");
     log
 }
+
+/// depth_node → costmap_node → planner_node (point goal in `map`) → controller_node, set up for
+/// lockstep runs: reliable inputs, no dropped frames, each depth frame and plan waiting for the
+/// odometry and grid of its own stamp, one command per plan (TwistStamped).
+pub struct PlanningStack {
+    nodes: Vec<(std::process::Child, &'static str)>,
+}
+
+impl PlanningStack {
+    /// `image_transport`: `raw` or `compressed`; `depth_params`: more `depth_node` parameters.
+    pub fn start(domain: u16, goal_in_map: [f64; 2], image_transport: &str, depth_params: &[&str]) -> PlanningStack {
+        let p = |s: &str| s.to_string();
+        let transport = format!("image_transport:={image_transport}");
+        let mut depth: Vec<String> = vec![transport.clone(), p("image_qos:=reliable"), p("drop_frames:=false")];
+        depth.extend(depth_params.iter().map(|s| s.to_string()));
+        let costmap = [p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")];
+        let planner = [
+            p("mode:=point_goal"),
+            format!("point_goal:=[{}, {}]", goal_in_map[0], goal_in_map[1]),
+            p("point_goal_frame:=map"),
+            p("grid_sync:=exact"),
+            transport,
+            p("image_qos:=reliable"),
+            p("drop_frames:=false"),
+        ];
+        let controller = [p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")];
+        let nodes = vec![
+            (start_node("depth_node", domain, &depth), "depth_node"),
+            (start_node("costmap_node", domain, &costmap), "costmap_node"),
+            (start_node("planner_node", domain, &planner), "planner_node"),
+            (start_node("controller_node", domain, &controller), "controller_node"),
+        ];
+        PlanningStack { nodes }
+    }
+
+    /// Stop from the controller back to the depth node; their logs, joined.
+    pub fn stop(self) -> String {
+        let logs: Vec<String> = self.nodes.into_iter().rev().map(|(child, name)| stop_node(child, name)).collect();
+        logs.join("\n")
+    }
+}
