@@ -91,10 +91,7 @@ fn replay(domain: u16, out: &Path) -> Run {
 
 /// A message's header stamp in seconds (every recorded topic starts with a Header).
 fn header_stamp(cdr: &[u8]) -> Option<f64> {
-    let b = cdr.get(4..12)?;
-    let sec = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
-    let nsec = u32::from_le_bytes([b[4], b[5], b[6], b[7]]);
-    Some(sec as f64 + nsec as f64 * 1e-9)
+    navid_replay::leading_stamp(cdr).map(|(sec, nsec)| sec as f64 + nsec as f64 * 1e-9)
 }
 
 /// Per topic, the recorded messages by stamp.
