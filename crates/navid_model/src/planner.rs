@@ -210,18 +210,17 @@ impl Planner {
         };
         let t = Instant::now();
         let size = self.model.image_size;
-        let frames = inputs
-            .observations
-            .iter()
-            .map(|f| Ok((frame_key(f), frames_to_tensor(&[f], size, &self.model.normalisation, &self.device)?)))
-            .collect::<Result<Vec<_>, PlanError>>()?;
+        let keys: Vec<u64> = inputs.observations.iter().map(|f| frame_key(f)).collect();
+        // Only frames without a cached token are preprocessed, inside the encoder stage.
+        let frame =
+            |i: usize| frames_to_tensor(&[inputs.observations[i]], size, &self.model.normalisation, &self.device);
         let goal = frames_to_tensor(&[goal_frame], size, &self.model.normalisation, &self.device)?;
         times.preprocess_ms = ms(t);
         let t = Instant::now();
         let condition = {
             // A poisoned lock only means another cycle panicked; the tokens are still valid.
             let mut cache = self.obs_tokens.lock().unwrap_or_else(|e| e.into_inner());
-            self.policy.encode_frames(&frames, &goal, masked, &mut cache)?
+            self.policy.encode_frames(&keys, frame, &goal, masked, &mut cache)?
         };
         let goal_distance = if masked {
             None

@@ -167,30 +167,35 @@ impl Policy {
         }
     }
 
-    /// The condition (1, D) of one sample whose context frames come separately, each (1, 3, H, W)
-    /// with a key that identifies its content, oldest first; `goal` (1, 3, H, W). Consecutive
-    /// planning cycles share all but their newest frame, so a frame's observation token comes from
-    /// `cache` when an earlier cycle made it. Every frame is encoded alone, so a cached token
-    /// equals a fresh one bit for bit and the cache never changes a plan.
+    /// The condition (1, D) of one sample whose context frames come separately: `keys` identify
+    /// each frame's content (oldest first) and `frame(i)` gives frame i as (1, 3, H, W); `goal`
+    /// (1, 3, H, W). Consecutive planning cycles share all but their newest frame, so a frame's
+    /// observation token comes from `cache` when an earlier cycle made it, and `frame` is only
+    /// asked for the frames that are not cached and for the newest (the goal encoder's input).
+    /// Every frame is encoded alone, so a cached token equals a fresh one bit for bit and the
+    /// cache never changes a plan.
     pub fn encode_frames(
         &self,
-        frames: &[(u64, Tensor)],
+        keys: &[u64],
+        frame: impl Fn(usize) -> Result<Tensor, ModelError>,
         goal: &Tensor,
         goal_masked: bool,
         cache: &mut ObsTokenCache,
     ) -> Result<Tensor, ModelError> {
         let ctx = self.config.context.context_size;
-        let Some((_, newest)) = frames.last().filter(|_| frames.len() == ctx + 1) else {
-            return Err(ModelError::Config(format!("{} frames; context {ctx} needs {}", frames.len(), ctx + 1)));
-        };
-        let newest_and_goal = Tensor::cat(&[newest, goal], 1)?;
+        if keys.len() != ctx + 1 {
+            return Err(ModelError::Config(format!("{} frames; context {ctx} needs {}", keys.len(), ctx + 1)));
+        }
+        let newest = frame(ctx)?;
+        let newest_and_goal = Tensor::cat(&[&newest, goal], 1)?;
         let goal_tok = self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?;
-        let mut obs_tokens = Vec::with_capacity(frames.len());
-        for (key, frame) in frames {
+        let mut obs_tokens = Vec::with_capacity(keys.len());
+        for (i, key) in keys.iter().enumerate() {
             let token = match cache.get(*key) {
                 Some(t) => t,
                 None => {
-                    let t = self.compress_obs.forward(&self.obs_encoder.forward(frame)?)?;
+                    let image = if i == ctx { newest.clone() } else { frame(i)? };
+                    let t = self.compress_obs.forward(&self.obs_encoder.forward(&image)?)?;
                     cache.insert(*key, t.clone());
                     t
                 }
