@@ -11,6 +11,7 @@ pub mod model_bench;
 pub mod model_eval;
 pub mod model_tools;
 pub mod perception_bench;
+pub mod pipeline_bench;
 pub mod planner_bench;
 pub mod run_report;
 pub mod topomap_tools;

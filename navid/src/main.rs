@@ -433,6 +433,32 @@ enum BenchCmd {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// camera → /plan through depth_node, costmap_node and planner_node over loopback DDS at
+    /// camera rate: /plan rate, latency per plan, the planner's stage times.
+    Pipeline {
+        /// Input sizes WxH (default: 160x120 and 640x480).
+        #[arg(long = "size", num_args = 1..)]
+        sizes: Vec<String>,
+        #[arg(long, default_value_t = 30.0)]
+        camera_hz: f64,
+        /// Measured seconds per size (after a 4 s warm-up).
+        #[arg(long, default_value_t = 10.0)]
+        seconds: f64,
+        #[arg(long, default_value = "worlds/eval/indoor_07.yaml")]
+        world: PathBuf,
+        #[arg(long, default_value = "models/navid_depth")]
+        depth_model: String,
+        #[arg(long, default_value = "models/navid_default")]
+        model: String,
+        /// ROS domain of the first case (each case uses its own).
+        #[arg(long, default_value_t = 95)]
+        domain_id: u16,
+        /// Keep the node logs here (default: a temporary folder).
+        #[arg(long)]
+        logs: Option<PathBuf>,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 /// Print a benchmark table, and write it to `out` when given.
@@ -767,6 +793,35 @@ Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t
             }
             let command = format!("navid bench dds --seconds {seconds}");
             let table = navid::bench::dds_table(&results, &navid::bench::machine_description(), &command);
+            emit_table(&table, out.as_deref())
+        }
+        Cmd::Bench {
+            which: BenchCmd::Pipeline { sizes, camera_hz, seconds, world, depth_model, model, domain_id, logs, out },
+        } => {
+            let sizes = if sizes.is_empty() { vec!["160x120".into(), "640x480".into()] } else { sizes };
+            let scratch = tempfile::tempdir().context("creating a scratch folder")?;
+            let logs = logs.unwrap_or_else(|| scratch.path().to_path_buf());
+            std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
+            let mut results = Vec::new();
+            for (i, size) in sizes.iter().enumerate() {
+                let (width, height) = navid::pipeline_bench::parse_size(size)?;
+                let case = navid::pipeline_bench::PipelineCase {
+                    world: world.clone(),
+                    width,
+                    height,
+                    camera_hz,
+                    seconds,
+                    warmup_s: 4.0,
+                    depth_model: depth_model.clone(),
+                    policy_model: model.clone(),
+                };
+                let case_logs = logs.join(size);
+                std::fs::create_dir_all(&case_logs).with_context(|| format!("creating {}", case_logs.display()))?;
+                results.push(navid::pipeline_bench::run_case(&case, domain_id + i as u16, &case_logs)?);
+            }
+            let command =
+                format!("navid bench pipeline --size {} --camera-hz {camera_hz} --seconds {seconds}", sizes.join(" "));
+            let table = navid::pipeline_bench::table(&results, &navid::bench::machine_description(), &command);
             emit_table(&table, out.as_deref())
         }
     }

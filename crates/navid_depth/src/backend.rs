@@ -64,6 +64,10 @@ pub struct RuntimeOptions {
     pub execution_provider: ExecutionProvider,
     /// Intra-op threads (ONNX Runtime; 0: its default).
     pub threads: usize,
+    /// Let ONNX Runtime's intra-op threads busy-wait for work between inferences (its own
+    /// default). Off here: spinning saves little per frame and takes a core from the other
+    /// nodes on a small robot computer (`navid bench pipeline`).
+    pub spin_threads: bool,
 }
 
 /// The backend this process runs, with its one environment (tract allows only one per process).

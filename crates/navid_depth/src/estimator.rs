@@ -109,8 +109,13 @@ impl DepthEstimator {
         }
         let model_err = |reason: String| DepthError::Model { path: onnx.clone(), reason };
         let mut builder = Session::builder(&active.environment).map_err(|e| DepthError::Backend(e.to_string()))?;
-        if runtime.threads > 0 && backend == crate::Backend::Onnxruntime {
-            builder = builder.with_intra_threads(runtime.threads).map_err(|e| DepthError::Backend(e.to_string()))?;
+        if backend == crate::Backend::Onnxruntime {
+            if runtime.threads > 0 {
+                builder =
+                    builder.with_intra_threads(runtime.threads).map_err(|e| DepthError::Backend(e.to_string()))?;
+            }
+            builder =
+                builder.with_intra_op_spinning(runtime.spin_threads).map_err(|e| DepthError::Backend(e.to_string()))?;
         }
         if let Some(ep) = provider(runtime.execution_provider) {
             builder = builder.with_execution_providers([ep]).map_err(|e| DepthError::Backend(e.to_string()))?;

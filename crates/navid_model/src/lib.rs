@@ -5,6 +5,7 @@
 
 pub mod config;
 pub mod context;
+pub mod cpu;
 pub mod denormals;
 pub mod efficientnet;
 pub mod fused;

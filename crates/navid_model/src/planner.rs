@@ -151,6 +151,12 @@ pub struct Planner {
     obs_tokens: Mutex<ObsTokenCache>,
 }
 
+/// Tokens kept for reuse. A planner on every frame of a fast camera meets each frame again as
+/// an older context frame up to context · period later (0.75 s for the bundled model, 23 frames
+/// at 30 Hz), so the cache holds more than one context's worth: 2 s of a 60 Hz camera (a
+/// token is d_model floats, 512 bytes for the bundled model).
+pub const OBS_TOKEN_CACHE_FRAMES: usize = 120;
+
 /// A frame's cache key: a hash of its pixels (std's SipHash with fixed keys, the same in every
 /// run), so the same image always finds the same token.
 fn frame_key(frame: &[u8]) -> u64 {
@@ -160,9 +166,12 @@ fn frame_key(frame: &[u8]) -> u64 {
 }
 
 impl Planner {
+    /// Also tunes the process for small networks ([`crate::cpu::tune_for_small_networks`]:
+    /// gemm's threading threshold, flush-to-zero on rayon's pool).
     pub fn new(model: ModelConfig, policy: Policy, config: PlannerConfig) -> Result<Planner, PlanError> {
         config.validate().map_err(ModelError::Config)?;
-        let obs_tokens = Mutex::new(ObsTokenCache::new(2 * (model.context_size + 1)));
+        crate::cpu::tune_for_small_networks();
+        let obs_tokens = Mutex::new(ObsTokenCache::new(OBS_TOKEN_CACHE_FRAMES.max(2 * (model.context_size + 1))));
         Ok(Planner { model, policy, config, scheduler: DdpmScheduler::nomad(), device: Device::Cpu, obs_tokens })
     }
 
@@ -191,6 +200,8 @@ impl Planner {
 
     pub fn plan(&self, inputs: &CycleInputs) -> Result<CycleOutput, PlanError> {
         let mut times = StageTimes::default();
+        // Cheap (one register write); the thread that calls plan() may be any worker.
+        crate::denormals::flush_denormals_on_this_thread();
         let need = self.model.context_size + 1;
         if inputs.observations.len() != need {
             return Err(PlanError::Context { got: inputs.observations.len(), need });

@@ -5,6 +5,7 @@ use std::collections::VecDeque;
 
 use candle_core::{Module, Tensor};
 use candle_nn::{conv2d, linear, Conv2d, Conv2dConfig, Linear, VarBuilder};
+use rayon::prelude::*;
 
 use crate::config::EncoderConfig;
 use crate::context::{ContextConfig, ContextTransformer, DistanceHead};
@@ -187,20 +188,38 @@ impl Policy {
             return Err(ModelError::Config(format!("{} frames; context {ctx} needs {}", keys.len(), ctx + 1)));
         }
         let newest = frame(ctx)?;
-        let newest_and_goal = Tensor::cat(&[&newest, goal], 1)?;
-        let goal_tok = self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?;
+        let cached: Vec<Option<Tensor>> = keys.iter().map(|k| cache.get(*k)).collect();
+        // Uncached frames, each content once (a fresh context repeats its first frame).
+        let mut missing: Vec<(u64, Tensor)> = Vec::new();
+        for (i, token) in cached.iter().enumerate() {
+            if token.is_none() && !missing.iter().any(|(k, _)| *k == keys[i]) {
+                missing.push((keys[i], if i == ctx { newest.clone() } else { frame(i)? }));
+            }
+        }
+        // The goal encoder and the uncached observation frames are independent: they run side
+        // by side on rayon's pool (see crate::cpu for why not inside each product).
+        let (goal_tok, fresh) = rayon::join(
+            || -> Result<Tensor, ModelError> {
+                let newest_and_goal = Tensor::cat(&[&newest, goal], 1)?;
+                Ok(self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?)
+            },
+            || -> Result<Vec<Tensor>, ModelError> {
+                missing
+                    .par_iter()
+                    .map(|(_, image)| Ok(self.compress_obs.forward(&self.obs_encoder.forward(image)?)?))
+                    .collect()
+            },
+        );
+        let goal_tok = goal_tok?;
+        let fresh: Vec<(u64, Tensor)> = missing.into_iter().map(|(k, _)| k).zip(fresh?).collect();
         let mut obs_tokens = Vec::with_capacity(keys.len());
-        for (i, key) in keys.iter().enumerate() {
-            let token = match cache.get(*key) {
-                Some(t) => t,
-                None => {
-                    let image = if i == ctx { newest.clone() } else { frame(i)? };
-                    let t = self.compress_obs.forward(&self.obs_encoder.forward(&image)?)?;
-                    cache.insert(*key, t.clone());
-                    t
-                }
-            };
-            obs_tokens.push(token);
+        for (key, token) in keys.iter().zip(cached) {
+            // Every uncached key is in `fresh` by construction.
+            let token = token.or_else(|| fresh.iter().find(|(k, _)| k == key).map(|(_, t)| t.clone()));
+            obs_tokens.push(token.ok_or_else(|| ModelError::Config("observation token missing".into()))?);
+        }
+        for (key, token) in fresh {
+            cache.insert(key, token);
         }
         let obs_tok = Tensor::cat(&obs_tokens, 0)?.unsqueeze(0)?;
         let tokens = Tensor::cat(&[&obs_tok, &goal_tok], 1)?.contiguous()?;

@@ -7,6 +7,7 @@ use candle_core::{Device, Tensor};
 use navid_core::ddpm::DdpmScheduler;
 use rand::RngCore;
 use rand_distr::{Distribution, StandardNormal};
+use rayon::prelude::*;
 
 use crate::policy::Policy;
 use crate::ModelError;
@@ -38,17 +39,52 @@ pub fn sample_actions(
     if rows != 1 {
         return Err(ModelError::Config(format!("sampling needs one condition row, got {rows}")));
     }
-    let condition = condition.broadcast_as((n, d))?.contiguous()?;
     let len = n * horizon * 2;
+    let chunks = sample_chunks(n);
+    let conditions: Vec<Tensor> =
+        chunks.iter().map(|r| condition.broadcast_as((r.len(), d))?.contiguous()).collect::<Result<_, _>>()?;
     let mut sample = normal(rng, len);
     for &t in scheduler.timesteps() {
-        let x = Tensor::from_slice(&sample, (n, horizon, 2), &device)?;
-        let ts = Tensor::from_vec(vec![t as f32; n], n, &device)?;
-        let eps: Vec<f32> = policy.noise_pred_net.forward(&x, &ts, &condition)?.flatten_all()?.to_vec1()?;
+        let eps = noise_prediction(policy, &sample, t, &chunks, &conditions, horizon, &device)?;
         let noise = normal(rng, len);
         let out = scheduler.step(&eps, t, &sample, &noise)?;
         sample = out.prev_sample;
         hook(StepView { t, sample: &mut sample, predicted_clean: &out.pred_original_sample });
     }
     Ok(sample)
+}
+
+/// How many samples one network forward takes at most. The UNet's layers are too small for a
+/// matrix product to gain from two threads ([`crate::cpu`]), so the batch is split into chunks
+/// that run side by side on rayon's pool instead. The split is fixed, not taken from the core
+/// count, so every machine computes the same products.
+pub const SAMPLES_PER_FORWARD: usize = 4;
+
+fn sample_chunks(n: usize) -> Vec<std::ops::Range<usize>> {
+    (0..n).step_by(SAMPLES_PER_FORWARD).map(|s| s..(s + SAMPLES_PER_FORWARD).min(n)).collect()
+}
+
+/// ε for every sample at step `t` (flat, in sample order), the chunks evaluated in parallel.
+fn noise_prediction(
+    policy: &Policy,
+    sample: &[f32],
+    t: usize,
+    chunks: &[std::ops::Range<usize>],
+    conditions: &[Tensor],
+    horizon: usize,
+    device: &Device,
+) -> Result<Vec<f32>, ModelError> {
+    let per = horizon * 2;
+    let forward = |(range, condition): (&std::ops::Range<usize>, &Tensor)| -> Result<Vec<f32>, ModelError> {
+        let b = range.len();
+        let x = Tensor::from_slice(&sample[range.start * per..range.end * per], (b, horizon, 2), device)?;
+        let ts = Tensor::from_vec(vec![t as f32; b], b, device)?;
+        Ok(policy.noise_pred_net.forward(&x, &ts, condition)?.flatten_all()?.to_vec1()?)
+    };
+    let parts: Vec<Result<Vec<f32>, ModelError>> = chunks.par_iter().zip(conditions.par_iter()).map(forward).collect();
+    let mut eps = Vec::with_capacity(sample.len());
+    for part in parts {
+        eps.extend(part?);
+    }
+    Ok(eps)
 }

@@ -43,3 +43,35 @@ fn same_seed_same_samples_and_the_hook_sees_every_step() {
     // Samples differ from each other (multimodal draws, not one copied 8 times).
     assert_ne!(a[..16], a[16..32]);
 }
+
+/// The batch runs through the network in chunks of `SAMPLES_PER_FORWARD` side by side; the
+/// result must be that of one forward over the whole batch (7 samples: a full chunk and a short
+/// one), with the noise drawn in the same order.
+#[test]
+fn chunked_sampling_equals_one_batch_forward() {
+    use candle_core::Tensor;
+    use rand_distr::{Distribution, StandardNormal};
+    let policy = policy();
+    let scheduler = DdpmScheduler::nomad();
+    let tensors = common::fixture("policy_golden.safetensors");
+    let condition = common::get(&tensors, "output.condition").narrow(0, 0, 1).unwrap();
+    let (n, horizon) = (7, 8);
+    assert!(n > navid_model::sampling::SAMPLES_PER_FORWARD);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let chunked = sample_actions(&policy, &scheduler, &condition, n, horizon, &mut rng, |_| {}).unwrap();
+
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let len = n * horizon * 2;
+    let mut normal = || -> Vec<f32> { (0..len).map(|_| StandardNormal.sample(&mut rng)).collect() };
+    let cond = condition.broadcast_as((n, condition.dim(1).unwrap())).unwrap().contiguous().unwrap();
+    let mut sample = normal();
+    for &t in scheduler.timesteps() {
+        let x = Tensor::from_slice(&sample, (n, horizon, 2), &Device::Cpu).unwrap();
+        let ts = Tensor::from_vec(vec![t as f32; n], n, &Device::Cpu).unwrap();
+        let eps: Vec<f32> =
+            policy.noise_pred_net.forward(&x, &ts, &cond).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+        sample = scheduler.step(&eps, t, &sample, &normal()).unwrap().prev_sample;
+    }
+    let worst = chunked.iter().zip(&sample).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    assert!(worst < 1e-5, "chunked and whole-batch sampling differ by {worst}");
+}

@@ -36,6 +36,9 @@ pub struct DepthParams {
     pub execution_provider: ExecutionProvider,
     /// Intra-op threads of ONNX Runtime (0: its default).
     pub threads: i64,
+    /// ONNX Runtime's threads busy-wait between frames (its own default; off: they sleep and
+    /// leave the CPU to the other nodes).
+    pub spin_threads: bool,
     pub image_transport: ImageTransport,
     pub image_qos: SubscriptionQos,
     /// Drop a waiting frame when a newer one arrives (on a robot); `false` processes every
@@ -68,6 +71,7 @@ impl Default for DepthParams {
             onnxruntime_library: String::new(),
             execution_provider: ExecutionProvider::Cpu,
             threads: 2,
+            spin_threads: false,
             image_transport: ImageTransport::Raw,
             image_qos: SubscriptionQos::SensorData,
             drop_frames: true,
@@ -125,6 +129,7 @@ impl DepthParams {
                 .then(|| PathBuf::from(&self.onnxruntime_library)),
             execution_provider: self.execution_provider,
             threads: self.threads as usize,
+            spin_threads: self.spin_threads,
         }
     }
 
