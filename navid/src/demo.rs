@@ -34,14 +34,37 @@ pub struct DemoResult {
     pub point_goal: RunReport,
 }
 
-/// The launch config of one closed-loop run (YAML text).
-fn launch_yaml(world: &Path, start: [f64; 3], duration_s: f64, planner: &str, extra_nodes: &str, out: &Path) -> String {
-    format!(
-        r#"# Written by `navid demo`; rerun with `navid launch {launch}`.
+/// One closed-loop run through the node processes: what differs between the demo's runs and
+/// `navid eval`'s trials. The `*_params` strings are extra inline YAML map entries.
+pub struct ClosedLoop<'a> {
+    pub world: &'a Path,
+    pub start: [f64; 3],
+    pub duration_s: f64,
+    /// e.g. "mode: point_goal, point_goal: [1, 2], point_goal_frame: map".
+    pub planner_params: String,
+    /// e.g. "depth_source: ground_truth"; empty for the defaults.
+    pub costmap_params: String,
+    /// Whole node entries (YAML list items) added before the planner, e.g. topomap_node.
+    pub extra_nodes: String,
+    /// The ROS domain (None: the caller's ROS_DOMAIN_ID).
+    pub domain_id: Option<u16>,
+    /// The log; the launch config is written beside it.
+    pub bag: &'a Path,
+    /// Write the nodes' output to `<bag>.log` instead of the terminal.
+    pub quiet: bool,
+}
+
+impl ClosedLoop<'_> {
+    /// The launch config (YAML text).
+    pub fn launch_yaml(&self) -> String {
+        let domain = self.domain_id.map(|d| format!("  ROS_DOMAIN_ID: \"{d}\"\n")).unwrap_or_default();
+        let costmap = if self.costmap_params.is_empty() { String::new() } else { format!(", {}", self.costmap_params) };
+        format!(
+            r#"# Written by `navid`; rerun with `navid launch {launch}`.
 env:
   ROS_LOCALHOST_ONLY: "1"
   ROS_AUTOMATIC_DISCOVERY_RANGE: LOCALHOST
-nodes:
+{domain}nodes:
   - kind: sim
     name: sim
     required: true
@@ -59,7 +82,7 @@ nodes:
     params: {{model: models/navid_depth, image_qos: reliable, drop_frames: false}}
   - kind: costmap
     name: costmap
-    params: {{depth_qos: reliable, drop_frames: false, pose_tolerance_s: 0.0}}
+    params: {{depth_qos: reliable, drop_frames: false, pose_tolerance_s: 0.0{costmap}}}
 {extra_nodes}  - kind: planner
     name: planner
     params: {{{planner}, grid_sync: exact, image_qos: reliable, drop_frames: false, publish_unguided: true}}
@@ -74,26 +97,55 @@ nodes:
                /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /plan, /plan/candidates,
                /plan/diagnostics, /cmd_vel, /goal_reached, /diagnostics]
 "#,
-        launch = out.with_extension("launch.yaml").display(),
-        world = world.display(),
-        sx = start[0],
-        sy = start[1],
-        syaw = start[2],
-        bag = out.display(),
-    )
+            launch = self.bag.with_extension("launch.yaml").display(),
+            world = self.world.display(),
+            sx = self.start[0],
+            sy = self.start[1],
+            syaw = self.start[2],
+            duration_s = self.duration_s,
+            extra_nodes = self.extra_nodes,
+            planner = self.planner_params,
+            bag = self.bag.display(),
+        )
+    }
+
+    /// Write the launch config beside the log and run it to the end.
+    pub fn run(&self) -> Result<()> {
+        let launch_path = self.bag.with_extension("launch.yaml");
+        std::fs::write(&launch_path, self.launch_yaml())
+            .with_context(|| format!("writing {}", launch_path.display()))?;
+        let _ = std::fs::remove_file(self.bag);
+        let config = crate::launch::load(&launch_path)?;
+        let output = if self.quiet {
+            let log = self.bag.with_extension("log");
+            let file = std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;
+            crate::launch::Output::File(std::sync::Arc::new(std::sync::Mutex::new(file)))
+        } else {
+            crate::launch::Output::Terminal
+        };
+        let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
+        let outcome = runtime.block_on(crate::launch::run_with_output(config, output))?;
+        if let crate::launch::Outcome::Signal(name) = outcome {
+            return Err(Interrupted(name).into());
+        }
+        if outcome.exit_code() != 0 {
+            anyhow::bail!("{}: the launch failed ({outcome:?})", launch_path.display());
+        }
+        Ok(())
+    }
 }
 
-fn closed_loop(yaml: &str, bag: &Path) -> Result<()> {
-    let launch_path = bag.with_extension("launch.yaml");
-    std::fs::write(&launch_path, yaml).with_context(|| format!("writing {}", launch_path.display()))?;
-    let _ = std::fs::remove_file(bag);
-    let config = crate::launch::load(&launch_path)?;
-    let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
-    let outcome = runtime.block_on(crate::launch::run(config))?;
-    if outcome.exit_code() != 0 {
-        anyhow::bail!("{}: the launch failed ({outcome:?})", launch_path.display());
-    }
-    Ok(())
+/// A run stopped by Ctrl-C or SIGTERM (callers running many stop on it, not only this run).
+#[derive(Debug, thiserror::Error)]
+#[error("stopped by {0}")]
+pub struct Interrupted(pub &'static str);
+
+/// The topomap_node entry of an image-goal run.
+pub fn topomap_node_entry(topomap_dir: &Path) -> String {
+    format!(
+        "  - kind: topomap\n    name: topomap\n    params: {{topomap: {}, image_qos: reliable, drop_frames: false, publish_every_frame: true}}\n",
+        topomap_dir.display()
+    )
 }
 
 pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
@@ -124,26 +176,26 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
     // 3. and 4. The closed loops; time for the route at half speed plus a margin.
     let duration_s = (episode.route_length_m / 0.25 + 20.0).min(240.0);
     let image_bag = opts.out.join("demo_image_goal.mcap");
-    let topomap_node = format!(
-        "  - kind: topomap\n    name: topomap\n    params: {{topomap: {}, image_qos: reliable, drop_frames: false, publish_every_frame: true}}\n",
-        topomap_dir.display()
-    );
     eprintln!("[demo] image goal through the topological map ...");
-    closed_loop(
-        &launch_yaml(
-            &world_with_obstacles,
-            opts.start,
+    let run = |planner_params: String, extra_nodes: String, bag: &Path| {
+        ClosedLoop {
+            world: &world_with_obstacles,
+            start: opts.start,
             duration_s,
-            "mode: image_goal, goal_image_sync: exact",
-            &topomap_node,
-            &image_bag,
-        ),
-        &image_bag,
-    )?;
+            planner_params,
+            costmap_params: String::new(),
+            extra_nodes,
+            domain_id: None,
+            bag,
+            quiet: false,
+        }
+        .run()
+    };
+    run("mode: image_goal, goal_image_sync: exact".into(), topomap_node_entry(&topomap_dir), &image_bag)?;
     let point_bag = opts.out.join("demo_point_goal.mcap");
     let planner = format!("mode: point_goal, point_goal: [{}, {}], point_goal_frame: map", opts.goal[0], opts.goal[1]);
     eprintln!("[demo] point goal ...");
-    closed_loop(&launch_yaml(&world_with_obstacles, opts.start, duration_s, &planner, "", &point_bag), &point_bag)?;
+    run(planner, String::new(), &point_bag)?;
 
     for bag in [&image_bag, &point_bag] {
         crate::world_tools::draw_episode(bag, &world_with_obstacles, &bag.with_extension("png"))?;

@@ -5,6 +5,8 @@ pub mod bench;
 pub mod costmap_tools;
 pub mod dataset;
 pub mod demo;
+pub mod eval;
+pub mod eval_plots;
 pub mod executables;
 pub mod launch;
 pub mod model_bench;

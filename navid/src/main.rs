@@ -74,6 +74,61 @@ enum Cmd {
         #[arg(long, default_value = "demo_output")]
         out: PathBuf,
     },
+    /// The paper's Table 1 protocol on the simulator through the node processes: tasks x goal
+    /// types x evaluation worlds x trials, each driven by every method; resumable from --out.
+    Eval {
+        #[arg(long, default_value = "eval_output")]
+        out: PathBuf,
+        /// World files or folders.
+        #[arg(long = "worlds", num_args = 1.., default_values = ["worlds/eval"])]
+        worlds: Vec<PathBuf>,
+        /// basic, obstacle, long.
+        #[arg(long, value_delimiter = ',', default_value = "basic,obstacle,long")]
+        tasks: Vec<navid::eval::Task>,
+        /// point, image.
+        #[arg(long, value_delimiter = ',', default_value = "point,image")]
+        goals: Vec<navid::eval::GoalType>,
+        /// guided, unguided, first_sample.
+        #[arg(long, value_delimiter = ',', default_value = "guided,unguided,first_sample")]
+        methods: Vec<navid::eval::Method>,
+        /// Trials per (task, goal type, world).
+        #[arg(long, default_value_t = 50)]
+        trials: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Obstacles added on the route in the obstacle task.
+        #[arg(long, default_value_t = 2)]
+        obstacles: usize,
+        /// Success radius around the goal (m).
+        #[arg(long, default_value_t = navid::run_report::DEFAULT_GOAL_RADIUS_M)]
+        radius: f64,
+        /// Seconds of route between topological nodes (image goals).
+        #[arg(long, default_value_t = 1.0)]
+        dt: f64,
+        /// Trials side by side (each with its own ROS domain); each trial runs five processes.
+        #[arg(long, default_value_t = 1)]
+        jobs: usize,
+        #[arg(long, default_value_t = 120)]
+        domain_id: u16,
+        /// Ablation: the cost map from the simulator's ground-truth depth.
+        #[arg(long)]
+        ground_truth_depth: bool,
+        /// Ablation: the reference's per-frame cost map instead of the fused TSDF.
+        #[arg(long)]
+        single_frame: bool,
+        #[arg(long, default_value_t = 8)]
+        samples: usize,
+        /// Guidance after the denoising steps t <= this.
+        #[arg(long, default_value_t = 6)]
+        guidance_from: usize,
+        #[arg(long, default_value_t = 0.006)]
+        collision_weight: f64,
+        #[arg(long, default_value_t = 0.03)]
+        goal_weight: f64,
+        /// Ablation: lowest-cost selection without consistency or smoothing.
+        #[arg(long)]
+        no_selection: bool,
+    },
     /// Topological maps (routes of goal images) for image-goal navigation.
     Topomap {
         #[command(subcommand)]
@@ -707,6 +762,62 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 out.join("demo_world.png").display(),
                 out.join("demo_image_goal.png").display(),
                 out.join("demo_point_goal.png").display(),
+                started.elapsed().as_secs_f64()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Eval {
+            out,
+            worlds,
+            tasks,
+            goals,
+            methods,
+            trials,
+            seed,
+            obstacles,
+            radius,
+            dt,
+            jobs,
+            domain_id,
+            ground_truth_depth,
+            single_frame,
+            samples,
+            guidance_from,
+            collision_weight,
+            goal_weight,
+            no_selection,
+        } => {
+            let opts = navid::eval::EvalOptions {
+                out: out.clone(),
+                worlds,
+                tasks,
+                goals,
+                methods,
+                trials,
+                seed,
+                obstacles,
+                radius_m: radius,
+                dt_s: dt,
+                jobs,
+                first_domain: domain_id,
+                ablation: navid::eval::Ablation {
+                    ground_truth_depth,
+                    single_frame,
+                    samples,
+                    guidance_from,
+                    collision_weight,
+                    goal_weight,
+                    selection: !no_selection,
+                },
+            };
+            let started = std::time::Instant::now();
+            let results = navid::eval::run(&opts)?;
+            print!("{}", navid::eval::table(&results, &opts.methods));
+            println!(
+                "\n{} runs; {} in {}: results.md, trials.csv, trials.json, success_collisions.svg, trajectories/ ({:.0} s this time)",
+                results.len(),
+                if results.is_empty() { "nothing" } else { "written" },
+                out.display(),
                 started.elapsed().as_secs_f64()
             );
             Ok(ExitCode::SUCCESS)

@@ -11,9 +11,9 @@ use navid_bag::Bag;
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
 use navid_msgs::std_msgs::{Bool, UInt32};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
-#[derive(Serialize, Debug, Default, PartialEq)]
+#[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 pub struct RunReport {
     /// The run ended within the radius of the goal (without a goal: as declared).
     pub goal_reached: bool,

@@ -4,6 +4,6 @@ pub mod config;
 pub mod supervisor;
 
 pub use config::{load, LaunchConfig, LaunchNode};
-pub use supervisor::{run, Outcome};
+pub use supervisor::{run, run_with_output, Outcome, Output};
 
 pub(crate) use navid_ros::signals::shutdown_signal;

@@ -59,7 +59,34 @@ struct Exited {
 /// Process ids of running nodes, so that a stop can reach them.
 type Running = Arc<Mutex<BTreeMap<usize, u32>>>;
 
+/// Where the nodes' output and the launch's own messages go.
+#[derive(Clone, Default)]
+pub enum Output {
+    /// stdout/stderr, each line prefixed with the node's label.
+    #[default]
+    Terminal,
+    /// One file for everything, prefixed the same way (`navid eval` keeps a log per run).
+    File(Arc<Mutex<std::fs::File>>),
+}
+
+impl Output {
+    fn write(&self, text: &str, is_stderr: bool) {
+        let _ = match self {
+            Output::Terminal if is_stderr => std::io::stderr().lock().write_all(text.as_bytes()),
+            Output::Terminal => std::io::stdout().lock().write_all(text.as_bytes()),
+            Output::File(f) => match f.lock() {
+                Ok(mut f) => f.write_all(text.as_bytes()),
+                Err(_) => Ok(()),
+            },
+        };
+    }
+}
+
 pub async fn run(config: LaunchConfig) -> Result<Outcome, LaunchError> {
+    run_with_output(config, Output::Terminal).await
+}
+
+pub async fn run_with_output(config: LaunchConfig, output: Output) -> Result<Outcome, LaunchError> {
     // Resolve every executable before starting anything.
     let mut exes = Vec::new();
     for node in &config.nodes {
@@ -69,8 +96,8 @@ pub async fn run(config: LaunchConfig) -> Result<Outcome, LaunchError> {
     let stopping = Arc::new(AtomicBool::new(false));
     let (tx, mut rx) = mpsc::unbounded_channel::<Exited>();
     for (index, (node, exe)) in config.nodes.iter().zip(exes).enumerate() {
-        let child = spawn(node, &exe, &config.env)?;
-        announce(&node.label, &format!("started {} (pid {})", exe.display(), child.id().unwrap_or(0)));
+        let child = spawn(node, &exe, &config.env, &output)?;
+        announce(&output, &node.label, &format!("started {} (pid {})", exe.display(), child.id().unwrap_or(0)));
         tokio::spawn(supervise(
             index,
             node.clone(),
@@ -80,6 +107,7 @@ pub async fn run(config: LaunchConfig) -> Result<Outcome, LaunchError> {
             Arc::clone(&running),
             Arc::clone(&stopping),
             tx.clone(),
+            output.clone(),
         ));
     }
     drop(tx);
@@ -95,7 +123,7 @@ pub async fn run(config: LaunchConfig) -> Result<Outcome, LaunchError> {
                 let Some(event) = event else { break Outcome::AllExited { failed } };
                 let node = &config.nodes[event.index];
                 let success = event.status.is_some_and(|s| s.success());
-                announce(&node.label, &format!("exited ({})", describe(event.status)));
+                announce(&output, &node.label, &format!("exited ({})", describe(event.status)));
                 if event.final_exit {
                     alive -= 1;
                     failed += usize::from(!success);
@@ -110,7 +138,7 @@ pub async fn run(config: LaunchConfig) -> Result<Outcome, LaunchError> {
         }
     };
     stopping.store(true, Ordering::SeqCst);
-    stop_all(&config, &running, &mut rx).await;
+    stop_all(&config, &running, &mut rx, &output).await;
     Ok(outcome)
 }
 
@@ -118,6 +146,7 @@ fn spawn(
     node: &LaunchNode,
     exe: &PathBuf,
     env: &BTreeMap<String, String>,
+    output: &Output,
 ) -> Result<tokio::process::Child, LaunchError> {
     let mut cmd = Command::new(exe);
     cmd.args(node.command_args())
@@ -132,10 +161,10 @@ fn spawn(
     let mut child =
         cmd.spawn().map_err(|source| LaunchError::Spawn { label: node.label.clone(), exe: exe.clone(), source })?;
     if let Some(out) = child.stdout.take() {
-        tokio::spawn(forward(node.label.clone(), out, false));
+        tokio::spawn(forward(node.label.clone(), out, false, output.clone()));
     }
     if let Some(err) = child.stderr.take() {
-        tokio::spawn(forward(node.label.clone(), err, true));
+        tokio::spawn(forward(node.label.clone(), err, true, output.clone()));
     }
     Ok(child)
 }
@@ -150,6 +179,7 @@ async fn supervise(
     running: Running,
     stopping: Arc<AtomicBool>,
     tx: mpsc::UnboundedSender<Exited>,
+    output: Output,
 ) {
     loop {
         if let (Some(pid), Ok(mut r)) = (child.id(), running.lock()) {
@@ -168,13 +198,13 @@ async fn supervise(
         if stopping.load(Ordering::SeqCst) {
             return;
         }
-        match spawn(&node, &exe, &env) {
+        match spawn(&node, &exe, &env, &output) {
             Ok(c) => {
-                announce(&node.label, &format!("respawned (pid {})", c.id().unwrap_or(0)));
+                announce(&output, &node.label, &format!("respawned (pid {})", c.id().unwrap_or(0)));
                 child = c;
             }
             Err(e) => {
-                announce(&node.label, &format!("respawn failed: {e}"));
+                announce(&output, &node.label, &format!("respawn failed: {e}"));
                 let _ = tx.send(Exited { index, status: None, final_exit: true });
                 return;
             }
@@ -183,7 +213,7 @@ async fn supervise(
 }
 
 /// SIGINT every running node's process group, wait up to [`STOP_GRACE`], then SIGKILL.
-async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::UnboundedReceiver<Exited>) {
+async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::UnboundedReceiver<Exited>, output: &Output) {
     let signal_all = |sig: i32| {
         if let Ok(r) = running.lock() {
             for pid in r.values() {
@@ -198,10 +228,10 @@ async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::Unbou
         tokio::select! {
             event = rx.recv() => {
                 let Some(event) = event else { break };
-                announce(&config.nodes[event.index].label, &format!("exited ({})", describe(event.status)));
+                announce(output, &config.nodes[event.index].label, &format!("exited ({})", describe(event.status)));
             }
             _ = tokio::time::sleep_until(deadline) => {
-                announce("launch", &format!("nodes still running after {STOP_GRACE:?}: killing them"));
+                announce(output, "launch", &format!("nodes still running after {STOP_GRACE:?}: killing them"));
                 signal_all(libc::SIGKILL);
                 break;
             }
@@ -209,20 +239,15 @@ async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::Unbou
     }
 }
 
-async fn forward(label: String, stream: impl AsyncRead + Unpin, is_stderr: bool) {
+async fn forward(label: String, stream: impl AsyncRead + Unpin, is_stderr: bool, output: Output) {
     let mut lines = BufReader::new(stream).lines();
     while let Ok(Some(line)) = lines.next_line().await {
-        let text = format!("[{label}] {line}\n");
-        let _ = if is_stderr {
-            std::io::stderr().lock().write_all(text.as_bytes())
-        } else {
-            std::io::stdout().lock().write_all(text.as_bytes())
-        };
+        output.write(&format!("[{label}] {line}\n"), is_stderr);
     }
 }
 
-fn announce(label: &str, what: &str) {
-    let _ = writeln!(std::io::stderr().lock(), "[launch] {label}: {what}");
+fn announce(output: &Output, label: &str, what: &str) {
+    output.write(&format!("[launch] {label}: {what}\n"), true);
 }
 
 fn describe(status: Option<ExitStatus>) -> String {

@@ -1,0 +1,697 @@
+//! `navid eval`: the paper's Table 1 protocol on the simulator, closed loop through the node
+//! processes over DDS (sim in lockstep → depth → costmap → [topomap →] planner → controller).
+//!
+//! A trial is a task (basic, obstacle, long), a goal type (point, image) and an evaluation
+//! world, with its own seed: the seed draws the start and goal, and for the obstacle task the new
+//! obstacles, so every method drives the very same trials. Each (trial, method) run is recorded
+//! to MCAP and scored with `navid report` (reached within a radius of the goal before the time
+//! limit, collision events, path length). Results go to `OUT/trials/<trial>/<method>.json` as
+//! they come, so a stopped evaluation resumes where it was; the table, CSV, JSON and pictures are
+//! rebuilt from those files at the end. The nodes' output of a run goes to `<method>.log` beside
+//! its log, so the terminal shows only the progress bar.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::{bail, Context, Result};
+use rand::SeedableRng;
+use serde::{Deserialize, Serialize};
+
+use crate::demo::{topomap_node_entry, ClosedLoop};
+use crate::run_report::{report, RunReport};
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Task {
+    /// The route as mapped.
+    Basic,
+    /// New obstacles on the route, not in the topological map.
+    Obstacle,
+    /// Farther goals.
+    Long,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalType {
+    Point,
+    Image,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// navid: cost guidance and the paper's selector.
+    Guided,
+    /// The same model and selector without guidance.
+    Unguided,
+    /// No guidance, sample 0 (the reference NoMaD code).
+    FirstSample,
+}
+
+impl Method {
+    pub const ALL: [Method; 3] = [Method::Guided, Method::Unguided, Method::FirstSample];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Guided => "guided",
+            Method::Unguided => "unguided",
+            Method::FirstSample => "first_sample",
+        }
+    }
+
+    /// How the table names it.
+    pub fn label(self) -> &'static str {
+        match self {
+            Method::Guided => "navid (guided)",
+            Method::Unguided => "w/o guidance",
+            Method::FirstSample => "first sample (NoMaD)",
+        }
+    }
+
+    fn planner_params(self) -> &'static str {
+        match self {
+            Method::Guided => "",
+            Method::Unguided => ", guidance.enabled: false",
+            Method::FirstSample => ", guidance.enabled: false, selection.mode: first",
+        }
+    }
+}
+
+macro_rules! named_enum_parse {
+    ($t:ty, $($name:literal => $v:expr),+) => {
+        impl std::str::FromStr for $t {
+            type Err = String;
+            fn from_str(s: &str) -> Result<Self, String> {
+                match s {
+                    $($name => Ok($v),)+
+                    _ => Err(format!("'{s}': expected one of {}", [$($name),+].join(", "))),
+                }
+            }
+        }
+    };
+}
+named_enum_parse!(Task, "basic" => Task::Basic, "obstacle" => Task::Obstacle, "long" => Task::Long);
+named_enum_parse!(GoalType, "point" => GoalType::Point, "image" => GoalType::Image);
+named_enum_parse!(Method, "guided" => Method::Guided, "unguided" => Method::Unguided, "first_sample" => Method::FirstSample);
+
+impl Task {
+    pub fn name(self) -> &'static str {
+        match self {
+            Task::Basic => "basic",
+            Task::Obstacle => "obstacle",
+            Task::Long => "long",
+        }
+    }
+
+    /// Straight-line distance from start to goal (m).
+    fn goal_distance_m(self) -> (f64, f64) {
+        match self {
+            Task::Basic | Task::Obstacle => (3.0, 6.0),
+            Task::Long => (8.0, 14.0),
+        }
+    }
+}
+
+impl GoalType {
+    pub fn name(self) -> &'static str {
+        match self {
+            GoalType::Point => "point",
+            GoalType::Image => "image",
+        }
+    }
+}
+
+/// Ablations applied to every method.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Ablation {
+    /// The cost map from the simulator's ground-truth depth instead of estimated depth.
+    pub ground_truth_depth: bool,
+    /// The reference's per-frame cost map instead of the fused TSDF.
+    pub single_frame: bool,
+    pub samples: usize,
+    /// Guidance after the denoising steps t ≤ this.
+    pub guidance_from: usize,
+    pub collision_weight: f64,
+    pub goal_weight: f64,
+    /// The paper's consistent, smoothed selection (false: lowest cost, no history).
+    pub selection: bool,
+}
+
+impl Default for Ablation {
+    fn default() -> Self {
+        Ablation {
+            ground_truth_depth: false,
+            single_frame: false,
+            samples: 8,
+            guidance_from: 6,
+            collision_weight: 0.006,
+            goal_weight: 0.03,
+            selection: true,
+        }
+    }
+}
+
+impl Ablation {
+    fn planner_params(&self) -> String {
+        let mut s = format!(
+            ", samples: {}, guidance.last_steps_from: {}, costs.collision_weight: {}, costs.goal_weight: {}",
+            self.samples, self.guidance_from, self.collision_weight, self.goal_weight
+        );
+        if !self.selection {
+            s += ", selection.mode: lowest_cost";
+        }
+        s
+    }
+
+    fn costmap_params(&self) -> String {
+        let mut parts = Vec::new();
+        if self.ground_truth_depth {
+            parts.push("depth_source: ground_truth");
+        }
+        if self.single_frame {
+            parts.push("fusion: single_frame");
+        }
+        parts.join(", ")
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct EvalOptions {
+    pub out: PathBuf,
+    pub worlds: Vec<PathBuf>,
+    pub tasks: Vec<Task>,
+    pub goals: Vec<GoalType>,
+    pub methods: Vec<Method>,
+    pub trials: usize,
+    pub seed: u64,
+    pub obstacles: usize,
+    pub radius_m: f64,
+    /// Topological map spacing (s of the expert's route).
+    pub dt_s: f64,
+    /// Trials run side by side (each with its own ROS domain).
+    pub jobs: usize,
+    pub first_domain: u16,
+    pub ablation: Ablation,
+}
+
+/// What a trial is, fixed by its seed (the same for every method).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TrialSpec {
+    pub id: String,
+    pub task: Task,
+    pub goal_type: GoalType,
+    pub world: String,
+    pub scene: String,
+    pub index: usize,
+    pub seed: u64,
+    pub start: [f64; 3],
+    pub goal: [f64; 2],
+}
+
+/// One (trial, method) run.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct TrialResult {
+    pub trial: TrialSpec,
+    pub method: Method,
+    pub route_length_m: f64,
+    pub time_limit_s: f64,
+    pub obstacles_added: usize,
+    pub report: RunReport,
+    pub wall_s: f64,
+}
+
+/// "indoor" or "outdoor" from a world's file name.
+pub fn scene_of(world: &Path) -> String {
+    let stem = world.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    stem.split('_').next().unwrap_or(&stem).to_string()
+}
+
+/// The worlds: files, or every .yaml in the folders given.
+pub fn world_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("reading {}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.extension().is_some_and(|x| x == "yaml"))
+                .collect();
+            found.sort();
+            out.extend(found);
+        } else if p.is_file() {
+            out.push(p.clone());
+        } else {
+            bail!("{}: no such world file or folder", p.display());
+        }
+    }
+    if out.is_empty() {
+        bail!("no worlds to evaluate");
+    }
+    Ok(out)
+}
+
+/// A trial's seed from the evaluation seed and what the trial is (stable across runs).
+fn trial_seed(seed: u64, task: Task, goal: GoalType, world: &str, index: usize) -> u64 {
+    use std::hash::{Hash, Hasher};
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    (seed, task, goal, world, index).hash(&mut h);
+    h.finish()
+}
+
+/// Draw a start and a goal for `task` in `world` from `seed`.
+pub fn trial_spec(world: &Path, task: Task, goal_type: GoalType, index: usize, seed: u64) -> Result<TrialSpec> {
+    use navid_sim::episode::{EpisodeConfig, WorldContext};
+    let loaded = navid_sim::World::load(world).with_context(|| format!("loading {}", world.display()))?;
+    let name = world.file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+    let seed = trial_seed(seed, task, goal_type, &name, index);
+    let (min, max) = task.goal_distance_m();
+    let config = EpisodeConfig {
+        min_goal_distance_m: min,
+        max_goal_distance_m: max,
+        perturbations: navid_sim::expert::Perturbations::NONE,
+        ..EpisodeConfig::default()
+    };
+    let context = WorldContext::new(&loaded, &config);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let (start, goal, _) = context
+        .sample_task(&config, &mut rng)
+        .with_context(|| format!("{}: no start and goal {min}–{max} m apart", world.display()))?;
+    Ok(TrialSpec {
+        id: format!("{}_{}_{}_{index:03}", task.name(), goal_type.name(), name),
+        task,
+        goal_type,
+        world: world.display().to_string(),
+        scene: scene_of(world),
+        index,
+        seed,
+        start: [start.x, start.y, start.yaw],
+        goal,
+    })
+}
+
+/// Every trial of the evaluation, in a stable order.
+pub fn trial_specs(opts: &EvalOptions) -> Result<Vec<TrialSpec>> {
+    let mut specs = Vec::new();
+    for world in world_files(&opts.worlds)? {
+        for &task in &opts.tasks {
+            for &goal in &opts.goals {
+                for index in 0..opts.trials {
+                    specs.push(trial_spec(&world, task, goal, index, opts.seed)?);
+                }
+            }
+        }
+    }
+    Ok(specs)
+}
+
+/// What every method of a trial shares: the expert route, the world it runs in and the map.
+struct Prepared {
+    world: PathBuf,
+    topomap: Option<PathBuf>,
+    route_length_m: f64,
+    obstacles_added: usize,
+}
+
+fn prepare(spec: &TrialSpec, dir: &Path, opts: &EvalOptions) -> Result<Prepared> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    let route_bag = dir.join("route.mcap");
+    let base_world = PathBuf::from(&spec.world);
+    let episode = crate::topomap_tools::record_expert_route(&base_world, spec.start, spec.goal, spec.seed, &route_bag)?;
+    let mut world = base_world.clone();
+    let mut added = 0;
+    if spec.task == Task::Obstacle {
+        world = dir.join("world.yaml");
+        added = crate::world_tools::inject(&base_world, &route_bag, opts.obstacles, spec.seed, &world, None)?;
+    }
+    let topomap = if spec.goal_type == GoalType::Image {
+        let out = dir.join("topomap");
+        let build = crate::topomap_tools::BuildOptions {
+            camera_topic: "/camera/image_raw",
+            odom_topic: "/odom",
+            dt_s: opts.dt_s,
+        };
+        crate::topomap_tools::build_from_bag(&route_bag, &out, &build)?;
+        Some(out)
+    } else {
+        None
+    };
+    Ok(Prepared { world, topomap, route_length_m: episode.route_length_m, obstacles_added: added })
+}
+
+/// The time limit of a trial: its route at 0.25 m/s plus 20 s, at most 240 s (as `navid demo`).
+pub fn time_limit_s(route_length_m: f64) -> f64 {
+    (route_length_m / 0.25 + 20.0).min(240.0)
+}
+
+fn run_trial(
+    spec: &TrialSpec,
+    method: Method,
+    prepared: &Prepared,
+    dir: &Path,
+    opts: &EvalOptions,
+    domain: u16,
+) -> Result<TrialResult> {
+    let started = std::time::Instant::now();
+    let bag = dir.join(format!("{}.mcap", method.name()));
+    let goal = match spec.goal_type {
+        GoalType::Image => "mode: image_goal, goal_image_sync: exact".to_string(),
+        GoalType::Point => {
+            format!("mode: point_goal, point_goal: [{}, {}], point_goal_frame: map", spec.goal[0], spec.goal[1])
+        }
+    };
+    let limit = time_limit_s(prepared.route_length_m);
+    ClosedLoop {
+        world: &prepared.world,
+        start: spec.start,
+        duration_s: limit,
+        planner_params: format!("{goal}{}{}", method.planner_params(), opts.ablation.planner_params()),
+        costmap_params: opts.ablation.costmap_params(),
+        extra_nodes: prepared.topomap.as_deref().map(topomap_node_entry).unwrap_or_default(),
+        domain_id: Some(domain),
+        bag: &bag,
+        quiet: true,
+    }
+    .run()?;
+    let report = report(&bag, Some(spec.goal), opts.radius_m)?;
+    Ok(TrialResult {
+        trial: spec.clone(),
+        method,
+        route_length_m: prepared.route_length_m,
+        time_limit_s: limit,
+        obstacles_added: prepared.obstacles_added,
+        report,
+        wall_s: started.elapsed().as_secs_f64(),
+    })
+}
+
+fn result_path(out: &Path, spec: &TrialSpec, method: Method) -> PathBuf {
+    out.join("trials").join(&spec.id).join(format!("{}.json", method.name()))
+}
+
+/// Run every (trial, method) not yet in `OUT/trials`, then write the summary files.
+pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
+    std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
+    std::fs::write(opts.out.join("ablation.json"), serde_json::to_string_pretty(&opts.ablation)?)?;
+    let specs = trial_specs(opts)?;
+    let todo: Vec<&TrialSpec> =
+        specs.iter().filter(|s| opts.methods.iter().any(|m| !result_path(&opts.out, s, *m).is_file())).collect();
+    let runs = specs.len() * opts.methods.len();
+    let done_before: usize =
+        specs.iter().map(|s| opts.methods.iter().filter(|m| result_path(&opts.out, s, **m).is_file()).count()).sum();
+    let bar = indicatif::ProgressBar::new(runs as u64);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("[eval] {bar:40} {pos}/{len} runs, {elapsed} (eta {eta}) {msg}")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    bar.set_position(done_before as u64);
+    let jobs = opts.jobs.max(1);
+    // Ctrl-C stops the run in progress (its launch sees the signal); no further run starts.
+    let interrupted = std::sync::atomic::AtomicBool::new(false);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().context("starting the trial workers")?;
+    let failures: Vec<String> = pool.install(|| {
+        use rayon::prelude::*;
+        todo.par_iter()
+            .map(|spec| {
+                let dir = opts.out.join("trials").join(&spec.id);
+                let domain = opts.first_domain + worker_domain(jobs);
+                if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+                    return None;
+                }
+                let outcome = (|| -> Result<()> {
+                    let prepared = prepare(spec, &dir, opts)?;
+                    for &method in &opts.methods {
+                        let path = result_path(&opts.out, spec, method);
+                        if path.is_file() {
+                            continue;
+                        }
+                        if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+                            bail!("not run: the evaluation was interrupted");
+                        }
+                        bar.set_message(format!("{} {}", spec.id, method.name()));
+                        let r = run_trial(spec, method, &prepared, &dir, opts, domain).inspect_err(|e| {
+                            if e.downcast_ref::<crate::demo::Interrupted>().is_some() {
+                                interrupted.store(true, std::sync::atomic::Ordering::SeqCst);
+                            }
+                        })?;
+                        std::fs::write(&path, serde_json::to_string_pretty(&r)?)
+                            .with_context(|| format!("writing {}", path.display()))?;
+                        bar.inc(1);
+                    }
+                    Ok(())
+                })();
+                outcome.err().map(|e| format!("{}: {e:#}", spec.id))
+            })
+            .filter_map(|f| f)
+            .collect()
+    });
+    bar.finish();
+    if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+        let results = load_results(opts, &specs)?;
+        write_summary(&opts.out, &results, &opts.methods)?;
+        bail!("interrupted; {} runs are done; the same command resumes", results.len());
+    }
+    for f in &failures {
+        eprintln!("[eval] trial failed: {f}");
+    }
+    let results = load_results(opts, &specs)?;
+    write_summary(&opts.out, &results, &opts.methods)?;
+    if !failures.is_empty() {
+        bail!("{} trial(s) failed (see above); rerun the same command to retry them", failures.len());
+    }
+    Ok(results)
+}
+
+/// Each rayon worker thread has its own ROS domain offset, so parallel trials never meet.
+fn worker_domain(jobs: usize) -> u16 {
+    rayon::current_thread_index().map(|i| (i % jobs) as u16).unwrap_or(0)
+}
+
+fn load_results(opts: &EvalOptions, specs: &[TrialSpec]) -> Result<Vec<TrialResult>> {
+    let mut out = Vec::new();
+    for spec in specs {
+        for &method in &opts.methods {
+            let path = result_path(&opts.out, spec, method);
+            if let Ok(text) = std::fs::read_to_string(&path) {
+                out.push(serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?);
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// Success, collisions and length of one table cell.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CellStats {
+    pub trials: usize,
+    pub successes: usize,
+    pub collisions_per_trial: f64,
+    /// Mean and standard deviation of the path length over successful trials.
+    pub length_m: Option<(f64, f64)>,
+}
+
+pub fn cell_stats(results: &[&TrialResult]) -> CellStats {
+    let trials = results.len();
+    let successes: Vec<f64> =
+        results.iter().filter(|r| r.report.goal_reached).map(|r| r.report.path_length_m).collect();
+    let collisions = results.iter().map(|r| r.report.collisions as f64).sum::<f64>();
+    let length_m = (!successes.is_empty()).then(|| {
+        let n = successes.len() as f64;
+        let mean = successes.iter().sum::<f64>() / n;
+        let var = successes.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / n;
+        (mean, var.sqrt())
+    });
+    CellStats {
+        trials,
+        successes: successes.len(),
+        collisions_per_trial: if trials > 0 { collisions / trials as f64 } else { 0.0 },
+        length_m,
+    }
+}
+
+/// The Markdown table laid out like the paper's Table 1: a row per (goal type, method), a
+/// column group per (scene, task) with Success, Collision and Length.
+pub fn table(results: &[TrialResult], methods: &[Method]) -> String {
+    let mut columns: Vec<(String, Task)> = results.iter().map(|r| (r.trial.scene.clone(), r.trial.task)).collect();
+    columns.sort();
+    columns.dedup();
+    let mut goals: Vec<GoalType> = results.iter().map(|r| r.trial.goal_type).collect();
+    goals.sort();
+    goals.dedup();
+    let mut s = String::from("| goal | method |");
+    for (scene, task) in &columns {
+        let _ = write!(s, " {scene} {}: success | collisions | length (m) |", task.name());
+    }
+    s += "\n|---|---|";
+    s += &"---|---|---|".repeat(columns.len());
+    s += "\n";
+    for goal in &goals {
+        for method in methods {
+            let _ = write!(s, "| {} | {} |", goal.name(), method.label());
+            for (scene, task) in &columns {
+                let cell: Vec<&TrialResult> = results
+                    .iter()
+                    .filter(|r| {
+                        r.method == *method
+                            && r.trial.goal_type == *goal
+                            && &r.trial.scene == scene
+                            && r.trial.task == *task
+                    })
+                    .collect();
+                let c = cell_stats(&cell);
+                if c.trials == 0 {
+                    s += " – | – | – |";
+                    continue;
+                }
+                let length = c.length_m.map(|(m, sd)| format!("{m:.2} ± {sd:.2}")).unwrap_or_else(|| "–".into());
+                let _ = write!(
+                    s,
+                    " {}/{} ({:.0} %) | {:.2} | {length} |",
+                    c.successes,
+                    c.trials,
+                    100.0 * c.successes as f64 / c.trials as f64,
+                    c.collisions_per_trial
+                );
+            }
+            s += "\n";
+        }
+    }
+    s
+}
+
+fn csv(results: &[TrialResult]) -> String {
+    let mut s = String::from(
+        "trial,task,goal_type,scene,world,index,seed,method,start_x,start_y,start_yaw,goal_x,goal_y,route_length_m,time_limit_s,obstacles_added,reached,declared_reached,final_goal_distance_m,collisions,path_length_m,sim_time_s,plans,wall_s\n",
+    );
+    for r in results {
+        let t = &r.trial;
+        let p = &r.report;
+        let _ = writeln!(
+            s,
+            "{},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{},{:.3},{:.2},{},{:.1}",
+            t.id,
+            t.task.name(),
+            t.goal_type.name(),
+            t.scene,
+            t.world,
+            t.index,
+            t.seed,
+            r.method.name(),
+            t.start[0],
+            t.start[1],
+            t.start[2],
+            t.goal[0],
+            t.goal[1],
+            r.route_length_m,
+            r.time_limit_s,
+            r.obstacles_added,
+            p.goal_reached,
+            p.declared_reached,
+            p.final_goal_distance_m.map(|d| format!("{d:.3}")).unwrap_or_default(),
+            p.collisions,
+            p.path_length_m,
+            p.sim_time_s,
+            p.plans,
+            r.wall_s
+        );
+    }
+    s
+}
+
+/// results.md, trials.csv, trials.json and the pictures, from every result so far.
+pub fn write_summary(out: &Path, results: &[TrialResult], methods: &[Method]) -> Result<()> {
+    let wall: f64 = results.iter().map(|r| r.wall_s).sum();
+    let md = format!(
+        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n![success and collisions](success_collisions.svg)\n",
+        results.len(),
+        wall,
+        table(results, methods)
+    );
+    std::fs::write(out.join("results.md"), md)?;
+    std::fs::write(out.join("trials.csv"), csv(results))?;
+    std::fs::write(out.join("trials.json"), serde_json::to_string_pretty(results)?)?;
+    crate::eval_plots::bar_chart(results, methods, &out.join("success_collisions.svg"))?;
+    crate::eval_plots::trajectories(results, methods, &out.join("trajectories"))?;
+    Ok(())
+}
+
+/// Results grouped by cell (goal type, scene, task), in a stable order.
+pub fn cells(results: &[TrialResult]) -> BTreeMap<(GoalType, String, Task), Vec<&TrialResult>> {
+    let mut out: BTreeMap<(GoalType, String, Task), Vec<&TrialResult>> = BTreeMap::new();
+    for r in results {
+        out.entry((r.trial.goal_type, r.trial.scene.clone(), r.trial.task)).or_default().push(r);
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn result(method: Method, reached: bool, collisions: u32, length: f64) -> TrialResult {
+        TrialResult {
+            trial: TrialSpec {
+                id: "obstacle_point_indoor_07_000".into(),
+                task: Task::Obstacle,
+                goal_type: GoalType::Point,
+                world: "worlds/eval/indoor_07.yaml".into(),
+                scene: "indoor".into(),
+                index: 0,
+                seed: 1,
+                start: [0.0; 3],
+                goal: [1.0, 1.0],
+            },
+            method,
+            route_length_m: 4.0,
+            time_limit_s: 36.0,
+            obstacles_added: 2,
+            report: RunReport { goal_reached: reached, collisions, path_length_m: length, ..Default::default() },
+            wall_s: 1.0,
+        }
+    }
+
+    #[test]
+    fn cell_statistics_count_successes_and_average_length_over_them_only() {
+        let a = result(Method::Guided, true, 0, 4.0);
+        let b = result(Method::Guided, true, 1, 6.0);
+        let c = result(Method::Guided, false, 3, 1.0);
+        let s = cell_stats(&[&a, &b, &c]);
+        assert_eq!((s.trials, s.successes), (3, 2));
+        assert!((s.collisions_per_trial - 4.0 / 3.0).abs() < 1e-12);
+        let (mean, sd) = s.length_m.unwrap();
+        assert!((mean - 5.0).abs() < 1e-12 && (sd - 1.0).abs() < 1e-12);
+        assert_eq!(cell_stats(&[&c]).length_m, None);
+    }
+
+    #[test]
+    fn the_table_has_a_row_per_goal_and_method_and_a_column_group_per_scene_and_task() {
+        let rs = vec![result(Method::Guided, true, 0, 4.0), result(Method::Unguided, false, 2, 1.0)];
+        let t = table(&rs, &[Method::Guided, Method::Unguided]);
+        assert!(t.contains("| goal | method | indoor obstacle: success | collisions | length (m) |"), "{t}");
+        assert!(t.contains("| point | navid (guided) | 1/1 (100 %) | 0.00 | 4.00 ± 0.00 |"), "{t}");
+        assert!(t.contains("| point | w/o guidance | 0/1 (0 %) | 2.00 | – |"), "{t}");
+    }
+
+    #[test]
+    fn trials_are_fixed_by_their_seed_and_differ_between_indices() {
+        let world = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../worlds/eval/indoor_07.yaml"));
+        let a = trial_spec(world, Task::Basic, GoalType::Point, 0, 5).unwrap();
+        assert_eq!(a, trial_spec(world, Task::Basic, GoalType::Point, 0, 5).unwrap());
+        let b = trial_spec(world, Task::Basic, GoalType::Point, 1, 5).unwrap();
+        assert_ne!((a.start, a.goal), (b.start, b.goal));
+        let d = ((a.goal[0] - a.start[0]).powi(2) + (a.goal[1] - a.start[1]).powi(2)).sqrt();
+        assert!((3.0..=6.0).contains(&d), "basic goals are 3–6 m away: {d}");
+        let long = trial_spec(world, Task::Long, GoalType::Point, 0, 5).unwrap();
+        let d = ((long.goal[0] - long.start[0]).powi(2) + (long.goal[1] - long.start[1]).powi(2)).sqrt();
+        assert!(d >= 8.0, "long goals are farther: {d}");
+        assert_eq!(a.scene, "indoor");
+    }
+
+    #[test]
+    fn names_parse_and_unknown_ones_are_refused() {
+        assert_eq!("first_sample".parse::<Method>().unwrap(), Method::FirstSample);
+        assert_eq!("obstacle".parse::<Task>().unwrap(), Task::Obstacle);
+        assert!("nomad".parse::<Method>().unwrap_err().contains("guided, unguided, first_sample"));
+    }
+}

@@ -1,0 +1,210 @@
+//! `navid eval`'s pictures: a bar chart of success and collisions per cell and method (SVG, so
+//! its labels need no font on the machine), and top-down trajectories, one PNG per cell, world
+//! and method with every trial's track over the world.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use anyhow::{Context, Result};
+use navid_sim::topdown::{Overlay, TopDown};
+
+use crate::eval::{cells, Method, TrialResult};
+
+/// A colour per method, the same in every picture.
+pub fn colour(method: Method) -> [u8; 3] {
+    match method {
+        Method::Guided => [30, 110, 220],
+        Method::Unguided => [230, 120, 20],
+        Method::FirstSample => [120, 120, 120],
+    }
+}
+
+fn hex(c: [u8; 3]) -> String {
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
+}
+
+/// Success rate (left axis, %) and collisions per trial (right panel) for every cell, one bar
+/// per method.
+pub fn bar_chart_svg(results: &[TrialResult], methods: &[Method]) -> String {
+    let groups = cells(results);
+    let bar_w = 18.0;
+    let group_w = bar_w * methods.len() as f64 + 24.0;
+    let plot_h = 160.0;
+    let panel_w = 60.0 + group_w * groups.len().max(1) as f64;
+    let width = 2.0 * panel_w + 40.0;
+    let height = plot_h + 150.0;
+    let max_collisions = groups
+        .values()
+        .flat_map(|rs| methods.iter().map(move |m| mean_collisions(rs, *m)))
+        .fold(1.0f64, f64::max)
+        .ceil();
+    let mut s = format!(
+        "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
+    );
+    for (panel, (title, max)) in [("success (%)", 100.0), ("collisions per trial", max_collisions)].iter().enumerate() {
+        let x0 = 50.0 + panel as f64 * (panel_w + 20.0);
+        let y0 = 30.0;
+        let _ = writeln!(s, "<text x=\"{x0}\" y=\"18\" font-weight=\"bold\">{title}</text>");
+        for k in 0..=4 {
+            let v = max * k as f64 / 4.0;
+            let y = y0 + plot_h * (1.0 - k as f64 / 4.0);
+            let _ = writeln!(
+                s,
+                "<line x1=\"{x0}\" y1=\"{y:.1}\" x2=\"{:.1}\" y2=\"{y:.1}\" stroke=\"#ddd\"/><text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\">{v:.0}</text>",
+                x0 + panel_w - 50.0,
+                x0 - 4.0,
+                y + 4.0
+            );
+        }
+        for (g, ((goal, scene, task), rs)) in groups.iter().enumerate() {
+            let gx = x0 + 10.0 + g as f64 * group_w;
+            for (i, m) in methods.iter().enumerate() {
+                let value = if panel == 0 { success_rate(rs, *m) * 100.0 } else { mean_collisions(rs, *m) };
+                let h = plot_h * (value / max).clamp(0.0, 1.0);
+                let _ = writeln!(
+                    s,
+                    "<rect x=\"{:.1}\" y=\"{:.1}\" width=\"{bar_w}\" height=\"{h:.1}\" fill=\"{}\"><title>{}: {value:.2}</title></rect>",
+                    gx + i as f64 * bar_w,
+                    y0 + plot_h - h,
+                    hex(colour(*m)),
+                    m.label()
+                );
+            }
+            let _ = writeln!(
+                s,
+                "<text x=\"{:.1}\" y=\"{:.1}\" text-anchor=\"end\" transform=\"rotate(-40 {:.1} {:.1})\">{} {} {}</text>",
+                gx + group_w / 2.0,
+                y0 + plot_h + 14.0,
+                gx + group_w / 2.0,
+                y0 + plot_h + 14.0,
+                goal.name(),
+                scene,
+                task.name()
+            );
+        }
+    }
+    for (i, m) in methods.iter().enumerate() {
+        let x = 50.0 + i as f64 * 170.0;
+        let y = height - 14.0;
+        let _ = writeln!(
+            s,
+            "<rect x=\"{x}\" y=\"{:.1}\" width=\"12\" height=\"12\" fill=\"{}\"/><text x=\"{:.1}\" y=\"{y:.1}\">{}</text>",
+            y - 10.0,
+            hex(colour(*m)),
+            x + 16.0,
+            m.label()
+        );
+    }
+    s += "</svg>\n";
+    s
+}
+
+fn of_method<'a>(rs: &'a [&'a TrialResult], m: Method) -> impl Iterator<Item = &'a &'a TrialResult> {
+    rs.iter().filter(move |r| r.method == m)
+}
+
+fn success_rate(rs: &[&TrialResult], m: Method) -> f64 {
+    let n = of_method(rs, m).count();
+    if n == 0 {
+        return 0.0;
+    }
+    of_method(rs, m).filter(|r| r.report.goal_reached).count() as f64 / n as f64
+}
+
+fn mean_collisions(rs: &[&TrialResult], m: Method) -> f64 {
+    let n = of_method(rs, m).count();
+    if n == 0 {
+        return 0.0;
+    }
+    of_method(rs, m).map(|r| r.report.collisions as f64).sum::<f64>() / n as f64
+}
+
+pub fn bar_chart(results: &[TrialResult], methods: &[Method], out: &Path) -> Result<()> {
+    std::fs::write(out, bar_chart_svg(results, methods)).with_context(|| format!("writing {}", out.display()))
+}
+
+/// One PNG per (cell, world, method) in `dir`: every trial's driven track (the method's colour)
+/// over the world as the trial saw it (with its added obstacles for the first trial of an
+/// obstacle cell), starts as green discs, goals as red rings of the success radius.
+pub fn trajectories(results: &[TrialResult], methods: &[Method], dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for ((goal, _, task), rs) in cells(results) {
+        let mut worlds: Vec<&str> = rs.iter().map(|r| r.trial.world.as_str()).collect();
+        worlds.sort();
+        worlds.dedup();
+        for world in worlds {
+            for &m in methods {
+                let runs: Vec<&&TrialResult> = rs.iter().filter(|r| r.method == m && r.trial.world == world).collect();
+                let Some(first) = runs.first() else { continue };
+                let shown = trial_world(first, dir);
+                let loaded = navid_sim::World::load(&shown).with_context(|| format!("loading {}", shown.display()))?;
+                let mut picture = TopDown::new(&loaded, 40.0, 1200);
+                for r in &runs {
+                    let bag = trial_dir(r, dir).join(format!("{}.mcap", m.name()));
+                    if let Ok(track) = crate::world_tools::episode_track(&bag) {
+                        picture.draw(&Overlay::Path { points: track, colour: colour(m), width_px: 2.0 });
+                    }
+                    let (s, g) = (r.trial.start, r.trial.goal);
+                    picture.draw(&Overlay::Disc { center: [s[0], s[1]], radius_m: 0.12, colour: [40, 170, 60] });
+                    picture.draw(&Overlay::Ring { center: g, radius_m: 0.5, colour: [210, 40, 40] });
+                }
+                let name = Path::new(world).file_stem().map(|s| s.to_string_lossy().to_string()).unwrap_or_default();
+                let out = dir.join(format!("{}_{}_{name}_{}.png", goal.name(), task.name(), m.name()));
+                picture.save_png(&out).with_context(|| format!("writing {}", out.display()))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The trial's folder (`OUT/trials/<id>`), from the pictures' folder `OUT/trajectories`.
+fn trial_dir(r: &TrialResult, pictures: &Path) -> std::path::PathBuf {
+    pictures.parent().unwrap_or(Path::new(".")).join("trials").join(&r.trial.id)
+}
+
+/// The world a trial drove in: with its added obstacles when it has them.
+fn trial_world(r: &TrialResult, pictures: &Path) -> std::path::PathBuf {
+    let injected = trial_dir(r, pictures).join("world.yaml");
+    if injected.is_file() {
+        injected
+    } else {
+        std::path::PathBuf::from(&r.trial.world)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{GoalType, Task, TrialSpec};
+    use crate::run_report::RunReport;
+
+    #[test]
+    fn the_chart_has_a_bar_per_cell_and_method_with_its_value() {
+        let r = |method, reached, collisions| TrialResult {
+            trial: TrialSpec {
+                id: "basic_point_indoor_07_000".into(),
+                task: Task::Basic,
+                goal_type: GoalType::Point,
+                world: "w.yaml".into(),
+                scene: "indoor".into(),
+                index: 0,
+                seed: 0,
+                start: [0.0; 3],
+                goal: [1.0, 0.0],
+            },
+            method,
+            route_length_m: 1.0,
+            time_limit_s: 24.0,
+            obstacles_added: 0,
+            report: RunReport { goal_reached: reached, collisions, ..Default::default() },
+            wall_s: 0.0,
+        };
+        let results = vec![r(Method::Guided, true, 0), r(Method::Unguided, false, 3)];
+        let svg = bar_chart_svg(&results, &[Method::Guided, Method::Unguided]);
+        assert!(svg.contains("<title>navid (guided): 100.00</title>"), "{svg}");
+        assert!(svg.contains("<title>w/o guidance: 0.00</title>"), "{svg}");
+        assert!(svg.contains("<title>w/o guidance: 3.00</title>"), "{svg}");
+        assert!(svg.contains("point indoor basic"), "{svg}");
+        assert_eq!(svg.matches("<rect x=").count(), 4 + 2, "4 bars and 2 legend swatches");
+    }
+}

@@ -1,0 +1,47 @@
+//! `navid eval` end to end on the smallest protocol: one basic point-goal trial in one world,
+//! one method, closed loop through the node processes; then the same command again, which must
+//! find the trial done and leave its result as it was (resumable from the output folder).
+
+use navid_e2e::{bin, bin_dir, repo_root, ros_command};
+
+fn eval(out: &std::path::Path) -> std::process::Output {
+    ros_command(&bin("navid"), 0)
+        .current_dir(repo_root())
+        .env("NAVID_BIN_DIR", bin_dir())
+        .args(["eval", "--worlds", "worlds/eval/indoor_07.yaml", "--tasks", "basic", "--goals", "point"])
+        .args(["--methods", "guided", "--trials", "1", "--domain-id", "72", "--out"])
+        .arg(out)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn one_trial_runs_through_the_nodes_is_scored_and_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("eval");
+    let first = eval(&out);
+    let log = |o: &std::process::Output| {
+        format!("{}{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr))
+    };
+    assert!(first.status.success(), "{}", log(&first));
+    let trial = std::fs::read_dir(out.join("trials")).unwrap().next().unwrap().unwrap().path();
+    let result_path = trial.join("guided.json");
+    let result: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&result_path).unwrap()).unwrap();
+    let report = &result["report"];
+    assert!(report["plans"].as_u64().unwrap() > 10, "the planner drove the run: {report}");
+    assert!(report["sim_time_s"].as_f64().unwrap() > 5.0, "{report}");
+    assert!(trial.join("guided.mcap").is_file() && trial.join("guided.log").is_file());
+    let table = std::fs::read_to_string(out.join("results.md")).unwrap();
+    assert!(table.contains("| point | navid (guided) | "), "{table}");
+    let csv = std::fs::read_to_string(out.join("trials.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "a header and one run:\n{csv}");
+    assert!(out.join("success_collisions.svg").is_file());
+    assert!(out.join("trajectories/point_basic_indoor_07_guided.png").is_file());
+    assert!(!log(&first).contains("[planner]"), "node output goes to the run's log, not the terminal");
+
+    let before = std::fs::read(&result_path).unwrap();
+    let again = eval(&out);
+    assert!(again.status.success(), "{}", log(&again));
+    assert_eq!(std::fs::read(&result_path).unwrap(), before, "a finished run is not run again");
+    assert!(String::from_utf8_lossy(&again.stdout).contains("1 runs"), "{}", log(&again));
+}
