@@ -1,6 +1,7 @@
 //! `navid eval` end to end on the smallest protocol: one basic point-goal trial in one world,
 //! one method, closed loop through the node processes; then the same command again, which must
 //! find the trial done and leave its result as it was (resumable from the output folder).
+//! `navid compare` then steps through the run's planning cycles.
 
 use navid_e2e::{bin, bin_dir, repo_root, ros_command};
 
@@ -38,6 +39,26 @@ fn one_trial_runs_through_the_nodes_is_scored_and_resumes() {
     assert!(out.join("success_collisions.svg").is_file());
     assert!(out.join("trajectories/point_basic_indoor_07_guided.png").is_file());
     assert!(!log(&first).contains("[planner]"), "node output goes to the run's log, not the terminal");
+
+    // `navid compare` on the run's log: frames, the page that steps through them, the summary.
+    let cmp = dir.path().join("compare");
+    let shown = ros_command(&bin("navid"), 0)
+        .args(["compare", "--every", "5", "--out"])
+        .arg(&cmp)
+        .arg(trial.join("guided.mcap"))
+        .arg(trial.join("guided.mcap"))
+        .output()
+        .unwrap();
+    assert!(shown.status.success(), "{}", log(&shown));
+    let frames = std::fs::read_dir(cmp.join("frames")).unwrap().count();
+    let plans = report["plans"].as_u64().unwrap() as usize;
+    // Every 5th cycle with candidates (a stop plan at the goal has none).
+    assert!(frames >= 1 && frames <= plans.div_ceil(5).min(60), "{frames} frames of {plans} plans");
+    let html = std::fs::read_to_string(cmp.join("index.html")).unwrap();
+    assert_eq!(html.matches("data:image/png;base64,").count(), frames, "the page carries every frame");
+    let frame = image::open(cmp.join("frames/0000.png")).unwrap();
+    assert!(frame.height() > 700, "two runs stacked: {}x{}", frame.width(), frame.height());
+    assert!(cmp.join("summary.png").is_file());
 
     let before = std::fs::read(&result_path).unwrap();
     let again = eval(&out);

@@ -228,30 +228,6 @@ pub fn scene_of(world: &Path) -> String {
     stem.split('_').next().unwrap_or(&stem).to_string()
 }
 
-/// The worlds: files, or every .yaml in the folders given.
-pub fn world_files(paths: &[PathBuf]) -> Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for p in paths {
-        if p.is_dir() {
-            let mut found: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("reading {}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| f.extension().is_some_and(|x| x == "yaml"))
-                .collect();
-            found.sort();
-            out.extend(found);
-        } else if p.is_file() {
-            out.push(p.clone());
-        } else {
-            bail!("{}: no such world file or folder", p.display());
-        }
-    }
-    if out.is_empty() {
-        bail!("no worlds to evaluate");
-    }
-    Ok(out)
-}
-
 /// A trial's seed from the evaluation seed and what the trial is (stable across runs).
 fn trial_seed(seed: u64, task: Task, goal: GoalType, world: &str, index: usize) -> u64 {
     use std::hash::{Hash, Hasher};
@@ -294,7 +270,7 @@ pub fn trial_spec(world: &Path, task: Task, goal_type: GoalType, index: usize, s
 /// Every trial of the evaluation, in a stable order.
 pub fn trial_specs(opts: &EvalOptions) -> Result<Vec<TrialSpec>> {
     let mut specs = Vec::new();
-    for world in world_files(&opts.worlds)? {
+    for world in crate::dataset::world_files(&opts.worlds)? {
         for &task in &opts.tasks {
             for &goal in &opts.goals {
                 for index in 0..opts.trials {
@@ -625,30 +601,36 @@ pub fn cells(results: &[TrialResult]) -> BTreeMap<(GoalType, String, Task), Vec<
     out
 }
 
+/// A scored run for tests: trial 0 of `task`, point goal, indoor_07.
+#[cfg(test)]
+pub(crate) fn sample_result(task: Task, method: Method, reached: bool, collisions: u32, length: f64) -> TrialResult {
+    TrialResult {
+        trial: TrialSpec {
+            id: format!("{}_point_indoor_07_000", task.name()),
+            task,
+            goal_type: GoalType::Point,
+            world: "worlds/eval/indoor_07.yaml".into(),
+            scene: "indoor".into(),
+            index: 0,
+            seed: 1,
+            start: [0.0; 3],
+            goal: [1.0, 1.0],
+        },
+        method,
+        route_length_m: 4.0,
+        time_limit_s: 36.0,
+        obstacles_added: 2,
+        report: RunReport { goal_reached: reached, collisions, path_length_m: length, ..Default::default() },
+        wall_s: 1.0,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn result(method: Method, reached: bool, collisions: u32, length: f64) -> TrialResult {
-        TrialResult {
-            trial: TrialSpec {
-                id: "obstacle_point_indoor_07_000".into(),
-                task: Task::Obstacle,
-                goal_type: GoalType::Point,
-                world: "worlds/eval/indoor_07.yaml".into(),
-                scene: "indoor".into(),
-                index: 0,
-                seed: 1,
-                start: [0.0; 3],
-                goal: [1.0, 1.0],
-            },
-            method,
-            route_length_m: 4.0,
-            time_limit_s: 36.0,
-            obstacles_added: 2,
-            report: RunReport { goal_reached: reached, collisions, path_length_m: length, ..Default::default() },
-            wall_s: 1.0,
-        }
+        sample_result(Task::Obstacle, method, reached, collisions, length)
     }
 
     #[test]

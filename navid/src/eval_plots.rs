@@ -175,30 +175,11 @@ fn trial_world(r: &TrialResult, pictures: &Path) -> std::path::PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::eval::{GoalType, Task, TrialSpec};
-    use crate::run_report::RunReport;
+    use crate::eval::{sample_result, Task};
 
     #[test]
     fn the_chart_has_a_bar_per_cell_and_method_with_its_value() {
-        let r = |method, reached, collisions| TrialResult {
-            trial: TrialSpec {
-                id: "basic_point_indoor_07_000".into(),
-                task: Task::Basic,
-                goal_type: GoalType::Point,
-                world: "w.yaml".into(),
-                scene: "indoor".into(),
-                index: 0,
-                seed: 0,
-                start: [0.0; 3],
-                goal: [1.0, 0.0],
-            },
-            method,
-            route_length_m: 1.0,
-            time_limit_s: 24.0,
-            obstacles_added: 0,
-            report: RunReport { goal_reached: reached, collisions, ..Default::default() },
-            wall_s: 0.0,
-        };
+        let r = |method, reached, collisions| sample_result(Task::Basic, method, reached, collisions, 1.0);
         let results = vec![r(Method::Guided, true, 0), r(Method::Unguided, false, 3)];
         let svg = bar_chart_svg(&results, &[Method::Guided, Method::Unguided]);
         assert!(svg.contains("<title>navid (guided): 100.00</title>"), "{svg}");

@@ -129,6 +129,20 @@ enum Cmd {
         #[arg(long)]
         no_selection: bool,
     },
+    /// Step through recorded planning cycles: candidates (guided and unguided), the chosen path,
+    /// the executed track and the cost map, top down and in the camera; one run or two stacked.
+    Compare {
+        /// One log, or two to stack cycle by cycle (matched by stamp).
+        #[arg(num_args = 1..=2, required = true)]
+        bags: Vec<PathBuf>,
+        #[arg(long, default_value = "compare_output")]
+        out: PathBuf,
+        /// Every n-th planning cycle of the first log.
+        #[arg(long, default_value_t = 4)]
+        every: usize,
+        #[arg(long, default_value_t = 60)]
+        max_frames: usize,
+    },
     /// Topological maps (routes of goal images) for image-goal navigation.
     Topomap {
         #[command(subcommand)]
@@ -819,6 +833,25 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 if results.is_empty() { "nothing" } else { "written" },
                 out.display(),
                 started.elapsed().as_secs_f64()
+            );
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Compare { bags, out, every, max_frames } => {
+            let runs: Vec<navid::compare::Run> =
+                bags.iter().map(|b| navid::compare::load_run(b)).collect::<anyhow::Result<_>>()?;
+            for r in &runs {
+                if r.damaged > 0 {
+                    eprintln!("navid compare: {}: {} damaged messages skipped", r.name, r.damaged);
+                }
+            }
+            let opts = navid::compare::CompareOptions { out, every, max_frames };
+            let result = navid::compare::compare(&runs, &opts)?;
+            println!(
+                "{} frames in {}; step through them in {}; whole runs in {}",
+                result.frames.len(),
+                opts.out.join("frames").display(),
+                result.html.display(),
+                result.summary.display()
             );
             Ok(ExitCode::SUCCESS)
         }
