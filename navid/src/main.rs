@@ -891,6 +891,10 @@ Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t
             let models = if models.is_empty() { vec![PathBuf::from("models/navid_depth")] } else { models };
             let sizes = [(160, 120), (640, 480)];
             let mut text = format!("{}\n", navid::bench::machine_description());
+            text += &navid::perception_bench::table(
+                &navid::perception_bench::decode_rows(&sizes, repeats)?,
+                "\nCamera frame decoding",
+            );
             for model in &models {
                 let (name, rows) = navid::perception_bench::depth_rows(model, &runtime, &sizes, repeats)
                     .with_context(|| format!("depth model {}", model.display()))?;

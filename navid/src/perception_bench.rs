@@ -5,7 +5,7 @@
 use std::path::Path;
 use std::time::Instant;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use navid_core::camera::{body_from_optical, planar};
 use navid_core::depth_scale::GroundFitConfig;
 use navid_core::local_map::{Fusion, LocalMap};
@@ -75,6 +75,51 @@ pub fn depth_rows(
 }
 
 /// TSDF integration and cost grid for a view of a floor with a wall 3 m ahead.
+/// Decoding a camera frame as the nodes receive it: JPEG (`CompressedImage`, quality 90) and raw
+/// rgb8 (`Image` to pixels), on a textured frame of each size.
+pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRow>> {
+    use navid_msgs::sensor_msgs::{CompressedImage, Image};
+    let mut rows = Vec::new();
+    for &(w, h) in sizes {
+        let pixels: Vec<u8> = (0..w * h)
+            .flat_map(|i| {
+                let (x, y) = (i % w, i / w);
+                let n = (x.wrapping_mul(7919) ^ y.wrapping_mul(104_729)) % 61;
+                [(x * 255 / w) as u8, (y * 255 / h) as u8, (n * 4) as u8]
+            })
+            .collect();
+        let rgb = image::RgbImage::from_raw(w, h, pixels.clone()).context("test frame")?;
+        let mut jpeg = Vec::new();
+        image::codecs::jpeg::JpegEncoder::new_with_quality(&mut jpeg, 90)
+            .encode_image(&rgb)
+            .context("encoding the test frame")?;
+        let compressed = CompressedImage { format: "jpeg".into(), data: jpeg, ..Default::default() };
+        let (p50, p90) = timed(repeats, || {
+            std::hint::black_box(compressed.decode().map_err(|e| anyhow::anyhow!("{e}"))?);
+            Ok(())
+        })?;
+        rows.push(PerceptionRow {
+            stage: "image decode (JPEG)".into(),
+            size: format!("{w}x{h}"),
+            p50_ms: p50,
+            p90_ms: p90,
+        });
+        let raw =
+            Image { height: h, width: w, encoding: "rgb8".into(), step: w * 3, data: pixels, ..Default::default() };
+        let (p50, p90) = timed(repeats, || {
+            std::hint::black_box(raw.to_pixel_buffer().map_err(|e| anyhow::anyhow!("{e}"))?);
+            Ok(())
+        })?;
+        rows.push(PerceptionRow {
+            stage: "image decode (raw rgb8)".into(),
+            size: format!("{w}x{h}"),
+            p50_ms: p50,
+            p90_ms: p90,
+        });
+    }
+    Ok(rows)
+}
+
 pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRow>> {
     let mut rows = Vec::new();
     for &(w, h) in sizes {

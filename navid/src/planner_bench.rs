@@ -64,10 +64,14 @@ pub fn bench_planner(
     let goal_image = frame(w, h, 7);
     let grid = grid()?;
     let mut stages: Vec<(&'static str, Vec<f64>)> =
-        ["preprocess", "encoders", "guided sampling", "unguided sampling", "selection", "cycle"]
+        ["preprocess", "encoders", "guided sampling", "unguided sampling", "selection", "cycle", "control"]
             .into_iter()
             .map(|s| (s, Vec::new()))
             .collect();
+    // The controller that follows the plans: one tick per plan, collision monitor on the grid.
+    let mut controller = navid_core::control::Controller::new(navid_core::control::ControllerConfig::default())
+        .map_err(|e| anyhow::anyhow!("controller: {e}"))?;
+    controller.set_grid(grid.clone());
     for r in 0..repeats + 2 {
         let refs: Vec<&[u8]> = frames[r..r + context].iter().map(Vec::as_slice).collect();
         let inputs = CycleInputs {
@@ -82,12 +86,19 @@ pub fn bench_planner(
         let t0 = Instant::now();
         let out = planner.plan(&inputs)?;
         let total = t0.elapsed().as_secs_f64() * 1e3;
+        let stamp_s = r as f64 * 0.25;
+        let t1 = Instant::now();
+        controller.set_plan(stamp_s, out.selection.path.clone());
+        controller.set_pose(Isometry2::new(Vector2::zeros(), 0.0));
+        std::hint::black_box(controller.tick(stamp_s + 0.05));
+        let control_ms = t1.elapsed().as_secs_f64() * 1e3;
         if r < 2 {
             continue; // warm-up
         }
         let t = out.times;
-        for (k, v) in
-            [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.unguided_ms, t.selection_ms, total].into_iter().enumerate()
+        for (k, v) in [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.unguided_ms, t.selection_ms, total, control_ms]
+            .into_iter()
+            .enumerate()
         {
             stages[k].1.push(v);
         }
