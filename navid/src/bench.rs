@@ -5,14 +5,14 @@
 //! (throughput), and reads the receiver's JSON report. Figures print as a Markdown table.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use anyhow::{bail, Context, Result};
 
 use navid_probe::ReceiveReport;
 
-use crate::executables::{locate, node_kind};
+use crate::executables::loopback_node_command;
 
 /// Image sizes of the benchmark: the default sim camera, VGA and 720p.
 pub const IMAGE_SIZES: &[(u32, u32)] = &[(160, 120), (640, 480), (1280, 720)];
@@ -33,29 +33,24 @@ pub struct DdsResult {
 
 /// Run one publisher/receiver pair and return the receiver's report.
 pub fn run_dds_case(case: &DdsCase, domain_id: u16, scratch: &Path) -> Result<DdsResult> {
-    let probe = locate(node_kind("probe").context("probe node kind")?)?;
     let report_path = scratch.join(format!("dds_{}x{}_{}.json", case.width, case.height, case.rate_hz));
     let _ = std::fs::remove_file(&report_path);
     let expected = ((case.rate_hz * case.seconds).round() as u64).max(1);
     let common = |mode: &str, name: &str| {
-        let mut cmd = Command::new(&probe);
-        cmd.env("ROS_DOMAIN_ID", domain_id.to_string())
-            .env("ROS_LOCALHOST_ONLY", "1")
-            .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
+        let mut cmd = loopback_node_command("probe", name, domain_id)?;
+        cmd.stdout(Stdio::null())
             .stderr(Stdio::piped())
-            .args(["--ros-args", "-r", &format!("__node:={name}"), "-p", &format!("mode:={mode}")])
+            .args(["-p", &format!("mode:={mode}")])
             .args(["-p", &format!("width:={}", case.width), "-p", &format!("height:={}", case.height)])
             .args(["-p", &format!("rate_hz:={}", case.rate_hz), "-p", &format!("duration_s:={}", case.seconds)]);
-        cmd
+        Ok::<_, anyhow::Error>(cmd)
     };
-    let receiver = common("receive", "bench_rx")
+    let receiver = common("receive", "bench_rx")?
         .args(["-p", &format!("expected_count:={expected}"), "-p", &format!("report_path:={}", report_path.display())])
         .spawn()
         .context("starting the receiver")?;
     std::thread::sleep(Duration::from_millis(300));
-    let publisher = common("publish", "bench_tx").output().context("running the publisher")?;
+    let publisher = common("publish", "bench_tx")?.output().context("running the publisher")?;
     let received = receiver.wait_with_output().context("waiting for the receiver")?;
     if !publisher.status.success() {
         bail!("publisher failed: {}", String::from_utf8_lossy(&publisher.stderr));

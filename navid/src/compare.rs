@@ -48,10 +48,6 @@ pub struct Run {
     pub damaged: usize,
 }
 
-fn yaw_of(q: &navid_msgs::geometry_msgs::Quaternion) -> f64 {
-    (2.0 * (q.w * q.z + q.x * q.y)).atan2(1.0 - 2.0 * (q.y * q.y + q.z * q.z))
-}
-
 /// A cycle from the planner's /plan/candidates (namespaces guided, unguided, chosen).
 pub fn cycle_from_markers(array: &MarkerArray) -> Option<Cycle> {
     let mut cycle = Cycle::default();
@@ -97,7 +93,7 @@ pub fn load_run(bag_path: &Path) -> Result<Run> {
             "/odom" => from_cdr::<Odometry>(msg.data)
                 .map(|o| {
                     let p = &o.pose.pose;
-                    run.odom.push((o.header.stamp.to_secs_f64(), [p.position.x, p.position.y, yaw_of(&p.orientation)]));
+                    run.odom.push((o.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]));
                 })
                 .is_ok(),
             "/costmap" => {
@@ -172,6 +168,12 @@ fn polyline(img: &mut RgbImage, points: &[[f64; 2]], width: f64, c: [u8; 3]) {
     }
 }
 
+/// Pixel of odom point `p` in a top-down panel centred on `pose` (north up).
+fn panel_px(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
+    let ppm = PANEL_PX as f64 / (2.0 * PANEL_HALF_M);
+    [(p[0] - pose[0] + PANEL_HALF_M) * ppm, (PANEL_HALF_M - (p[1] - pose[1])) * ppm]
+}
+
 fn to_odom(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
     let (s, c) = pose[2].sin_cos();
     [pose[0] + c * p[0] - s * p[1], pose[1] + s * p[0] + c * p[1]]
@@ -180,7 +182,7 @@ fn to_odom(pose: [f64; 3], p: [f64; 2]) -> [f64; 2] {
 /// The top-down panel around `pose` (odom, north up): cost map, track, the cycle's paths.
 pub fn top_down(run: &Run, cycle: &Cycle, pose: [f64; 3]) -> RgbImage {
     let ppm = PANEL_PX as f64 / (2.0 * PANEL_HALF_M);
-    let px = |p: [f64; 2]| [(p[0] - pose[0] + PANEL_HALF_M) * ppm, (PANEL_HALF_M - (p[1] - pose[1])) * ppm];
+    let px = |p: [f64; 2]| panel_px(pose, p);
     let mut img = RgbImage::from_pixel(PANEL_PX, PANEL_PX, Rgb([30, 30, 30]));
     if let Some(g) = at(&run.grids, cycle.stamp) {
         let (res, ox, oy) = (g.info.resolution as f64, g.info.origin.position.x, g.info.origin.position.y);
@@ -302,22 +304,27 @@ pub fn compare(runs: &[Run], opts: &CompareOptions) -> Result<CompareResult> {
     let every = opts.every.max(1);
     let picked: Vec<&Cycle> = first.cycles.iter().step_by(every).take(opts.max_frames.max(1)).collect();
     let mut frames = Vec::new();
+    // The encoded frames, kept for the page (not read back from disk).
+    let mut pngs = Vec::new();
     let mut captions = Vec::new();
     for (k, cycle) in picked.iter().enumerate() {
-        let rows: Vec<RgbImage> = runs
-            .iter()
-            .map(|r| if std::ptr::eq(r, first) { row(r, cycle) } else { row(r, nearest(r, cycle.stamp)) })
-            .collect();
+        // The first run's own cycle is the nearest to its stamp.
+        let rows: Vec<RgbImage> = runs.iter().map(|r| row(r, nearest(r, cycle.stamp))).collect();
+        let mut png = Vec::new();
+        stack(&rows)
+            .write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            .context("encoding a frame")?;
         let path = opts.out.join("frames").join(format!("{k:04}.png"));
-        stack(&rows).save(&path).with_context(|| format!("writing {}", path.display()))?;
+        std::fs::write(&path, &png).with_context(|| format!("writing {}", path.display()))?;
         frames.push(path);
+        pngs.push(png);
         let t0 = first.cycles[0].stamp;
         captions.push(format!("cycle {} of {}, t = {:.2} s", k * every + 1, first.cycles.len(), cycle.stamp - t0));
     }
     let summary = opts.out.join("summary.png");
     summary_picture(runs).save(&summary).with_context(|| format!("writing {}", summary.display()))?;
     let html = opts.out.join("index.html");
-    std::fs::write(&html, page(runs, &frames, &captions)?).with_context(|| format!("writing {}", html.display()))?;
+    std::fs::write(&html, page(runs, &pngs, &captions)).with_context(|| format!("writing {}", html.display()))?;
     Ok(CompareResult { frames, html, summary })
 }
 
@@ -329,15 +336,9 @@ fn summary_picture(runs: &[Run]) -> RgbImage {
             let last = run.cycles.last().cloned().unwrap_or_default();
             let pose = run.odom.last().map(|p| p.1).unwrap_or([0.0; 3]);
             let mut img = top_down(run, &Cycle { stamp: last.stamp, ..Default::default() }, pose);
-            let ppm = PANEL_PX as f64 / (2.0 * PANEL_HALF_M);
             for c in &run.cycles {
                 if let Some(p) = at(&run.odom, c.stamp) {
-                    let pts: Vec<[f64; 2]> = c
-                        .chosen
-                        .iter()
-                        .map(|w| to_odom(*p, *w))
-                        .map(|q| [(q[0] - pose[0] + PANEL_HALF_M) * ppm, (PANEL_HALF_M - (q[1] - pose[1])) * ppm])
-                        .collect();
+                    let pts: Vec<[f64; 2]> = c.chosen.iter().map(|w| panel_px(pose, to_odom(*p, *w))).collect();
                     polyline(&mut img, &pts, 1.0, CHOSEN);
                 }
             }
@@ -352,12 +353,10 @@ fn escape(s: &str) -> String {
 }
 
 /// A self-contained page (frames inline as data URIs) with a slider and arrow keys.
-fn page(runs: &[Run], frames: &[PathBuf], captions: &[String]) -> Result<String> {
+fn page(runs: &[Run], frames: &[Vec<u8>], captions: &[String]) -> String {
     let mut images = String::new();
-    for f in frames {
-        let bytes = std::fs::read(f).with_context(|| format!("reading {}", f.display()))?;
-        let _ =
-            write!(images, "\"data:image/png;base64,{}\",", base64::engine::general_purpose::STANDARD.encode(bytes));
+    for png in frames {
+        let _ = write!(images, "\"data:image/png;base64,{}\",", base64::engine::general_purpose::STANDARD.encode(png));
     }
     let captions_js: Vec<String> = captions.iter().map(|c| format!("{:?}", c)).collect();
     let names: Vec<String> = runs
@@ -371,7 +370,7 @@ fn page(runs: &[Run], frames: &[PathBuf], captions: &[String]) -> Result<String>
             )
         })
         .collect();
-    Ok(format!(
+    format!(
         r#"<!doctype html>
 <html><head><meta charset="utf-8"><title>navid compare</title>
 <style>body{{background:#111;color:#ddd;font-family:sans-serif}} img{{image-rendering:pixelated;max-width:100%}}
@@ -399,7 +398,7 @@ show(0);
         rows = names.join("; "),
         last = frames.len().saturating_sub(1),
         captions = captions_js.join(","),
-    ))
+    )
 }
 
 #[cfg(test)]

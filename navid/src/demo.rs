@@ -135,6 +135,11 @@ env:
     }
 }
 
+/// The time limit of a closed-loop run: its route at 0.25 m/s plus 20 s, at most 240 s.
+pub fn time_limit_s(route_length_m: f64) -> f64 {
+    (route_length_m / 0.25 + 20.0).min(240.0)
+}
+
 /// A run stopped by Ctrl-C or SIGTERM (callers running many stop on it, not only this run).
 #[derive(Debug, thiserror::Error)]
 #[error("stopped by {0}")]
@@ -174,7 +179,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
     eprintln!("[demo] {added} obstacles added on the route ({})", picture.display());
 
     // 3. and 4. The closed loops; time for the route at half speed plus a margin.
-    let duration_s = (episode.route_length_m / 0.25 + 20.0).min(240.0);
+    let duration_s = time_limit_s(episode.route_length_m);
     let image_bag = opts.out.join("demo_image_goal.mcap");
     eprintln!("[demo] image goal through the topological map ...");
     let run = |planner_params: String, extra_nodes: String, bag: &Path| {

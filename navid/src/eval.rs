@@ -18,7 +18,7 @@ use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
-use crate::demo::{topomap_node_entry, ClosedLoop};
+use crate::demo::{time_limit_s, topomap_node_entry, ClosedLoop};
 use crate::run_report::{report, RunReport};
 
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -316,11 +316,6 @@ fn prepare(spec: &TrialSpec, dir: &Path, opts: &EvalOptions) -> Result<Prepared>
     Ok(Prepared { world, topomap, route_length_m: episode.route_length_m, obstacles_added: added })
 }
 
-/// The time limit of a trial: its route at 0.25 m/s plus 20 s, at most 240 s (as `navid demo`).
-pub fn time_limit_s(route_length_m: f64) -> f64 {
-    (route_length_m / 0.25 + 20.0).min(240.0)
-}
-
 fn run_trial(
     spec: &TrialSpec,
     method: Method,
@@ -423,16 +418,15 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
             .collect()
     });
     bar.finish();
+    // The summary covers every run done so far, also after an interruption or a failure.
+    let results = load_results(opts, &specs)?;
+    write_summary(&opts.out, &results, &opts.methods)?;
     if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
-        let results = load_results(opts, &specs)?;
-        write_summary(&opts.out, &results, &opts.methods)?;
         bail!("interrupted; {} runs are done; the same command resumes", results.len());
     }
     for f in &failures {
         eprintln!("[eval] trial failed: {f}");
     }
-    let results = load_results(opts, &specs)?;
-    write_summary(&opts.out, &results, &opts.methods)?;
     if !failures.is_empty() {
         bail!("{} trial(s) failed (see above); rerun the same command to retry them", failures.len());
     }
@@ -495,6 +489,7 @@ pub fn table(results: &[TrialResult], methods: &[Method]) -> String {
     let mut goals: Vec<GoalType> = results.iter().map(|r| r.trial.goal_type).collect();
     goals.sort();
     goals.dedup();
+    let by_cell = cells(results);
     let mut s = String::from("| goal | method |");
     for (scene, task) in &columns {
         let _ = write!(s, " {scene} {}: success | collisions | length (m) |", task.name());
@@ -506,16 +501,7 @@ pub fn table(results: &[TrialResult], methods: &[Method]) -> String {
         for method in methods {
             let _ = write!(s, "| {} | {} |", goal.name(), method.label());
             for (scene, task) in &columns {
-                let cell: Vec<&TrialResult> = results
-                    .iter()
-                    .filter(|r| {
-                        r.method == *method
-                            && r.trial.goal_type == *goal
-                            && &r.trial.scene == scene
-                            && r.trial.task == *task
-                    })
-                    .collect();
-                let c = cell_stats(&cell);
+                let c = cell_stats(&of_method(by_cell.get(&(*goal, scene.clone(), *task)), *method));
                 if c.trials == 0 {
                     s += " – | – | – |";
                     continue;
@@ -590,6 +576,11 @@ pub fn write_summary(out: &Path, results: &[TrialResult], methods: &[Method]) ->
     crate::eval_plots::bar_chart(results, methods, &out.join("success_collisions.svg"))?;
     crate::eval_plots::trajectories(results, methods, &out.join("trajectories"))?;
     Ok(())
+}
+
+/// The runs of `method` among a cell's (none when the cell is absent).
+pub fn of_method<'a>(cell: Option<&Vec<&'a TrialResult>>, method: Method) -> Vec<&'a TrialResult> {
+    cell.into_iter().flatten().filter(|r| r.method == method).copied().collect()
 }
 
 /// Results grouped by cell (goal type, scene, task), in a stable order.

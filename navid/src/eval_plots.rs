@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use navid_sim::topdown::{Overlay, TopDown};
 
-use crate::eval::{cells, Method, TrialResult};
+use crate::eval::{cell_stats, cells, of_method, Method, TrialResult};
 
 /// A colour per method, the same in every picture.
 pub fn colour(method: Method) -> [u8; 3] {
@@ -33,11 +33,8 @@ pub fn bar_chart_svg(results: &[TrialResult], methods: &[Method]) -> String {
     let panel_w = 60.0 + group_w * groups.len().max(1) as f64;
     let width = 2.0 * panel_w + 40.0;
     let height = plot_h + 150.0;
-    let max_collisions = groups
-        .values()
-        .flat_map(|rs| methods.iter().map(move |m| mean_collisions(rs, *m)))
-        .fold(1.0f64, f64::max)
-        .ceil();
+    let max_collisions =
+        groups.values().flat_map(|rs| methods.iter().map(move |m| bar_values(rs, *m).1)).fold(1.0f64, f64::max).ceil();
     let mut s = format!(
         "<svg xmlns=\"http://www.w3.org/2000/svg\" width=\"{width:.0}\" height=\"{height:.0}\" font-family=\"sans-serif\" font-size=\"11\">\n<rect width=\"100%\" height=\"100%\" fill=\"white\"/>\n"
     );
@@ -59,7 +56,8 @@ pub fn bar_chart_svg(results: &[TrialResult], methods: &[Method]) -> String {
         for (g, ((goal, scene, task), rs)) in groups.iter().enumerate() {
             let gx = x0 + 10.0 + g as f64 * group_w;
             for (i, m) in methods.iter().enumerate() {
-                let value = if panel == 0 { success_rate(rs, *m) * 100.0 } else { mean_collisions(rs, *m) };
+                let (rate, collisions) = bar_values(rs, *m);
+                let value = if panel == 0 { rate * 100.0 } else { collisions };
                 let h = plot_h * (value / max).clamp(0.0, 1.0);
                 let _ = writeln!(
                     s,
@@ -99,24 +97,11 @@ pub fn bar_chart_svg(results: &[TrialResult], methods: &[Method]) -> String {
     s
 }
 
-fn of_method<'a>(rs: &'a [&'a TrialResult], m: Method) -> impl Iterator<Item = &'a &'a TrialResult> {
-    rs.iter().filter(move |r| r.method == m)
-}
-
-fn success_rate(rs: &[&TrialResult], m: Method) -> f64 {
-    let n = of_method(rs, m).count();
-    if n == 0 {
-        return 0.0;
-    }
-    of_method(rs, m).filter(|r| r.report.goal_reached).count() as f64 / n as f64
-}
-
-fn mean_collisions(rs: &[&TrialResult], m: Method) -> f64 {
-    let n = of_method(rs, m).count();
-    if n == 0 {
-        return 0.0;
-    }
-    of_method(rs, m).map(|r| r.report.collisions as f64).sum::<f64>() / n as f64
+/// A method's success rate (0..1) and collisions per trial in a cell, from the table's statistics.
+fn bar_values(rs: &Vec<&TrialResult>, m: Method) -> (f64, f64) {
+    let c = cell_stats(&of_method(Some(rs), m));
+    let rate = if c.trials > 0 { c.successes as f64 / c.trials as f64 } else { 0.0 };
+    (rate, c.collisions_per_trial)
 }
 
 pub fn bar_chart(results: &[TrialResult], methods: &[Method], out: &Path) -> Result<()> {

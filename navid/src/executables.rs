@@ -68,3 +68,16 @@ pub fn locate(kind: &NodeKind) -> Result<PathBuf, NotFound> {
         searched: candidates.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", "),
     })
 }
+
+/// A command for node `kind` (found by [`locate`]) named `name` in ROS domain `domain`, its DDS
+/// traffic kept on this machine, stdin closed; callers add `-p` arguments and the output.
+pub fn loopback_node_command(kind: &str, name: &str, domain: u16) -> anyhow::Result<std::process::Command> {
+    let node = node_kind(kind).ok_or_else(|| anyhow::anyhow!("unknown node kind {kind} (known: {})", known_kinds()))?;
+    let mut cmd = std::process::Command::new(locate(node)?);
+    cmd.env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_LOCALHOST_ONLY", "1")
+        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+        .stdin(std::process::Stdio::null())
+        .args(["--ros-args", "-r", &format!("__node:={name}")]);
+    Ok(cmd)
+}

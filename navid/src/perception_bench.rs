@@ -74,7 +74,6 @@ pub fn depth_rows(
     Ok((name, rows))
 }
 
-/// TSDF integration and cost grid for a view of a floor with a wall 3 m ahead.
 /// Decoding a camera frame as the nodes receive it: JPEG (`CompressedImage`, quality 90) and raw
 /// rgb8 (`Image` to pixels), on a textured frame of each size.
 pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRow>> {
@@ -120,6 +119,7 @@ pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<Perceptio
     Ok(rows)
 }
 
+/// TSDF integration and cost grid for a view of a floor with a wall 3 m ahead.
 pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRow>> {
     let mut rows = Vec::new();
     for &(w, h) in sizes {

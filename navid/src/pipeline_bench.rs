@@ -12,7 +12,7 @@
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Child;
 use std::time::{Duration, Instant};
 
 use anyhow::{anyhow, bail, Context, Result};
@@ -25,7 +25,7 @@ use navid_ros::{qos, NoParameters, RosNode, StartOptions};
 use navid_sim_node::{SimCore, SimParams};
 
 use crate::bench::quantile;
-use crate::executables::{locate, node_kind};
+use crate::executables::loopback_node_command;
 
 #[derive(Debug, Clone)]
 pub struct PipelineCase {
@@ -112,20 +112,13 @@ fn render_frames(case: &PipelineCase, count: usize) -> Result<(Vec<Frame>, TFMes
 
 /// A node process with its log in `logs`, in `domain`, with `-p` parameters.
 fn spawn_node(kind: &str, domain: u16, params: &[(&str, String)], logs: &Path) -> Result<Child> {
-    let exe = locate(node_kind(kind).with_context(|| format!("node kind {kind}"))?)?;
     let log = std::fs::File::create(logs.join(format!("{kind}.log"))).context("creating a node log")?;
-    let mut cmd = Command::new(&exe);
-    cmd.env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_LOCALHOST_ONLY", "1")
-        .env("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-        .stdin(Stdio::null())
-        .stdout(log.try_clone().context("node log")?)
-        .stderr(log)
-        .args(["--ros-args", "-r", &format!("__node:={kind}")]);
+    let mut cmd = loopback_node_command(kind, kind, domain)?;
+    cmd.stdout(log.try_clone().context("node log")?).stderr(log);
     for (k, v) in params {
         cmd.args(["-p", &format!("{k}:={v}")]);
     }
-    cmd.spawn().with_context(|| format!("starting {}", exe.display()))
+    cmd.spawn().with_context(|| format!("starting {}", cmd.get_program().to_string_lossy()))
 }
 
 /// SIGINT, then SIGKILL after a grace period.
@@ -164,7 +157,7 @@ pub fn run_case(case: &PipelineCase, domain: u16, logs: &Path) -> Result<Pipelin
     // A point goal in odom 10 m beyond where the drive ends, so that it is never reached (a
     // reached goal would turn plans into cheap stops).
     let end = &frames.last().context("no frames")?.odom.pose.pose;
-    let yaw = 2.0 * end.orientation.z.atan2(end.orientation.w);
+    let yaw = end.orientation.yaw();
     let goal = [end.position.x + 10.0 * yaw.cos(), end.position.y + 10.0 * yaw.sin()];
     let mut children = vec![
         spawn_node("depth", domain, &[("model", case.depth_model.clone())], logs)?,

@@ -52,7 +52,6 @@ pub fn bench_planner(
     mode: GoalMode,
     unguided: bool,
 ) -> Result<Vec<PlannerBenchRow>> {
-    navid_model::denormals::flush_denormals();
     let (config, policy) = load_policy(model, &Device::Cpu).with_context(|| format!("loading {}", model.display()))?;
     let planner_config = PlannerConfig { samples, publish_unguided: unguided, ..Default::default() };
     let planner = Planner::new(config, policy, planner_config)?;
