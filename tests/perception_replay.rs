@@ -34,16 +34,17 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         DOMAIN,
         &["depth_qos:=reliable".into(), "drop_frames:=false".into(), "pose_tolerance_s:=0.0".into()],
     );
-    let depth = start_node(
-        "depth_node",
-        DOMAIN,
-        &[
-            format!("model:={}", root.join("models/navid_depth").display()),
-            "image_transport:=compressed".into(),
-            "image_qos:=reliable".into(),
-            "drop_frames:=false".into(),
-        ],
-    );
+    // NAVID_PERCEPTION_DEPTH_PARAMS="name:=value ..." adds depth_node parameters, to score
+    // other settings the same way (README "Perception"); the bounds below are for the defaults.
+    let extra = std::env::var("NAVID_PERCEPTION_DEPTH_PARAMS").unwrap_or_default();
+    let mut depth_params = vec![
+        format!("model:={}", root.join("models/navid_depth").display()),
+        "image_transport:=compressed".into(),
+        "image_qos:=reliable".into(),
+        "drop_frames:=false".into(),
+    ];
+    depth_params.extend(extra.split_whitespace().map(String::from));
+    let depth = start_node("depth_node", DOMAIN, &depth_params);
     std::thread::sleep(Duration::from_millis(1500));
     let replay = ros_command(&bin("replay_node"), DOMAIN)
         .args(["--ros-args", "-p", &format!("bag:={}", bag.display())])
@@ -104,7 +105,8 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     eprintln!("estimated depth through the nodes: {s:?}; counting high cells in unseen space too: {all:?}");
     assert!(s.true_obstacle_cells > 300, "{s:?}");
     assert!(s.detected_share >= 0.9, "{s:?}");
-    // The target is at most 5 %; the bundled depth model's edge noise leaves about half
-    // of the high-cost cells in free space (README "Perception"). This bound catches regressions.
-    assert!(s.false_share <= 0.45, "{s:?}");
+    // The target is at most 5 %; the bundled depth model's errors on walls a few metres
+    // off leave about a quarter of the high-cost cells in free space (README "Perception"). This
+    // bound catches regressions: without depth_node's test-time augmentation it is 37 %.
+    assert!(s.false_share <= 0.30 || !extra.is_empty(), "{s:?}");
 }

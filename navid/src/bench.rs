@@ -61,6 +61,28 @@ pub fn run_dds_case(case: &DdsCase, domain_id: u16, scratch: &Path) -> Result<Dd
     Ok(DdsResult { case: case.clone(), report })
 }
 
+/// Every image size of [`IMAGE_SIZES`] at camera rate (30 Hz: latency) and as fast as the
+/// publisher goes (throughput), each case in its own domain from `first_domain` on.
+pub fn dds_benchmark(seconds: f64, first_domain: u16, scratch: &Path) -> Result<Vec<DdsResult>> {
+    let mut results = Vec::new();
+    let mut domain = first_domain;
+    for &(width, height) in IMAGE_SIZES {
+        for rate_hz in [30.0, MAX_RATE_HZ] {
+            let case = DdsCase { width, height, rate_hz, seconds };
+            eprintln!(
+                "navid bench dds: {width}x{height} at {} ...",
+                if rate_hz >= MAX_RATE_HZ { "max rate".into() } else { format!("{rate_hz} Hz") }
+            );
+            results.push(run_dds_case(&case, domain, scratch)?);
+            domain += 1;
+        }
+    }
+    Ok(results)
+}
+
+/// The offered rate that stands for "as fast as the publisher can go".
+pub const MAX_RATE_HZ: f64 = 1000.0;
+
 /// The Markdown table of a benchmark run.
 pub fn dds_table(results: &[DdsResult], machine: &str, command: &str) -> String {
     let mut out = format!(
@@ -69,7 +91,7 @@ pub fn dds_table(results: &[DdsResult], machine: &str, command: &str) -> String 
          |---|---|---|---|---|---|---|---|---|\n"
     );
     for r in results {
-        let offered = if r.case.rate_hz >= 1000.0 { "max".to_string() } else { format!("{} Hz", r.case.rate_hz) };
+        let offered = if r.case.rate_hz >= MAX_RATE_HZ { "max".to_string() } else { format!("{} Hz", r.case.rate_hz) };
         let expected = ((r.case.rate_hz * r.case.seconds).round() as u64).max(1);
         out.push_str(&format!(
             "| {}x{} rgb8 | {} | {offered} | {}/{expected} | {}/{} | {:.1} | {:.1} | {:.2} ms | {:.2} ms |\n",

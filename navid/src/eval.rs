@@ -357,6 +357,49 @@ fn run_trial(
     })
 }
 
+/// What decides a run's outcome besides its trial: every run in one output folder shares it,
+/// so a resumed evaluation never mixes runs made with other flags.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub seed: u64,
+    pub obstacles: usize,
+    pub radius_m: f64,
+    pub dt_s: f64,
+    pub ablation: Ablation,
+}
+
+impl Settings {
+    pub fn of(opts: &EvalOptions) -> Settings {
+        Settings {
+            seed: opts.seed,
+            obstacles: opts.obstacles,
+            radius_m: opts.radius_m,
+            dt_s: opts.dt_s,
+            ablation: opts.ablation.clone(),
+        }
+    }
+}
+
+/// Writes `OUT/settings.json`, or refuses when it is there with other settings.
+fn check_settings(out: &Path, settings: &Settings) -> Result<()> {
+    let path = out.join("settings.json");
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        let before: Settings = serde_json::from_str(&text)
+            .with_context(|| format!("{} is not an evaluation's settings", path.display()))?;
+        if before != *settings {
+            bail!(
+                "{} holds runs made with other settings ({}); this evaluation has {}: give the same flags, or another --out",
+                out.display(),
+                serde_json::to_string(&before)?,
+                serde_json::to_string(settings)?
+            );
+        }
+        return Ok(());
+    }
+    std::fs::write(&path, serde_json::to_string_pretty(settings)?)
+        .with_context(|| format!("writing {}", path.display()))
+}
+
 fn result_path(out: &Path, spec: &TrialSpec, method: Method) -> PathBuf {
     out.join("trials").join(&spec.id).join(format!("{}.json", method.name()))
 }
@@ -364,7 +407,7 @@ fn result_path(out: &Path, spec: &TrialSpec, method: Method) -> PathBuf {
 /// Run every (trial, method) not yet in `OUT/trials`, then write the summary files.
 pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
-    std::fs::write(opts.out.join("ablation.json"), serde_json::to_string_pretty(&opts.ablation)?)?;
+    check_settings(&opts.out, &Settings::of(opts))?;
     let specs = trial_specs(opts)?;
     let todo: Vec<&TrialSpec> =
         specs.iter().filter(|s| opts.methods.iter().any(|m| !result_path(&opts.out, s, *m).is_file())).collect();
@@ -622,6 +665,19 @@ mod tests {
 
     fn result(method: Method, reached: bool, collisions: u32, length: f64) -> TrialResult {
         sample_result(Task::Obstacle, method, reached, collisions, length)
+    }
+
+    #[test]
+    fn a_folder_refuses_runs_with_other_settings() {
+        let dir = tempfile::tempdir().unwrap();
+        let settings = Settings { seed: 0, obstacles: 2, radius_m: 0.5, dt_s: 1.0, ablation: Ablation::default() };
+        check_settings(dir.path(), &settings).unwrap();
+        check_settings(dir.path(), &settings).expect("the same settings resume");
+        let other = Settings { ablation: Ablation { samples: 4, ..Ablation::default() }, ..settings.clone() };
+        let err = check_settings(dir.path(), &other).unwrap_err().to_string();
+        assert!(err.contains("other settings") && err.contains("\"samples\":4"), "{err}");
+        let reseeded = Settings { seed: 9, ..settings };
+        assert!(check_settings(dir.path(), &reseeded).is_err(), "another seed draws other trials under the same ids");
     }
 
     #[test]

@@ -76,59 +76,7 @@ enum Cmd {
     },
     /// The paper's Table 1 protocol on the simulator through the node processes: tasks x goal
     /// types x evaluation worlds x trials, each driven by every method; resumable from --out.
-    Eval {
-        #[arg(long, default_value = "eval_output")]
-        out: PathBuf,
-        /// World files or folders.
-        #[arg(long = "worlds", num_args = 1.., default_values = ["worlds/eval"])]
-        worlds: Vec<PathBuf>,
-        /// basic, obstacle, long.
-        #[arg(long, value_delimiter = ',', default_value = "basic,obstacle,long")]
-        tasks: Vec<navid::eval::Task>,
-        /// point, image.
-        #[arg(long, value_delimiter = ',', default_value = "point,image")]
-        goals: Vec<navid::eval::GoalType>,
-        /// guided, unguided, first_sample.
-        #[arg(long, value_delimiter = ',', default_value = "guided,unguided,first_sample")]
-        methods: Vec<navid::eval::Method>,
-        /// Trials per (task, goal type, world).
-        #[arg(long, default_value_t = 50)]
-        trials: usize,
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
-        /// Obstacles added on the route in the obstacle task.
-        #[arg(long, default_value_t = 2)]
-        obstacles: usize,
-        /// Success radius around the goal (m).
-        #[arg(long, default_value_t = navid::run_report::DEFAULT_GOAL_RADIUS_M)]
-        radius: f64,
-        /// Seconds of route between topological nodes (image goals).
-        #[arg(long, default_value_t = 1.0)]
-        dt: f64,
-        /// Trials side by side (each with its own ROS domain); each trial runs five processes.
-        #[arg(long, default_value_t = 1)]
-        jobs: usize,
-        #[arg(long, default_value_t = 120)]
-        domain_id: u16,
-        /// Ablation: the cost map from the simulator's ground-truth depth.
-        #[arg(long)]
-        ground_truth_depth: bool,
-        /// Ablation: the reference's per-frame cost map instead of the fused TSDF.
-        #[arg(long)]
-        single_frame: bool,
-        #[arg(long, default_value_t = 8)]
-        samples: usize,
-        /// Guidance after the denoising steps t <= this.
-        #[arg(long, default_value_t = 6)]
-        guidance_from: usize,
-        #[arg(long, default_value_t = 0.006)]
-        collision_weight: f64,
-        #[arg(long, default_value_t = 0.03)]
-        goal_weight: f64,
-        /// Ablation: lowest-cost selection without consistency or smoothing.
-        #[arg(long)]
-        no_selection: bool,
-    },
+    Eval(EvalArgs),
     /// Step through recorded planning cycles: candidates (guided and unguided), the chosen path,
     /// the executed track and the cost map, top down and in the camera; one run or two stacked.
     Compare {
@@ -416,8 +364,109 @@ enum DatasetCmd {
     },
 }
 
+/// `navid eval`'s flags; they become [`navid::eval::EvalOptions`].
+#[derive(clap::Args)]
+struct EvalArgs {
+    #[arg(long, default_value = "eval_output")]
+    out: PathBuf,
+    /// World files or folders.
+    #[arg(long = "worlds", num_args = 1.., default_values = ["worlds/eval"])]
+    worlds: Vec<PathBuf>,
+    /// basic, obstacle, long.
+    #[arg(long, value_delimiter = ',', default_value = "basic,obstacle,long")]
+    tasks: Vec<navid::eval::Task>,
+    /// point, image.
+    #[arg(long, value_delimiter = ',', default_value = "point,image")]
+    goals: Vec<navid::eval::GoalType>,
+    /// guided, unguided, first_sample.
+    #[arg(long, value_delimiter = ',', default_value = "guided,unguided,first_sample")]
+    methods: Vec<navid::eval::Method>,
+    /// Trials per (task, goal type, world).
+    #[arg(long, default_value_t = 50)]
+    trials: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Obstacles added on the route in the obstacle task.
+    #[arg(long, default_value_t = 2)]
+    obstacles: usize,
+    /// Success radius around the goal (m).
+    #[arg(long, default_value_t = navid::run_report::DEFAULT_GOAL_RADIUS_M)]
+    radius: f64,
+    /// Seconds of route between topological nodes (image goals).
+    #[arg(long, default_value_t = 1.0)]
+    dt: f64,
+    /// Trials side by side (each with its own ROS domain); each trial runs five processes.
+    #[arg(long, default_value_t = 1)]
+    jobs: usize,
+    #[arg(long, default_value_t = 120)]
+    domain_id: u16,
+    /// Ablation: the cost map from the simulator's ground-truth depth.
+    #[arg(long)]
+    ground_truth_depth: bool,
+    /// Ablation: the reference's per-frame cost map instead of the fused TSDF.
+    #[arg(long)]
+    single_frame: bool,
+    #[arg(long, default_value_t = 8)]
+    samples: usize,
+    /// Guidance after the denoising steps t <= this.
+    #[arg(long, default_value_t = 6)]
+    guidance_from: usize,
+    #[arg(long, default_value_t = 0.006)]
+    collision_weight: f64,
+    #[arg(long, default_value_t = 0.03)]
+    goal_weight: f64,
+    /// Ablation: lowest-cost selection without consistency or smoothing.
+    #[arg(long)]
+    no_selection: bool,
+}
+
+impl From<EvalArgs> for navid::eval::EvalOptions {
+    fn from(a: EvalArgs) -> Self {
+        navid::eval::EvalOptions {
+            out: a.out,
+            worlds: a.worlds,
+            tasks: a.tasks,
+            goals: a.goals,
+            methods: a.methods,
+            trials: a.trials,
+            seed: a.seed,
+            obstacles: a.obstacles,
+            radius_m: a.radius,
+            dt_s: a.dt,
+            jobs: a.jobs,
+            first_domain: a.domain_id,
+            ablation: navid::eval::Ablation {
+                ground_truth_depth: a.ground_truth_depth,
+                single_frame: a.single_frame,
+                samples: a.samples,
+                guidance_from: a.guidance_from,
+                collision_weight: a.collision_weight,
+                goal_weight: a.goal_weight,
+                selection: !a.no_selection,
+            },
+        }
+    }
+}
+
 #[derive(Subcommand)]
 enum BenchCmd {
+    /// Every benchmark below in one run, written as one Markdown report: p50/p95 per stage
+    /// (decode, depth, TSDF, cost grid, encoders, guided sampling, selection, control, camera →
+    /// /plan) at 160x120 and 640x480, /plan rate, DDS image and MCAP throughput.
+    All {
+        /// Write the report here too (default: printed only).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// Few repeats and short cases: checks the report, not the figures.
+        #[arg(long)]
+        quick: bool,
+        /// Depth backend: auto (what depth_node uses), tract or onnxruntime.
+        #[arg(long, default_value = "auto")]
+        backend: String,
+        /// ROS domain of the first DDS case (the others count up from it).
+        #[arg(long, default_value_t = 100)]
+        domain_id: u16,
+    },
     /// One planning cycle's network work in candle (encode, 10 UNet steps at batch N, distance
     /// head); prints one JSON line (scripts/bench_model adds PyTorch beside it).
     Model {
@@ -461,6 +510,9 @@ enum BenchCmd {
         /// ONNX Runtime intra-op threads.
         #[arg(long, default_value_t = 2)]
         threads: usize,
+        /// Test-time augmentation: none, flip (depth_node's default) or flip_shift.
+        #[arg(long, default_value = "flip")]
+        augmentation: String,
         #[arg(long, default_value_t = 30)]
         repeats: usize,
         /// Leave out TSDF and cost grid.
@@ -780,50 +832,8 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Eval {
-            out,
-            worlds,
-            tasks,
-            goals,
-            methods,
-            trials,
-            seed,
-            obstacles,
-            radius,
-            dt,
-            jobs,
-            domain_id,
-            ground_truth_depth,
-            single_frame,
-            samples,
-            guidance_from,
-            collision_weight,
-            goal_weight,
-            no_selection,
-        } => {
-            let opts = navid::eval::EvalOptions {
-                out: out.clone(),
-                worlds,
-                tasks,
-                goals,
-                methods,
-                trials,
-                seed,
-                obstacles,
-                radius_m: radius,
-                dt_s: dt,
-                jobs,
-                first_domain: domain_id,
-                ablation: navid::eval::Ablation {
-                    ground_truth_depth,
-                    single_frame,
-                    samples,
-                    guidance_from,
-                    collision_weight,
-                    goal_weight,
-                    selection: !no_selection,
-                },
-            };
+        Cmd::Eval(args) => {
+            let opts = navid::eval::EvalOptions::from(args);
             let started = std::time::Instant::now();
             let results = navid::eval::run(&opts)?;
             print!("{}", navid::eval::table(&results, &opts.methods));
@@ -831,7 +841,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 "\n{} runs; {} in {}: results.md, trials.csv, trials.json, success_collisions.svg, trajectories/ ({:.0} s this time)",
                 results.len(),
                 if results.is_empty() { "nothing" } else { "written" },
-                out.display(),
+                opts.out.display(),
                 started.elapsed().as_secs_f64()
             );
             Ok(ExitCode::SUCCESS)
@@ -865,46 +875,54 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             }
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Bench { which: BenchCmd::Planner { model, samples, repeats, mode, unguided, out } } => {
-            let goal_mode: navid_model::planner::GoalMode =
-                serde_yaml::from_str(&mode).map_err(|e| anyhow::anyhow!("--mode {mode}: {e}"))?;
-            let rows = navid::planner_bench::bench_planner(&model, samples, repeats, goal_mode, unguided)?;
-            let command = format!(
-                "navid bench planner --samples {samples} --repeats {repeats} --mode {mode}{}",
-                if unguided { " --unguided" } else { "" }
-            );
-            let heading = format!(
-                "{}
-
-Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t <= 6); `{command}`",
-                navid::bench::machine_description(),
-                model.display()
-            );
-            emit_table(&navid::planner_bench::table(&rows, &heading), out.as_deref())
+        Cmd::Bench { which: BenchCmd::All { out, quick, backend, domain_id } } => {
+            let base = if quick { navid::bench_report::ReportOptions::quick() } else { Default::default() };
+            let opts = navid::bench_report::ReportOptions {
+                depth_backend: backend.parse().map_err(anyhow::Error::msg)?,
+                domain_id,
+                ..base
+            };
+            let measured = navid::bench_report::measure(&opts)?;
+            let header = navid::bench_report::ReportHeader {
+                machine: navid::bench::machine_description(),
+                command: format!(
+                    "navid bench all{} --backend {backend} --domain-id {domain_id}",
+                    if quick { " --quick" } else { "" }
+                ),
+                version: navid::bench_report::version_string(std::path::Path::new(".")),
+            };
+            emit_table(&navid::bench_report::markdown(&measured, &header), out.as_deref())
         }
-        Cmd::Bench { which: BenchCmd::Perception { models, backend, threads, repeats, depth_only, out } } => {
+        Cmd::Bench { which: BenchCmd::Planner { model, samples, repeats, mode, unguided, out } } => {
+            let (table, _) = navid::planner_bench::report(&model, samples, repeats, &mode, unguided)?;
+            emit_table(&format!("{}\n\n{table}", navid::bench::machine_description()), out.as_deref())
+        }
+        Cmd::Bench {
+            which: BenchCmd::Perception { models, backend, threads, augmentation, repeats, depth_only, out },
+        } => {
+            let augmentation = navid_depth::Augmentation {
+                mode: augmentation.parse().map_err(anyhow::Error::msg)?,
+                ..Default::default()
+            };
             let runtime = navid_depth::RuntimeOptions {
                 backend: backend.parse().map_err(anyhow::Error::msg)?,
                 threads,
                 ..Default::default()
             };
             let models = if models.is_empty() { vec![PathBuf::from("models/navid_depth")] } else { models };
-            let sizes = [(160, 120), (640, 480)];
-            let mut text = format!("{}\n", navid::bench::machine_description());
-            text += &navid::perception_bench::table(
-                &navid::perception_bench::decode_rows(&sizes, repeats)?,
-                "\nCamera frame decoding",
+            let (tables, _) = navid::perception_bench::report(
+                &models,
+                &runtime,
+                augmentation,
+                &[(160, 120), (640, 480)],
+                repeats,
+                depth_only,
+            )?;
+            let mut text = format!("{}\n\n{tables}", navid::bench::machine_description());
+            let command = format!(
+                "navid bench perception --backend {backend} --augmentation {} --repeats {repeats}",
+                augmentation.mode.as_str()
             );
-            for model in &models {
-                let (name, rows) = navid::perception_bench::depth_rows(model, &runtime, &sizes, repeats)
-                    .with_context(|| format!("depth model {}", model.display()))?;
-                text += &navid::perception_bench::table(&rows, &format!("\nDepth: {name}"));
-            }
-            if !depth_only {
-                let rows = navid::perception_bench::map_rows(&sizes, repeats)?;
-                text += &navid::perception_bench::table(&rows, "\nLocal map (default TSDF and cost settings)");
-            }
-            let command = format!("navid bench perception --backend {backend} --repeats {repeats}");
             text += &format!("\n`{command}`\n");
             emit_table(&text, out.as_deref())
         }
@@ -926,19 +944,7 @@ Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t
         }
         Cmd::Bench { which: BenchCmd::Dds { seconds, domain_id, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
-            let mut results = Vec::new();
-            let mut domain = domain_id;
-            for &(width, height) in navid::bench::IMAGE_SIZES {
-                for rate_hz in [30.0, 1000.0] {
-                    let case = navid::bench::DdsCase { width, height, rate_hz, seconds };
-                    eprintln!(
-                        "navid bench dds: {width}x{height} at {} ...",
-                        if rate_hz >= 1000.0 { "max rate".into() } else { format!("{rate_hz} Hz") }
-                    );
-                    results.push(navid::bench::run_dds_case(&case, domain, scratch.path())?);
-                    domain += 1;
-                }
-            }
+            let results = navid::bench::dds_benchmark(seconds, domain_id, scratch.path())?;
             let command = format!("navid bench dds --seconds {seconds}");
             let table = navid::bench::dds_table(&results, &navid::bench::machine_description(), &command);
             emit_table(&table, out.as_deref())
@@ -950,23 +956,21 @@ Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let logs = logs.unwrap_or_else(|| scratch.path().to_path_buf());
             std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
-            let mut results = Vec::new();
-            for (i, size) in sizes.iter().enumerate() {
-                let (width, height) = navid::pipeline_bench::parse_size(size)?;
-                let case = navid::pipeline_bench::PipelineCase {
-                    world: world.clone(),
-                    width,
-                    height,
-                    camera_hz,
-                    seconds,
-                    warmup_s: 4.0,
-                    depth_model: depth_model.clone(),
-                    policy_model: model.clone(),
-                };
-                let case_logs = logs.join(size);
-                std::fs::create_dir_all(&case_logs).with_context(|| format!("creating {}", case_logs.display()))?;
-                results.push(navid::pipeline_bench::run_case(&case, domain_id + i as u16, &case_logs)?);
+            let mut parsed = Vec::new();
+            for size in &sizes {
+                parsed.push(navid::pipeline_bench::parse_size(size)?);
             }
+            let case = navid::pipeline_bench::PipelineCase {
+                world,
+                width: 0,
+                height: 0,
+                camera_hz,
+                seconds,
+                warmup_s: 4.0,
+                depth_model,
+                policy_model: model,
+            };
+            let results = navid::pipeline_bench::run_sizes(&case, &parsed, domain_id, &logs)?;
             let command =
                 format!("navid bench pipeline --size {} --camera-hz {camera_hz} --seconds {seconds}", sizes.join(" "));
             let table = navid::pipeline_bench::table(&results, &navid::bench::machine_description(), &command);

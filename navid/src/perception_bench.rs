@@ -1,6 +1,6 @@
 //! `navid bench perception`: depth inference per frame (a depth model at several camera sizes,
 //! through the chosen backend — one per process) and TSDF integration + cost grid per frame, on
-//! synthetic frames. Prints medians and 90th percentiles; never asserted in tests.
+//! synthetic frames. Prints medians and 95th percentiles; never asserted in tests.
 
 use std::path::Path;
 use std::time::Instant;
@@ -10,7 +10,7 @@ use navid_core::camera::{body_from_optical, planar};
 use navid_core::depth_scale::GroundFitConfig;
 use navid_core::local_map::{Fusion, LocalMap};
 use navid_core::{CostmapConfig, PinholeCamera, TsdfConfig};
-use navid_depth::{DepthEstimator, RuntimeOptions};
+use navid_depth::{Augmentation, DepthEstimator, RuntimeOptions};
 use serde::Serialize;
 
 use crate::bench::quantile;
@@ -20,7 +20,7 @@ pub struct PerceptionRow {
     pub stage: String,
     pub size: String,
     pub p50_ms: f64,
-    pub p90_ms: f64,
+    pub p95_ms: f64,
 }
 
 fn timed(repeats: usize, mut f: impl FnMut() -> Result<()>) -> Result<(f64, f64)> {
@@ -31,7 +31,7 @@ fn timed(repeats: usize, mut f: impl FnMut() -> Result<()>) -> Result<(f64, f64)
         f()?;
         ms.push(t.elapsed().as_secs_f64() * 1e3);
     }
-    Ok((quantile(&ms, 0.5), quantile(&ms, 0.9)))
+    Ok((quantile(&ms, 0.5), quantile(&ms, 0.95)))
 }
 
 /// A textured synthetic camera frame.
@@ -51,16 +51,24 @@ fn camera(w: u32, h: u32) -> PinholeCamera {
 pub fn depth_rows(
     model: &Path,
     runtime: &RuntimeOptions,
+    augmentation: Augmentation,
     sizes: &[(u32, u32)],
     repeats: usize,
 ) -> Result<(String, Vec<PerceptionRow>)> {
     let mut estimator = DepthEstimator::load(model, runtime)?;
-    let name = format!("{} on {}", estimator.config().name, estimator.runtime());
+    estimator.set_augmentation(augmentation);
+    let name = format!(
+        "{} on {}, test-time augmentation {} ({} passes)",
+        estimator.config().name,
+        estimator.runtime(),
+        augmentation.mode.as_str(),
+        augmentation.mode.views().len()
+    );
     let mut rows = Vec::new();
     for &(w, h) in sizes {
         let rgb = frame(w, h);
         let (iw, ih) = estimator.config().input_size(w, h);
-        let (p50, p90) = timed(repeats, || {
+        let (p50, p95) = timed(repeats, || {
             estimator.estimate(&rgb, w, h, None, &GroundFitConfig::default())?;
             Ok(())
         })?;
@@ -68,7 +76,7 @@ pub fn depth_rows(
             stage: format!("depth ({iw}x{ih} network input)"),
             size: format!("{w}x{h}"),
             p50_ms: p50,
-            p90_ms: p90,
+            p95_ms: p95,
         });
     }
     Ok((name, rows))
@@ -93,7 +101,7 @@ pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<Perceptio
             .encode_image(&rgb)
             .context("encoding the test frame")?;
         let compressed = CompressedImage { format: "jpeg".into(), data: jpeg, ..Default::default() };
-        let (p50, p90) = timed(repeats, || {
+        let (p50, p95) = timed(repeats, || {
             std::hint::black_box(compressed.decode().map_err(|e| anyhow::anyhow!("{e}"))?);
             Ok(())
         })?;
@@ -101,11 +109,11 @@ pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<Perceptio
             stage: "image decode (JPEG)".into(),
             size: format!("{w}x{h}"),
             p50_ms: p50,
-            p90_ms: p90,
+            p95_ms: p95,
         });
         let raw =
             Image { height: h, width: w, encoding: "rgb8".into(), step: w * 3, data: pixels, ..Default::default() };
-        let (p50, p90) = timed(repeats, || {
+        let (p50, p95) = timed(repeats, || {
             std::hint::black_box(raw.to_pixel_buffer().map_err(|e| anyhow::anyhow!("{e}"))?);
             Ok(())
         })?;
@@ -113,7 +121,7 @@ pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<Perceptio
             stage: "image decode (raw rgb8)".into(),
             size: format!("{w}x{h}"),
             p50_ms: p50,
-            p90_ms: p90,
+            p95_ms: p95,
         });
     }
     Ok(rows)
@@ -135,7 +143,7 @@ pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRo
         let mut map = LocalMap::new(TsdfConfig::default(), CostmapConfig::default(), Fusion::Fused)
             .map_err(anyhow::Error::msg)?;
         let mut k = 0u32;
-        let (p50, p90) = timed(repeats, || {
+        let (p50, p95) = timed(repeats, || {
             // The robot creeps forward so the window keeps following.
             k += 1;
             let x = 0.02 * k as f64;
@@ -146,9 +154,9 @@ pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRo
             stage: "TSDF integration".into(),
             size: format!("{w}x{h}"),
             p50_ms: p50,
-            p90_ms: p90,
+            p95_ms: p95,
         });
-        let (p50, p90) = timed(repeats, || {
+        let (p50, p95) = timed(repeats, || {
             std::hint::black_box(map.grid([0.0, 0.0]));
             Ok(())
         })?;
@@ -156,16 +164,42 @@ pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRo
             stage: "cost grid (240x240 cells)".into(),
             size: format!("{w}x{h}"),
             p50_ms: p50,
-            p90_ms: p90,
+            p95_ms: p95,
         });
     }
     Ok(rows)
 }
 
 pub fn table(rows: &[PerceptionRow], title: &str) -> String {
-    let mut s = format!("{title}\n\n| stage | camera frame | median | p90 |\n|---|---|---|---|\n");
+    let mut s = format!("{title}\n\n| stage | camera frame | p50 | p95 |\n|---|---|---|---|\n");
     for r in rows {
-        s += &format!("| {} | {} | {:.1} ms | {:.1} ms |\n", r.stage, r.size, r.p50_ms, r.p90_ms);
+        s += &format!("| {} | {} | {:.1} ms | {:.1} ms |\n", r.stage, r.size, r.p50_ms, r.p95_ms);
     }
     s
+}
+
+/// Everything `navid bench perception` measures: decoding, depth per model, and (unless
+/// `depth_only`) the local map, as Markdown sections, with every row for summaries.
+pub fn report(
+    models: &[std::path::PathBuf],
+    runtime: &RuntimeOptions,
+    augmentation: Augmentation,
+    sizes: &[(u32, u32)],
+    repeats: usize,
+    depth_only: bool,
+) -> Result<(String, Vec<PerceptionRow>)> {
+    let mut all = decode_rows(sizes, repeats)?;
+    let mut text = table(&all, "Camera frame decoding");
+    for model in models {
+        let (name, rows) = depth_rows(model, runtime, augmentation, sizes, repeats)
+            .with_context(|| format!("depth model {}", model.display()))?;
+        text += &table(&rows, &format!("\nDepth: {name}"));
+        all.extend(rows);
+    }
+    if !depth_only {
+        let rows = map_rows(sizes, repeats)?;
+        text += &table(&rows, "\nLocal map (default TSDF and cost settings)");
+        all.extend(rows);
+    }
+    Ok((text, all))
 }

@@ -184,6 +184,24 @@ pub fn run_case(case: &PipelineCase, domain: u16, logs: &Path) -> Result<Pipelin
     result.map_err(|e| anyhow!("{e:#} (node logs in {})", logs.display()))
 }
 
+/// `case` at each of `sizes` (its own width and height ignored), case i in domain
+/// `first_domain + i`, node logs under `logs/WxH`.
+pub fn run_sizes(
+    case: &PipelineCase,
+    sizes: &[(u32, u32)],
+    first_domain: u16,
+    logs: &Path,
+) -> Result<Vec<PipelineResult>> {
+    let mut results = Vec::new();
+    for (i, &(width, height)) in sizes.iter().enumerate() {
+        let case_logs = logs.join(format!("{width}x{height}"));
+        std::fs::create_dir_all(&case_logs).with_context(|| format!("creating {}", case_logs.display()))?;
+        let sized = PipelineCase { width, height, ..case.clone() };
+        results.push(run_case(&sized, first_domain + i as u16, &case_logs)?);
+    }
+    Ok(results)
+}
+
 async fn play(
     case: &PipelineCase,
     domain: u16,

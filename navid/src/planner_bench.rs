@@ -18,6 +18,8 @@ use crate::bench::quantile;
 
 pub struct PlannerBenchRow {
     pub stage: &'static str,
+    /// The policy's input image (camera frames are resized to it before preprocessing).
+    pub input: [usize; 2],
     pub p50_ms: f64,
     pub p95_ms: f64,
 }
@@ -105,7 +107,12 @@ pub fn bench_planner(
     Ok(stages
         .into_iter()
         .filter(|(name, _)| unguided || *name != "unguided sampling")
-        .map(|(stage, v)| PlannerBenchRow { stage, p50_ms: quantile(&v, 0.5), p95_ms: quantile(&v, 0.95) })
+        .map(|(stage, v)| PlannerBenchRow {
+            stage,
+            input: [w, h],
+            p50_ms: quantile(&v, 0.5),
+            p95_ms: quantile(&v, 0.95),
+        })
         .collect())
 }
 
@@ -118,4 +125,25 @@ pub fn table(rows: &[PlannerBenchRow], heading: &str) -> String {
         out += &format!("\nplanning rate at the p50 cycle: {:.1} Hz\n", 1e3 / c.p50_ms.max(1e-9));
     }
     out
+}
+
+/// `navid bench planner` as one Markdown section (its command in the heading) with its rows.
+pub fn report(
+    model: &Path,
+    samples: usize,
+    repeats: usize,
+    mode: &str,
+    unguided: bool,
+) -> Result<(String, Vec<PlannerBenchRow>)> {
+    let goal_mode: GoalMode = serde_yaml::from_str(mode).map_err(|e| anyhow::anyhow!("--mode {mode}: {e}"))?;
+    let rows = bench_planner(model, samples, repeats, goal_mode, unguided)?;
+    let command = format!(
+        "navid bench planner --samples {samples} --repeats {repeats} --mode {mode}{}",
+        if unguided { " --unguided" } else { "" }
+    );
+    let heading = format!(
+        "Planning cycle of {} ({mode}, {samples} samples, 10 DDPM steps, guidance after t <= 6); `{command}`",
+        model.display()
+    );
+    Ok((table(&rows, &heading), rows))
 }

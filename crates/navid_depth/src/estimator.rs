@@ -13,6 +13,7 @@ use ort::ep::ExecutionProviderDispatch;
 use ort::session::Session;
 use ort::value::Tensor;
 
+use crate::augment::{combine, Augmentation};
 use crate::backend::{activate, ExecutionProvider, RuntimeOptions};
 use crate::config::{ChannelOrder, DepthModelConfig, OutputKind};
 use crate::DepthError;
@@ -45,8 +46,10 @@ pub struct DepthEstimate {
     /// Metres along the optical axis, row-major; NaN where unknown.
     pub depth: Vec<f32>,
     pub scale: ScaleReport,
-    /// Pixels set to NaN (outside the depth range, or not finite).
+    /// Pixels set to NaN (outside the depth range, not finite, or masked by disagreement).
     pub unknown: usize,
+    /// Of those, pixels whose test-time views disagreed (see [`crate::augment`]).
+    pub uncertain: usize,
 }
 
 /// The camera geometry a relative model needs for its ground fit.
@@ -62,6 +65,7 @@ pub struct DepthEstimator {
     output_name: String,
     model_path: PathBuf,
     runtime: String,
+    augmentation: Augmentation,
 }
 
 /// The (config, model) files of a model given as a directory (`depth_model.yaml` + `model.onnx`)
@@ -141,11 +145,21 @@ impl DepthEstimator {
             output_name,
             model_path: onnx,
             runtime: active.description.clone(),
+            augmentation: Augmentation::default(),
         })
     }
 
     pub fn config(&self) -> &DepthModelConfig {
         &self.config
+    }
+
+    /// How `estimate` shows each frame to the network (default: [`Augmentation::default`]).
+    pub fn set_augmentation(&mut self, augmentation: Augmentation) {
+        self.augmentation = augmentation;
+    }
+
+    pub fn augmentation(&self) -> Augmentation {
+        self.augmentation
     }
 
     pub fn model_path(&self) -> &Path {
@@ -178,9 +192,8 @@ impl DepthEstimator {
         Ok((iw, ih, data))
     }
 
-    /// The raw network output (metres or relative disparity) at the image's size.
-    pub fn predict(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DepthError> {
-        let (iw, ih, data) = self.prepare(rgb, width, height)?;
+    /// One pass of the graph on prepared input: (values, output width, output height).
+    fn run_network(&mut self, data: Vec<f32>, iw: u32, ih: u32) -> Result<(Vec<f32>, usize, usize), DepthError> {
         let infer = |e: ort::Error| DepthError::Inference(e.to_string());
         let tensor = Tensor::from_array(([1usize, 3, ih as usize, iw as usize], data)).map_err(infer)?;
         let outputs = self.session.run(ort::inputs![self.input_name.as_str() => tensor]).map_err(infer)?;
@@ -189,12 +202,43 @@ impl DepthEstimator {
             .ok_or_else(|| DepthError::Inference(format!("no output '{}'", self.output_name)))?;
         let (shape, values) = value.try_extract_tensor::<f32>().map_err(infer)?;
         let dims: Vec<i64> = shape.iter().copied().collect();
-        let (oh, ow) = match dims.as_slice() {
-            [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => (*h as usize, *w as usize),
-            _ => return Err(DepthError::Inference(format!("output shape {dims:?} is not one depth image"))),
-        };
-        resize_f32_bilinear(values, ow, oh, width as usize, height as usize)
+        match dims.as_slice() {
+            [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => {
+                Ok((values.to_vec(), *w as usize, *h as usize))
+            }
+            _ => Err(DepthError::Inference(format!("output shape {dims:?} is not one depth image"))),
+        }
+    }
+
+    /// The raw network output (metres or relative disparity) at the image's size, one pass.
+    pub fn predict(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DepthError> {
+        let (iw, ih, data) = self.prepare(rgb, width, height)?;
+        let (values, ow, oh) = self.run_network(data, iw, ih)?;
+        resize_f32_bilinear(&values, ow, oh, width as usize, height as usize)
             .map_err(|e| DepthError::Inference(e.to_string()))
+    }
+
+    /// The raw output with the estimator's test-time augmentation: every view's pass mapped back
+    /// and combined, disagreeing pixels NaN. Returns the map and how many pixels were masked.
+    pub fn predict_augmented(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<(Vec<f32>, usize), DepthError> {
+        let (iw, ih, data) = self.prepare(rgb, width, height)?;
+        let aug = self.augmentation;
+        let mut outputs = Vec::new();
+        let mut size = (0, 0);
+        for view in aug.mode.views() {
+            let (values, ow, oh) = self.run_network(view.apply(&data, iw as usize), iw, ih)?;
+            if outputs.is_empty() {
+                size = (ow, oh);
+            } else if size != (ow, oh) {
+                return Err(DepthError::Inference("the graph's output size changed between views".into()));
+            }
+            outputs.push((*view, values));
+        }
+        let (ow, oh) = size;
+        let (combined, masked) = combine(&outputs, ow, oh, ow as f64 / iw as f64, aug.max_disagreement);
+        let resized = resize_f32_bilinear(&combined, ow, oh, width as usize, height as usize)
+            .map_err(|e| DepthError::Inference(e.to_string()))?;
+        Ok((resized, masked * (width * height) as usize / (ow * oh).max(1)))
     }
 
     /// Metric depth for a packed RGB8 image. Relative models need the camera's `mounting` for the
@@ -207,7 +251,7 @@ impl DepthEstimator {
         mounting: Option<Mounting<'_>>,
         fit: &GroundFitConfig,
     ) -> Result<DepthEstimate, DepthError> {
-        let raw = self.predict(rgb, width, height)?;
+        let (raw, uncertain) = self.predict_augmented(rgb, width, height)?;
         let out = &self.config.output;
         let (mut depth, scale) = match out.kind {
             OutputKind::MetricDepth => (raw, ScaleReport::Metric),
@@ -235,6 +279,6 @@ impl DepthEstimator {
                 unknown += 1;
             }
         }
-        Ok(DepthEstimate { width, height, depth, scale, unknown })
+        Ok(DepthEstimate { width, height, depth, scale, unknown, uncertain })
     }
 }

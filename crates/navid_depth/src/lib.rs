@@ -3,12 +3,14 @@
 //! a camera image into metric depth at the image's own size ([`estimator::DepthEstimator`]),
 //! converting relative-disparity models with a per-frame ground-plane fit.
 
+pub mod augment;
 pub mod backend;
 pub mod config;
 pub mod estimator;
 
 use std::path::PathBuf;
 
+pub use augment::{Augmentation, TestTimeAugmentation};
 pub use backend::{activate, Backend, ExecutionProvider, RuntimeOptions};
 pub use config::{DepthModelConfig, OutputKind};
 pub use estimator::{DepthEstimate, DepthEstimator, ScaleReport};

@@ -86,3 +86,36 @@ fn relative_disparity_models_get_metric_scale_from_the_floor() {
     }
     assert!((at(80, 10) - 3.0).abs() < 0.05, "the first estimate is untouched");
 }
+
+#[test]
+fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
+    use navid_depth::{Augmentation, TestTimeAugmentation};
+    let mut model = DepthEstimator::load(&common::repo_root().join("models/navid_depth"), &tract()).unwrap();
+    let (w, h) = (160usize, 120usize);
+    let rgb = common::formula_image(w as u32, h as u32);
+    let mirrored: Vec<u8> = (0..h)
+        .flat_map(|y| (0..w).rev().flat_map(move |x| [0, 1, 2].map(|c| (y, x, c))))
+        .map(|(y, x, c)| rgb[(y * w + x) * 3 + c])
+        .collect();
+    let plain = model.predict(&rgb, w as u32, h as u32).unwrap();
+    let of_mirror = model.predict(&mirrored, w as u32, h as u32).unwrap();
+    // Flip with no threshold: every pixel is the mean of the frame's pass and the mirror's pass
+    // read back at the mirrored column.
+    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.0 });
+    let (both, masked) = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    assert_eq!(masked, 0);
+    for y in 0..h {
+        for x in 0..w {
+            let expected = 0.5 * (plain[y * w + x] + of_mirror[y * w + (w - 1 - x)]);
+            assert!((both[y * w + x] - expected).abs() < 1e-4, "({x}, {y}): {} vs {expected}", both[y * w + x]);
+        }
+    }
+    // A tight threshold masks where the two passes differ, and only there.
+    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.01 });
+    let (kept, masked) = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    assert!(masked > 0 && masked < w * h, "{masked} of {} masked", w * h);
+    assert_eq!(kept.iter().filter(|v| v.is_nan()).count(), masked);
+    // None is one pass: what predict gives.
+    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::None, max_disagreement: 0.01 });
+    assert_eq!(model.predict_augmented(&rgb, w as u32, h as u32).unwrap(), (plain, 0));
+}

@@ -12,7 +12,10 @@ use navid_core::depth_filter::remove_flying_pixels;
 use navid_core::depth_scale::GroundFitConfig;
 use navid_core::PinholeCamera;
 use navid_depth::estimator::Mounting;
-use navid_depth::{Backend, DepthError, DepthEstimator, ExecutionProvider, OutputKind, RuntimeOptions, ScaleReport};
+use navid_depth::{
+    Augmentation, Backend, DepthError, DepthEstimator, ExecutionProvider, OutputKind, RuntimeOptions, ScaleReport,
+    TestTimeAugmentation,
+};
 use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::image::PixelBuffer;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
@@ -59,12 +62,19 @@ pub struct DepthParams {
     /// Pixels whose depth jumps by more than this share to a neighbour's are unknown (flying
     /// pixels at object edges); 0 turns the filter off.
     pub edge_filter_ratio: f64,
+    /// How the network sees each frame: none (once), flip (the frame and its mirror image),
+    /// flip_shift (both, also shifted sideways: four passes).
+    pub test_time_augmentation: TestTimeAugmentation,
+    /// With more than one view, pixels whose views disagree by more than this (standard
+    /// deviation over mean) are unknown: a per-pixel confidence. 0 keeps every pixel.
+    pub max_disagreement: f64,
     pub diagnostics_period_s: f64,
 }
 
 impl Default for DepthParams {
     fn default() -> Self {
         let fit = GroundFitConfig::default();
+        let augmentation = Augmentation::default();
         DepthParams {
             model: "models/navid_depth".into(),
             backend: Backend::Auto,
@@ -81,6 +91,8 @@ impl Default for DepthParams {
             max_ground_depth_m: fit.max_ground_depth_m,
             max_depth_m: 6.0,
             edge_filter_ratio: 0.05,
+            test_time_augmentation: augmentation.mode,
+            max_disagreement: augmentation.max_disagreement as f64,
             diagnostics_period_s: 1.0,
         }
     }
@@ -112,6 +124,12 @@ impl NodeParameters for DepthParams {
         )?;
         require((0..=64).contains(&self.threads), "threads", self.threads, "must be in 0..64")?;
         require(
+            self.max_disagreement >= 0.0 && self.max_disagreement.is_finite(),
+            "max_disagreement",
+            self.max_disagreement,
+            "must be non-negative",
+        )?;
+        require(
             self.diagnostics_period_s > 0.0,
             "diagnostics_period_s",
             self.diagnostics_period_s,
@@ -131,6 +149,10 @@ impl DepthParams {
             threads: self.threads as usize,
             spin_threads: self.spin_threads,
         }
+    }
+
+    pub fn augmentation(&self) -> Augmentation {
+        Augmentation { mode: self.test_time_augmentation, max_disagreement: self.max_disagreement as f32 }
     }
 
     pub fn ground_fit(&self) -> GroundFitConfig {
@@ -184,13 +206,15 @@ pub struct DepthCore {
     counters: Counters,
     last_scale: Option<ScaleReport>,
     last_unknown_share: f64,
+    last_uncertain_share: f64,
     last_inference_ms: f64,
     last_error: Option<String>,
 }
 
 impl DepthCore {
     pub fn new(params: DepthParams) -> Result<Self, DepthNodeError> {
-        let estimator = DepthEstimator::load(&resolve_data_path(&params.model), &params.runtime())?;
+        let mut estimator = DepthEstimator::load(&resolve_data_path(&params.model), &params.runtime())?;
+        estimator.set_augmentation(params.augmentation());
         let fit = params.ground_fit();
         Ok(DepthCore {
             params,
@@ -202,6 +226,7 @@ impl DepthCore {
             counters: Counters::default(),
             last_scale: None,
             last_unknown_share: 0.0,
+            last_uncertain_share: 0.0,
             last_inference_ms: 0.0,
             last_error: None,
         })
@@ -277,6 +302,7 @@ impl DepthCore {
             remove_flying_pixels(&mut estimate.depth, w as usize, h as usize, self.params.edge_filter_ratio as f32);
         self.last_inference_ms = started.elapsed().as_secs_f64() * 1e3;
         self.last_unknown_share = estimate.unknown as f64 / (w as f64 * h as f64);
+        self.last_uncertain_share = estimate.uncertain as f64 / (w as f64 * h as f64);
         self.last_scale = Some(estimate.scale.clone());
         let pixels = PixelBuffer::from_f32(w, h, &estimate.depth).map_err(|e| frame_err(e.to_string()))?;
         let depth = pixels.to_image(image.header.clone());
@@ -298,6 +324,8 @@ impl DepthCore {
             KeyValue::new("frames_waiting_for_camera_info", c.waiting_for_info),
             KeyValue::new("last_inference_ms", format!("{:.1}", self.last_inference_ms)),
             KeyValue::new("last_unknown_share", format!("{:.3}", self.last_unknown_share)),
+            KeyValue::new("test_time_augmentation", self.estimator.augmentation().mode.as_str()),
+            KeyValue::new("last_uncertain_share", format!("{:.3}", self.last_uncertain_share)),
         ];
         if config.output.kind == OutputKind::RelativeDisparity {
             let (source, a, b, note) = match &self.last_scale {
@@ -378,6 +406,11 @@ mod tests {
         assert_eq!(frame.camera_info.header, frame.depth.header);
         let depth = frame.depth.to_pixel_buffer().unwrap().to_f32().unwrap();
         assert!(depth.iter().all(|z| z.is_nan() || (0.05..=6.0).contains(z)), "NaN or within the depth range");
+        let status = c.status("/depth_node", 0);
+        let value = |key: &str| status.values.iter().find(|kv| kv.key == key).map(|kv| kv.value.clone());
+        assert_eq!(value("test_time_augmentation").as_deref(), Some("flip"));
+        let masked: f64 = value("last_uncertain_share").unwrap().parse().unwrap();
+        assert!((0.0..=1.0).contains(&masked), "{masked}");
         // bgr8 and mono8 work; a depth image as input does not.
         assert!(c.on_image(image(PixelEncoding::Bgr8, 2)).unwrap().is_some());
         assert!(c.on_image(image(PixelEncoding::Mono8, 3)).unwrap().is_some());
@@ -422,6 +455,10 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("base_from_camera"));
         let bad = DepthParams { edge_filter_ratio: 1.5, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("edge_filter_ratio"));
+        let bad = DepthParams { max_disagreement: -0.1, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("max_disagreement"));
+        // The node's defaults are the estimator's.
+        assert_eq!(DepthParams::default().augmentation(), Augmentation::default());
         let missing = DepthParams { model: "/nonexistent/model".into(), backend: Backend::Tract, ..Default::default() };
         let err = DepthCore::new(missing).err().unwrap();
         assert!(err.to_string().contains("/nonexistent/model"), "{err}");
