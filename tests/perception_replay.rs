@@ -28,22 +28,26 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         DOMAIN,
         &[format!("output:={}", recorded.display()), "topics:=[/costmap, /costmap/grid]".into()],
     );
+    // NAVID_PERCEPTION_DEPTH_PARAMS / NAVID_PERCEPTION_COSTMAP_PARAMS="name:=value ..." add node
+    // parameters, to score other settings the same way (README "Perception"); the false-share
+    // bound below holds for the defaults only.
+    let extra_params = |var: &str| -> Vec<String> {
+        std::env::var(var).unwrap_or_default().split_whitespace().map(String::from).collect()
+    };
+    let (extra_depth, extra_costmap) =
+        (extra_params("NAVID_PERCEPTION_DEPTH_PARAMS"), extra_params("NAVID_PERCEPTION_COSTMAP_PARAMS"));
     // pose_tolerance_s 0: each depth frame waits for its own odometry, so the map is exact.
-    let costmap = start_node(
-        "costmap_node",
-        DOMAIN,
-        &["depth_qos:=reliable".into(), "drop_frames:=false".into(), "pose_tolerance_s:=0.0".into()],
-    );
-    // NAVID_PERCEPTION_DEPTH_PARAMS="name:=value ..." adds depth_node parameters, to score
-    // other settings the same way (README "Perception"); the bounds below are for the defaults.
-    let extra = std::env::var("NAVID_PERCEPTION_DEPTH_PARAMS").unwrap_or_default();
+    let mut costmap_params: Vec<String> =
+        vec!["depth_qos:=reliable".into(), "drop_frames:=false".into(), "pose_tolerance_s:=0.0".into()];
+    costmap_params.extend(extra_costmap.iter().cloned());
+    let costmap = start_node("costmap_node", DOMAIN, &costmap_params);
     let mut depth_params = vec![
         format!("model:={}", root.join("models/navid_depth").display()),
         "image_transport:=compressed".into(),
         "image_qos:=reliable".into(),
         "drop_frames:=false".into(),
     ];
-    depth_params.extend(extra.split_whitespace().map(String::from));
+    depth_params.extend(extra_depth.iter().cloned());
     let depth = start_node("depth_node", DOMAIN, &depth_params);
     std::thread::sleep(Duration::from_millis(1500));
     let replay = ros_command(&bin("replay_node"), DOMAIN)
@@ -106,7 +110,9 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     assert!(s.true_obstacle_cells > 300, "{s:?}");
     assert!(s.detected_share >= 0.9, "{s:?}");
     // The target is at most 5 %; the bundled depth model's errors on walls a few metres
-    // off leave about a quarter of the high-cost cells in free space (README "Perception"). This
-    // bound catches regressions: without depth_node's test-time augmentation it is 37 %.
-    assert!(s.false_share <= 0.30 || !extra.is_empty(), "{s:?}");
+    // off leave about an eighth of the high-cost cells in free space (README "Perception"). This
+    // bound catches regressions: without depth_node's mirror pass it is 22 %, with the obstacle
+    // threshold at the fused surface instead of behind it 25 %, with neither 37 %.
+    let defaults = extra_depth.is_empty() && extra_costmap.is_empty();
+    assert!(s.false_share <= 0.18 || !defaults, "{s:?}");
 }

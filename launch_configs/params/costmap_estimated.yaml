@@ -18,5 +18,7 @@ costmap_node:
       unobserved_cost: 0.3
       smoothing_sigma_m: 0.1
       min_weight: 1.0
+      # A band voxel is an obstacle when its fused signed distance is below this (behind the surface).
+      obstacle_below_sdf_m: -0.025
       # Obstacle cells more than this behind observed free space count as unobserved.
       max_behind_free_m: 0.1

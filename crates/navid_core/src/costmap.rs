@@ -23,6 +23,11 @@ pub struct CostmapConfig {
     pub smoothing_sigma_m: f64,
     /// Voxels with less fused weight are ignored.
     pub min_weight: f32,
+    /// A voxel in the height band is an obstacle when its fused signed distance is below this
+    /// (metres; negative: that far behind the fused surface). Voxels just behind a surface are
+    /// where every view agrees something is; a voxel straddling a surface that noisy views put
+    /// at different depths averages near zero, and counting it thickens walls towards the robot.
+    pub obstacle_below_sdf_m: f64,
     /// Obstacle cells farther than this from observed free space are treated as unobserved: they
     /// hold only the negative distances behind a surface (the truncation band, thickened by depth
     /// noise), never seen themselves. The visible face of every obstacle stays. 0 keeps all.
@@ -40,6 +45,7 @@ impl Default for CostmapConfig {
             unobserved_cost: 0.3,
             smoothing_sigma_m: 0.1,
             min_weight: 1.0,
+            obstacle_below_sdf_m: -0.025,
             max_behind_free_m: 0.1,
         }
     }
@@ -52,6 +58,9 @@ impl CostmapConfig {
         }
         if self.robot_height_m <= self.ground_clearance_m {
             return Err("robot_height_m must be above ground_clearance_m".into());
+        }
+        if !(self.obstacle_below_sdf_m.is_finite() && self.obstacle_below_sdf_m.abs() < 1.0) {
+            return Err("obstacle_below_sdf_m must be finite and within ±1 m".into());
         }
         if self.max_behind_free_m.is_nan() || self.max_behind_free_m < 0.0 {
             return Err("max_behind_free_m must be non-negative".into());
@@ -209,7 +218,8 @@ pub fn occupancy(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> ([f64;
             let k = j * n + i;
             observed[k] = weight.iter().any(|w| *w >= config.min_weight);
             if observed[k] {
-                obstacle[k] = (band.0..band.1).any(|l| weight[l] >= config.min_weight && (sdf[l] as f64) < 0.5 * v);
+                obstacle[k] = (band.0..band.1)
+                    .any(|l| weight[l] >= config.min_weight && (sdf[l] as f64) < config.obstacle_below_sdf_m);
             }
         }
     }

@@ -24,8 +24,12 @@ pub struct TsdfConfig {
     pub z_max_m: f64,
     pub min_range_m: f64,
     pub max_range_m: f64,
-    /// Carve free space along every n-th pixel row and column (0: no carving).
+    /// Carve free space along every n-th integrated pixel row and column (0: no carving).
     pub carve_stride: usize,
+    /// Integrate every n-th pixel row and column. 0 (auto): the largest stride whose neighbouring
+    /// rays are still less than a voxel apart at `max_range_m`, so nothing the voxels could hold
+    /// is lost: 1 at 160x120, 2 at 640x480 and 4 at 1280x720 with a 90° camera and the defaults.
+    pub pixel_stride: usize,
     /// The window moves when the robot is this far from its centre.
     pub recenter_distance_m: f64,
     /// A measurement at range r counts min(1, (this / r)²) of a full one: depth error grows with
@@ -46,6 +50,7 @@ impl Default for TsdfConfig {
             min_range_m: 0.1,
             max_range_m: 8.0,
             carve_stride: 3,
+            pixel_stride: 0,
             recenter_distance_m: 1.0,
             weight_falloff_m: 0.0,
         }
@@ -77,7 +82,7 @@ impl TsdfConfig {
     }
 }
 
-/// What one integration did with the frame's pixels.
+/// What one integration did with the frame's pixels (those on the pixel stride).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct IntegrationStats {
     pub used: usize,
@@ -199,6 +204,7 @@ impl Tsdf {
         let cfg = self.config.clone();
         let origin = Point3::from(odom_from_optical.translation.vector);
         let mut stats = IntegrationStats::default();
+        let step = self.pixel_stride(cam);
         // Every `carve_stride`-th pixel carves, from an offset that moves each frame: at a few
         // metres the carving rays of one frame are farther apart than a voxel, and a fixed grid
         // of them would leave the voxels in between (a departed obstacle) uncarved for good.
@@ -207,8 +213,8 @@ impl Tsdf {
         let (du, dv) = (phase % stride, phase / stride);
         let carving = |u: usize, v: usize| cfg.carve_stride > 0 && u % stride == du && v % stride == dv;
         self.frames += 1;
-        for v in 0..h {
-            for u in 0..w {
+        for (iv, v) in (0..h).step_by(step).enumerate() {
+            for (iu, u) in (0..w).step_by(step).enumerate() {
                 let d = depth[v * w + u] as f64;
                 if !(d.is_finite() && d > 0.0) {
                     stats.invalid += 1;
@@ -234,7 +240,7 @@ impl Tsdf {
                     }
                     s += cfg.voxel_m;
                 }
-                if carving(u, v) {
+                if carving(iu, iv) {
                     let mut t = cfg.min_range_m;
                     while t < range - cfg.truncation_m {
                         if let Some(idx) = self.index(&(origin + dir * t)) {
@@ -246,6 +252,18 @@ impl Tsdf {
             }
         }
         Ok(stats)
+    }
+
+    /// The pixel stride `integrate` uses for `cam` (see [`TsdfConfig::pixel_stride`]).
+    pub fn pixel_stride(&self, cam: &PinholeCamera) -> usize {
+        match self.config.pixel_stride {
+            0 => {
+                // Neighbouring rays at range r are r / f apart; keep that under one voxel.
+                let focal = cam.fx.min(cam.fy);
+                ((self.config.voxel_m * focal / self.config.max_range_m).floor() as usize).max(1)
+            }
+            n => n,
+        }
     }
 
     /// The (sdf, weight) slices of window column (i, j), bottom voxel first.

@@ -128,3 +128,52 @@ fn the_window_follows_the_robot_and_keeps_what_overlaps() {
     let c = tsdf.center();
     assert!((c[0] - 3.0).abs() < 0.05 && (c[1] - 1.0).abs() < 0.05);
 }
+
+#[test]
+fn a_large_frame_integrated_on_the_auto_stride_maps_what_every_pixel_maps() {
+    use navid_core::costmap::occupancy;
+    use navid_core::{CostmapConfig, PinholeCamera};
+    // 640x480 with the same 90° view: neighbouring rays are 4x closer than at 160x120.
+    let cam = PinholeCamera::new(320.0, 320.0, 319.5, 239.5, 640, 480).unwrap();
+    let pose = camera_pose(0.0, 0.0, 0.0);
+    let boxes = [Aabb { min: [2.5, -0.8, 0.0], max: [2.9, -0.2, 0.8] }, wall_at(5.0)];
+    let depth = render(&cam, &pose, &boxes, true);
+    let map = |stride: usize| {
+        let mut tsdf = Tsdf::new(TsdfConfig { pixel_stride: stride, ..TsdfConfig::default() }, [0.0, 0.0]).unwrap();
+        let stats = tsdf.integrate(&depth, &cam, &pose).unwrap();
+        (tsdf.pixel_stride(&cam), stats.used, occupancy(&tsdf, [0.0, 0.0], &CostmapConfig::default()).2)
+    };
+    let (auto, used_auto, strided) = map(0);
+    let (one, used_all, full) = map(1);
+    assert_eq!((auto, one), (2, 1), "auto: rays under a voxel apart at 8 m");
+    assert_eq!(used_auto * 4, used_all, "a quarter of the rays");
+    assert_eq!(
+        Tsdf::new(TsdfConfig::default(), [0.0, 0.0]).unwrap().pixel_stride(&camera()),
+        1,
+        "160x120 keeps every pixel"
+    );
+    let count = |m: &[bool]| m.iter().filter(|o| **o).count();
+    let n = (full.obstacle.len() as f64).sqrt() as i64;
+    // Cells of `a` with no cell of `b` within one cell (a voxel's worth of placement).
+    let unmatched = |a: &[bool], b: &[bool]| {
+        (0..n * n)
+            .filter(|&k| a[k as usize])
+            .filter(|&k| {
+                let (i, j) = (k % n, k / n);
+                !(-1..=1).any(|dj| {
+                    (-1..=1).any(|di| {
+                        let (x, y) = (i + di, j + dj);
+                        (0..n).contains(&x) && (0..n).contains(&y) && b[(y * n + x) as usize]
+                    })
+                })
+            })
+            .count()
+    };
+    assert!(count(&full.obstacle) > 100, "the box and the wall are mapped");
+    // The same obstacles, each cell within one cell of the other map's.
+    assert_eq!(unmatched(&strided.obstacle, &full.obstacle), 0, "obstacle cells only the strided map has");
+    assert_eq!(unmatched(&full.obstacle, &strided.obstacle), 0, "obstacle cells the strided map misses");
+    let (a, b) = (count(&strided.obstacle) as f64, count(&full.obstacle) as f64);
+    assert!((a - b).abs() <= 0.1 * b, "{a} vs {b} obstacle cells");
+    assert!(unmatched(&full.observed, &strided.observed) * 100 <= count(&full.observed), "observed cells");
+}
