@@ -56,7 +56,7 @@ pub fn depth_rows(
     repeats: usize,
 ) -> Result<(String, Vec<PerceptionRow>)> {
     let mut estimator = DepthEstimator::load(model, runtime)?;
-    estimator.set_augmentation(augmentation);
+    estimator.set_augmentation(augmentation)?;
     let name = format!(
         "{} on {}, test-time augmentation {} ({} passes)",
         estimator.config().name,

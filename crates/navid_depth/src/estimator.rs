@@ -60,12 +60,63 @@ pub struct Mounting<'a> {
 
 pub struct DepthEstimator {
     config: DepthModelConfig,
-    session: Session,
+    /// One session per test-time view, so the views run side by side: a network this small
+    /// gains little from ONNX Runtime's threads inside one pass, and two one-thread passes at
+    /// once take about as long as one.
+    sessions: Vec<Session>,
     input_name: String,
     output_name: String,
     model_path: PathBuf,
     runtime: String,
+    options: RuntimeOptions,
     augmentation: Augmentation,
+}
+
+/// A session of the graph at `onnx` for the process's backend, with `threads` intra-op threads
+/// (ONNX Runtime only; 0: its default).
+fn build_session(
+    onnx: &Path,
+    active: &crate::backend::ActiveBackend,
+    runtime: &RuntimeOptions,
+    threads: usize,
+) -> Result<Session, DepthError> {
+    fn backend_err<E: std::fmt::Display>(e: E) -> DepthError {
+        DepthError::Backend(e.to_string())
+    }
+    let mut builder = Session::builder(&active.environment).map_err(backend_err)?;
+    if active.backend == crate::Backend::Onnxruntime {
+        if threads > 0 {
+            builder = builder.with_intra_threads(threads).map_err(backend_err)?;
+        }
+        builder = builder.with_intra_op_spinning(runtime.spin_threads).map_err(backend_err)?;
+    }
+    if let Some(ep) = provider(runtime.execution_provider) {
+        builder = builder.with_execution_providers([ep]).map_err(backend_err)?;
+    }
+    builder.commit_from_file(onnx).map_err(|e| DepthError::Model { path: onnx.to_path_buf(), reason: e.to_string() })
+}
+
+/// One pass of the graph on prepared input: (values, output width, output height).
+fn run_network(
+    session: &mut Session,
+    input_name: &str,
+    output_name: &str,
+    data: Vec<f32>,
+    iw: u32,
+    ih: u32,
+) -> Result<(Vec<f32>, usize, usize), DepthError> {
+    let infer = |e: ort::Error| DepthError::Inference(e.to_string());
+    let tensor = Tensor::from_array(([1usize, 3, ih as usize, iw as usize], data)).map_err(infer)?;
+    let outputs = session.run(ort::inputs![input_name => tensor]).map_err(infer)?;
+    let value = outputs.get(output_name).ok_or_else(|| DepthError::Inference(format!("no output '{output_name}'")))?;
+    let (shape, values) = value.try_extract_tensor::<f32>().map_err(infer)?;
+    let dims: Vec<i64> = shape.iter().copied().collect();
+    match dims.as_slice() {
+        [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => {
+            Ok((values.to_vec(), *w as usize, *h as usize))
+        }
+        _ => Err(DepthError::Inference(format!("output shape {dims:?} is not one depth image"))),
+    }
 }
 
 /// The (config, model) files of a model given as a directory (`depth_model.yaml` + `model.onnx`)
@@ -94,6 +145,15 @@ pub fn model_files(path: &Path) -> Result<(PathBuf, PathBuf), DepthError> {
     Ok((yaml.clone(), path.to_path_buf()))
 }
 
+/// Intra-op threads of each view's session: the configured threads shared out (at least one).
+fn threads_per_view(threads: usize, views: usize) -> usize {
+    if threads == 0 {
+        0
+    } else {
+        (threads / views.max(1)).max(1)
+    }
+}
+
 fn provider(ep: ExecutionProvider) -> Option<ExecutionProviderDispatch> {
     match ep {
         ExecutionProvider::Cpu => None,
@@ -112,19 +172,12 @@ impl DepthEstimator {
             return Err(DepthError::Backend("GPU execution providers need the onnxruntime backend".into()));
         }
         let model_err = |reason: String| DepthError::Model { path: onnx.clone(), reason };
-        let mut builder = Session::builder(&active.environment).map_err(|e| DepthError::Backend(e.to_string()))?;
-        if backend == crate::Backend::Onnxruntime {
-            if runtime.threads > 0 {
-                builder =
-                    builder.with_intra_threads(runtime.threads).map_err(|e| DepthError::Backend(e.to_string()))?;
-            }
-            builder =
-                builder.with_intra_op_spinning(runtime.spin_threads).map_err(|e| DepthError::Backend(e.to_string()))?;
-        }
-        if let Some(ep) = provider(runtime.execution_provider) {
-            builder = builder.with_execution_providers([ep]).map_err(|e| DepthError::Backend(e.to_string()))?;
-        }
-        let session = builder.commit_from_file(&onnx).map_err(|e| model_err(e.to_string()))?;
+        let augmentation = Augmentation::default();
+        let views = augmentation.mode.views().len();
+        let sessions = (0..views)
+            .map(|_| build_session(&onnx, active, runtime, threads_per_view(runtime.threads, views)))
+            .collect::<Result<Vec<_>, _>>()?;
+        let session = &sessions[0];
         let pick = |wanted: &str, names: Vec<String>, what: &str| -> Result<String, DepthError> {
             if wanted.is_empty() {
                 names.first().cloned().ok_or_else(|| model_err(format!("the graph has no {what}")))
@@ -140,12 +193,13 @@ impl DepthEstimator {
             pick(&config.output.name, session.outputs().iter().map(|o| o.name().to_string()).collect(), "output")?;
         Ok(DepthEstimator {
             config,
-            session,
+            sessions,
             input_name,
             output_name,
             model_path: onnx,
             runtime: active.description.clone(),
-            augmentation: Augmentation::default(),
+            options: runtime.clone(),
+            augmentation,
         })
     }
 
@@ -153,9 +207,19 @@ impl DepthEstimator {
         &self.config
     }
 
-    /// How `estimate` shows each frame to the network (default: [`Augmentation::default`]).
-    pub fn set_augmentation(&mut self, augmentation: Augmentation) {
+    /// How `estimate` shows each frame to the network (default: [`Augmentation::default`]);
+    /// builds a session per view, each with its share of the intra-op threads.
+    pub fn set_augmentation(&mut self, augmentation: Augmentation) -> Result<(), DepthError> {
+        let views = augmentation.mode.views().len();
+        if views != self.sessions.len() {
+            let active = activate(&self.options)?;
+            let threads = threads_per_view(self.options.threads, views);
+            self.sessions = (0..views)
+                .map(|_| build_session(&self.model_path, active, &self.options, threads))
+                .collect::<Result<Vec<_>, _>>()?;
+        }
         self.augmentation = augmentation;
+        Ok(())
     }
 
     pub fn augmentation(&self) -> Augmentation {
@@ -192,28 +256,10 @@ impl DepthEstimator {
         Ok((iw, ih, data))
     }
 
-    /// One pass of the graph on prepared input: (values, output width, output height).
-    fn run_network(&mut self, data: Vec<f32>, iw: u32, ih: u32) -> Result<(Vec<f32>, usize, usize), DepthError> {
-        let infer = |e: ort::Error| DepthError::Inference(e.to_string());
-        let tensor = Tensor::from_array(([1usize, 3, ih as usize, iw as usize], data)).map_err(infer)?;
-        let outputs = self.session.run(ort::inputs![self.input_name.as_str() => tensor]).map_err(infer)?;
-        let value = outputs
-            .get(&self.output_name)
-            .ok_or_else(|| DepthError::Inference(format!("no output '{}'", self.output_name)))?;
-        let (shape, values) = value.try_extract_tensor::<f32>().map_err(infer)?;
-        let dims: Vec<i64> = shape.iter().copied().collect();
-        match dims.as_slice() {
-            [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => {
-                Ok((values.to_vec(), *w as usize, *h as usize))
-            }
-            _ => Err(DepthError::Inference(format!("output shape {dims:?} is not one depth image"))),
-        }
-    }
-
     /// The raw network output (metres or relative disparity) at the image's size, one pass.
     pub fn predict(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DepthError> {
         let (iw, ih, data) = self.prepare(rgb, width, height)?;
-        let (values, ow, oh) = self.run_network(data, iw, ih)?;
+        let (values, ow, oh) = run_network(&mut self.sessions[0], &self.input_name, &self.output_name, data, iw, ih)?;
         resize_f32_bilinear(&values, ow, oh, width as usize, height as usize)
             .map_err(|e| DepthError::Inference(e.to_string()))
     }
@@ -223,10 +269,28 @@ impl DepthEstimator {
     pub fn predict_augmented(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<(Vec<f32>, usize), DepthError> {
         let (iw, ih, data) = self.prepare(rgb, width, height)?;
         let aug = self.augmentation;
+        let views = aug.mode.views();
+        let (input_name, output_name) = (self.input_name.as_str(), self.output_name.as_str());
+        // Every view through its own session, side by side.
+        let passes: Vec<Result<(Vec<f32>, usize, usize), DepthError>> = std::thread::scope(|scope| {
+            let running: Vec<_> = self
+                .sessions
+                .iter_mut()
+                .zip(views)
+                .map(|(session, view)| {
+                    let input = view.apply(&data, iw as usize);
+                    scope.spawn(move || run_network(session, input_name, output_name, input, iw, ih))
+                })
+                .collect();
+            running
+                .into_iter()
+                .map(|pass| pass.join().unwrap_or_else(|_| Err(DepthError::Inference("a depth pass panicked".into()))))
+                .collect()
+        });
         let mut outputs = Vec::new();
         let mut size = (0, 0);
-        for view in aug.mode.views() {
-            let (values, ow, oh) = self.run_network(view.apply(&data, iw as usize), iw, ih)?;
+        for (view, pass) in views.iter().zip(passes) {
+            let (values, ow, oh) = pass?;
             if outputs.is_empty() {
                 size = (ow, oh);
             } else if size != (ow, oh) {

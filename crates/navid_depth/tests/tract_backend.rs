@@ -101,7 +101,7 @@ fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
     let of_mirror = model.predict(&mirrored, w as u32, h as u32).unwrap();
     // Flip with no threshold: every pixel is the mean of the frame's pass and the mirror's pass
     // read back at the mirrored column.
-    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.0 });
+    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.0 }).unwrap();
     let (both, masked) = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
     assert_eq!(masked, 0);
     for y in 0..h {
@@ -111,11 +111,11 @@ fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
         }
     }
     // A tight threshold masks where the two passes differ, and only there.
-    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.01 });
+    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.01 }).unwrap();
     let (kept, masked) = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
     assert!(masked > 0 && masked < w * h, "{masked} of {} masked", w * h);
     assert_eq!(kept.iter().filter(|v| v.is_nan()).count(), masked);
     // None is one pass: what predict gives.
-    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::None, max_disagreement: 0.01 });
+    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::None, max_disagreement: 0.01 }).unwrap();
     assert_eq!(model.predict_augmented(&rgb, w as u32, h as u32).unwrap(), (plain, 0));
 }

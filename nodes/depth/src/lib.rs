@@ -214,7 +214,7 @@ pub struct DepthCore {
 impl DepthCore {
     pub fn new(params: DepthParams) -> Result<Self, DepthNodeError> {
         let mut estimator = DepthEstimator::load(&resolve_data_path(&params.model), &params.runtime())?;
-        estimator.set_augmentation(params.augmentation());
+        estimator.set_augmentation(params.augmentation())?;
         let fit = params.ground_fit();
         Ok(DepthCore {
             params,
