@@ -96,7 +96,10 @@ fn build_session(
     builder.commit_from_file(onnx).map_err(|e| DepthError::Model { path: onnx.to_path_buf(), reason: e.to_string() })
 }
 
-/// One pass of the graph on prepared input: (values, output width, output height).
+/// What one pass of the graph gives: (values, output width, output height).
+type NetworkOutput = (Vec<f32>, usize, usize);
+
+/// One pass of the graph on prepared input.
 fn run_network(
     session: &mut Session,
     input_name: &str,
@@ -104,7 +107,7 @@ fn run_network(
     data: Vec<f32>,
     iw: u32,
     ih: u32,
-) -> Result<(Vec<f32>, usize, usize), DepthError> {
+) -> Result<NetworkOutput, DepthError> {
     let infer = |e: ort::Error| DepthError::Inference(e.to_string());
     let tensor = Tensor::from_array(([1usize, 3, ih as usize, iw as usize], data)).map_err(infer)?;
     let outputs = session.run(ort::inputs![input_name => tensor]).map_err(infer)?;
@@ -272,7 +275,7 @@ impl DepthEstimator {
         let views = aug.mode.views();
         let (input_name, output_name) = (self.input_name.as_str(), self.output_name.as_str());
         // Every view through its own session, side by side.
-        let passes: Vec<Result<(Vec<f32>, usize, usize), DepthError>> = std::thread::scope(|scope| {
+        let passes: Vec<Result<NetworkOutput, DepthError>> = std::thread::scope(|scope| {
             let running: Vec<_> = self
                 .sessions
                 .iter_mut()
