@@ -80,6 +80,16 @@ pub fn dds_benchmark(seconds: f64, first_domain: u16, scratch: &Path) -> Result<
     Ok(results)
 }
 
+/// The command that runs [`dds_benchmark`] alone.
+pub fn dds_command(seconds: f64) -> String {
+    format!("navid bench dds --seconds {seconds}")
+}
+
+/// The command that runs [`bag_benchmark`] alone.
+pub fn bag_command(frames: u64, small: u64) -> String {
+    format!("navid bench bag --frames {frames} --small {small}")
+}
+
 /// The offered rate that stands for "as fast as the publisher can go".
 pub const MAX_RATE_HZ: f64 = 1000.0;
 
@@ -133,6 +143,21 @@ pub struct BagBenchRow {
     pub file_mib: f64,
     pub write_s: f64,
     pub read_s: f64,
+}
+
+impl BagBenchRow {
+    /// (MiB/s, messages/s) of a phase that took `seconds`.
+    fn rates(&self, seconds: f64) -> (f64, f64) {
+        (self.payload_mib / seconds, self.messages as f64 / seconds)
+    }
+
+    pub fn write_rates(&self) -> (f64, f64) {
+        self.rates(self.write_s)
+    }
+
+    pub fn read_rates(&self) -> (f64, f64) {
+        self.rates(self.read_s)
+    }
 }
 
 /// Write a log of `count` messages made by `make` with zstd, then read it back (a full scan that
@@ -209,16 +234,10 @@ pub fn bag_table(rows: &[BagBenchRow], machine: &str, command: &str) -> String {
          |---|---|---|---|---|---|---|---|\n"
     );
     for r in rows {
+        let ((write_mib, write_msg), (read_mib, read_msg)) = (r.write_rates(), r.read_rates());
         out.push_str(&format!(
-            "| {} | {} | {:.0} MiB | {:.0} MiB | {:.0} | {:.0} | {:.0} | {:.0} |\n",
-            r.what,
-            r.messages,
-            r.payload_mib,
-            r.file_mib,
-            r.payload_mib / r.write_s,
-            r.messages as f64 / r.write_s,
-            r.payload_mib / r.read_s,
-            r.messages as f64 / r.read_s,
+            "| {} | {} | {:.0} MiB | {:.0} MiB | {write_mib:.0} | {write_msg:.0} | {read_mib:.0} | {read_msg:.0} |\n",
+            r.what, r.messages, r.payload_mib, r.file_mib,
         ));
     }
     out

@@ -98,15 +98,7 @@ pub fn measure(opts: &ReportOptions) -> Result<Measurements> {
         opts.repeats,
         false,
     )?;
-    sections.push((
-        "Perception".into(),
-        format!(
-            "{text}\n`navid bench perception --backend {} --model {} --repeats {}`\n",
-            opts.depth_backend.as_str(),
-            opts.depth_model.display(),
-            opts.repeats
-        ),
-    ));
+    sections.push(("Perception".into(), text));
 
     let mut planner = |mode: &str| -> Result<Vec<PlannerBenchRow>> {
         step(&format!("planning cycle ({mode})"));
@@ -121,28 +113,26 @@ pub fn measure(opts: &ReportOptions) -> Result<Measurements> {
     let scratch = tempfile::tempdir().context("creating a scratch folder")?;
     let case = PipelineCase {
         world: opts.world.clone(),
-        width: 0,
-        height: 0,
+        sizes: SIZES.to_vec(),
         camera_hz: 30.0,
         seconds: opts.pipeline_seconds,
         warmup_s: opts.pipeline_warmup_s,
         depth_model: opts.depth_model.display().to_string(),
         policy_model: opts.policy_model.display().to_string(),
     };
-    let pipeline = crate::pipeline_bench::run_sizes(&case, SIZES, opts.domain_id, scratch.path())?;
-    let sizes = SIZES.iter().map(|(w, h)| format!("{w}x{h}")).collect::<Vec<_>>().join(" ");
-    let command = format!("navid bench pipeline --size {sizes} --camera-hz 30 --seconds {}", opts.pipeline_seconds);
+    let pipeline = crate::pipeline_bench::run(&case, opts.domain_id, scratch.path())?;
+    let command = crate::pipeline_bench::command(&case);
     sections.push(("Camera → /plan".into(), crate::pipeline_bench::table(&pipeline, &machine, &command)));
 
     step("DDS image transport");
     let dds_domain = opts.domain_id + SIZES.len() as u16;
     let dds = crate::bench::dds_benchmark(opts.dds_seconds, dds_domain, scratch.path())?;
-    let command = format!("navid bench dds --seconds {}", opts.dds_seconds);
+    let command = crate::bench::dds_command(opts.dds_seconds);
     sections.push(("DDS image transport".into(), crate::bench::dds_table(&dds, &machine, &command)));
 
     step("MCAP write and read");
     let bag = crate::bench::bag_benchmark(scratch.path(), opts.bag_frames, opts.bag_small)?;
-    let command = format!("navid bench bag --frames {} --small {}", opts.bag_frames, opts.bag_small);
+    let command = crate::bench::bag_command(opts.bag_frames, opts.bag_small);
     sections.push(("MCAP logs".into(), crate::bench::bag_table(&bag, &machine, &command)));
 
     Ok(Measurements { perception, image_goal, point_goal, pipeline, dds, bag, sections })
@@ -263,20 +253,16 @@ pub fn throughput_summary(m: &Measurements) -> String {
         );
     }
     for b in &m.bag {
+        let ((write_mib, write_msg), (read_mib, read_msg)) = (b.write_rates(), b.read_rates());
         let _ = writeln!(
             s,
-            "| MCAP write (zstd) | {} | {:.0} MiB/s ({:.0} msg/s) | {} messages |",
-            b.what,
-            b.payload_mib / b.write_s,
-            b.messages as f64 / b.write_s,
-            b.messages
+            "| MCAP write (zstd) | {} | {write_mib:.0} MiB/s ({write_msg:.0} msg/s) | {} messages |",
+            b.what, b.messages
         );
         let _ = writeln!(
             s,
-            "| MCAP read (replay) | {} | {:.0} MiB/s ({:.0} msg/s) | every payload byte touched |",
-            b.what,
-            b.payload_mib / b.read_s,
-            b.messages as f64 / b.read_s
+            "| MCAP read (replay) | {} | {read_mib:.0} MiB/s ({read_msg:.0} msg/s) | every payload byte touched |",
+            b.what
         );
     }
     s

@@ -918,13 +918,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 repeats,
                 depth_only,
             )?;
-            let mut text = format!("{}\n\n{tables}", navid::bench::machine_description());
-            let command = format!(
-                "navid bench perception --backend {backend} --augmentation {} --repeats {repeats}",
-                augmentation.mode.as_str()
-            );
-            text += &format!("\n`{command}`\n");
-            emit_table(&text, out.as_deref())
+            emit_table(&format!("{}\n\n{tables}", navid::bench::machine_description()), out.as_deref())
         }
         Cmd::Bench { which: BenchCmd::Sim { worlds, frames, out } } => {
             let worlds = if worlds.is_empty() { vec![PathBuf::from("worlds/eval")] } else { worlds };
@@ -938,14 +932,14 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         Cmd::Bench { which: BenchCmd::Bag { frames, small, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let rows = navid::bench::bag_benchmark(scratch.path(), frames, small)?;
-            let command = format!("navid bench bag --frames {frames} --small {small}");
+            let command = navid::bench::bag_command(frames, small);
             let table = navid::bench::bag_table(&rows, &navid::bench::machine_description(), &command);
             emit_table(&table, out.as_deref())
         }
         Cmd::Bench { which: BenchCmd::Dds { seconds, domain_id, out } } => {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let results = navid::bench::dds_benchmark(seconds, domain_id, scratch.path())?;
-            let command = format!("navid bench dds --seconds {seconds}");
+            let command = navid::bench::dds_command(seconds);
             let table = navid::bench::dds_table(&results, &navid::bench::machine_description(), &command);
             emit_table(&table, out.as_deref())
         }
@@ -956,23 +950,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let scratch = tempfile::tempdir().context("creating a scratch folder")?;
             let logs = logs.unwrap_or_else(|| scratch.path().to_path_buf());
             std::fs::create_dir_all(&logs).with_context(|| format!("creating {}", logs.display()))?;
-            let mut parsed = Vec::new();
-            for size in &sizes {
-                parsed.push(navid::pipeline_bench::parse_size(size)?);
-            }
             let case = navid::pipeline_bench::PipelineCase {
                 world,
-                width: 0,
-                height: 0,
+                sizes: sizes.iter().map(|s| navid::pipeline_bench::parse_size(s)).collect::<anyhow::Result<_>>()?,
                 camera_hz,
                 seconds,
                 warmup_s: 4.0,
                 depth_model,
                 policy_model: model,
             };
-            let results = navid::pipeline_bench::run_sizes(&case, &parsed, domain_id, &logs)?;
-            let command =
-                format!("navid bench pipeline --size {} --camera-hz {camera_hz} --seconds {seconds}", sizes.join(" "));
+            let results = navid::pipeline_bench::run(&case, domain_id, &logs)?;
+            let command = navid::pipeline_bench::command(&case);
             let table = navid::pipeline_bench::table(&results, &navid::bench::machine_description(), &command);
             emit_table(&table, out.as_deref())
         }

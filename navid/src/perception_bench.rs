@@ -23,6 +23,12 @@ pub struct PerceptionRow {
     pub p95_ms: f64,
 }
 
+impl PerceptionRow {
+    fn new(stage: impl Into<String>, (w, h): (u32, u32), (p50_ms, p95_ms): (f64, f64)) -> Self {
+        PerceptionRow { stage: stage.into(), size: format!("{w}x{h}"), p50_ms, p95_ms }
+    }
+}
+
 fn timed(repeats: usize, mut f: impl FnMut() -> Result<()>) -> Result<(f64, f64)> {
     f()?; // warm-up
     let mut ms = Vec::with_capacity(repeats);
@@ -68,16 +74,11 @@ pub fn depth_rows(
     for &(w, h) in sizes {
         let rgb = frame(w, h);
         let (iw, ih) = estimator.config().input_size(w, h);
-        let (p50, p95) = timed(repeats, || {
+        let times = timed(repeats, || {
             estimator.estimate(&rgb, w, h, None, &GroundFitConfig::default())?;
             Ok(())
         })?;
-        rows.push(PerceptionRow {
-            stage: format!("depth ({iw}x{ih} network input)"),
-            size: format!("{w}x{h}"),
-            p50_ms: p50,
-            p95_ms: p95,
-        });
+        rows.push(PerceptionRow::new(format!("depth ({iw}x{ih} network input)"), (w, h), times));
     }
     Ok((name, rows))
 }
@@ -101,28 +102,18 @@ pub fn decode_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<Perceptio
             .encode_image(&rgb)
             .context("encoding the test frame")?;
         let compressed = CompressedImage { format: "jpeg".into(), data: jpeg, ..Default::default() };
-        let (p50, p95) = timed(repeats, || {
+        let times = timed(repeats, || {
             std::hint::black_box(compressed.decode().map_err(|e| anyhow::anyhow!("{e}"))?);
             Ok(())
         })?;
-        rows.push(PerceptionRow {
-            stage: "image decode (JPEG)".into(),
-            size: format!("{w}x{h}"),
-            p50_ms: p50,
-            p95_ms: p95,
-        });
+        rows.push(PerceptionRow::new("image decode (JPEG)", (w, h), times));
         let raw =
             Image { height: h, width: w, encoding: "rgb8".into(), step: w * 3, data: pixels, ..Default::default() };
-        let (p50, p95) = timed(repeats, || {
+        let times = timed(repeats, || {
             std::hint::black_box(raw.to_pixel_buffer().map_err(|e| anyhow::anyhow!("{e}"))?);
             Ok(())
         })?;
-        rows.push(PerceptionRow {
-            stage: "image decode (raw rgb8)".into(),
-            size: format!("{w}x{h}"),
-            p50_ms: p50,
-            p95_ms: p95,
-        });
+        rows.push(PerceptionRow::new("image decode (raw rgb8)", (w, h), times));
     }
     Ok(rows)
 }
@@ -143,29 +134,19 @@ pub fn map_rows(sizes: &[(u32, u32)], repeats: usize) -> Result<Vec<PerceptionRo
         let mut map = LocalMap::new(TsdfConfig::default(), CostmapConfig::default(), Fusion::Fused)
             .map_err(anyhow::Error::msg)?;
         let mut k = 0u32;
-        let (p50, p95) = timed(repeats, || {
+        let times = timed(repeats, || {
             // The robot creeps forward so the window keeps following.
             k += 1;
             let x = 0.02 * k as f64;
             map.integrate(&depth, &cam, &(planar(x, 0.0, 0.0) * mount), [x, 0.0]).map_err(anyhow::Error::msg)?;
             Ok(())
         })?;
-        rows.push(PerceptionRow {
-            stage: "TSDF integration".into(),
-            size: format!("{w}x{h}"),
-            p50_ms: p50,
-            p95_ms: p95,
-        });
-        let (p50, p95) = timed(repeats, || {
+        rows.push(PerceptionRow::new("TSDF integration", (w, h), times));
+        let times = timed(repeats, || {
             std::hint::black_box(map.grid([0.0, 0.0]));
             Ok(())
         })?;
-        rows.push(PerceptionRow {
-            stage: "cost grid (240x240 cells)".into(),
-            size: format!("{w}x{h}"),
-            p50_ms: p50,
-            p95_ms: p95,
-        });
+        rows.push(PerceptionRow::new("cost grid (240x240 cells)", (w, h), times));
     }
     Ok(rows)
 }
@@ -179,7 +160,8 @@ pub fn table(rows: &[PerceptionRow], title: &str) -> String {
 }
 
 /// Everything `navid bench perception` measures: decoding, depth per model, and (unless
-/// `depth_only`) the local map, as Markdown sections, with every row for summaries.
+/// `depth_only`) the local map, as Markdown sections ending with the command, with every row
+/// for summaries.
 pub fn report(
     models: &[std::path::PathBuf],
     runtime: &RuntimeOptions,
@@ -201,5 +183,13 @@ pub fn report(
         text += &table(&rows, "\nLocal map (default TSDF and cost settings)");
         all.extend(rows);
     }
+    let model_args: String = models.iter().map(|m| format!(" --model {}", m.display())).collect();
+    text += &format!(
+        "\n`navid bench perception --backend {} --augmentation {} --threads {}{model_args} --repeats {repeats}{}`\n",
+        runtime.backend.as_str(),
+        augmentation.mode.as_str(),
+        runtime.threads,
+        if depth_only { " --depth-only" } else { "" }
+    );
     Ok((text, all))
 }

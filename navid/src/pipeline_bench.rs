@@ -30,8 +30,8 @@ use crate::executables::loopback_node_command;
 #[derive(Debug, Clone)]
 pub struct PipelineCase {
     pub world: PathBuf,
-    pub width: u32,
-    pub height: u32,
+    /// Camera sizes (width, height), measured one after the other.
+    pub sizes: Vec<(u32, u32)>,
     pub camera_hz: f64,
     /// Measured frames span this long (wall time at the camera rate).
     pub seconds: f64,
@@ -83,14 +83,14 @@ pub fn parse_size(text: &str) -> Result<(u32, u32)> {
 }
 
 /// Render the expert's drive: one Frame per camera period.
-fn render_frames(case: &PipelineCase, count: usize) -> Result<(Vec<Frame>, TFMessage)> {
+fn render_frames(case: &PipelineCase, (width, height): (u32, u32), count: usize) -> Result<(Vec<Frame>, TFMessage)> {
     let params = SimParams {
         world: case.world.display().to_string(),
         seed: 3,
         control_period_s: 1.0 / case.camera_hz,
         camera_rate_hz: case.camera_hz,
-        width: case.width as i64,
-        height: case.height as i64,
+        width: width as i64,
+        height: height as i64,
         autopilot: true,
         publish_depth: false,
         ..SimParams::default()
@@ -148,12 +148,29 @@ fn value_ms(status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str) -
     status.values.iter().find(|kv| kv.key == key).and_then(|kv| kv.value.parse().ok())
 }
 
-/// Run one case in DDS domain `domain`; node logs go to `logs`.
-pub fn run_case(case: &PipelineCase, domain: u16, logs: &Path) -> Result<PipelineResult> {
+/// Every size of `case`, size i in DDS domain `first_domain + i`, node logs under `logs/WxH`.
+pub fn run(case: &PipelineCase, first_domain: u16, logs: &Path) -> Result<Vec<PipelineResult>> {
+    let mut results = Vec::new();
+    for (i, &(width, height)) in case.sizes.iter().enumerate() {
+        let size_logs = logs.join(format!("{width}x{height}"));
+        std::fs::create_dir_all(&size_logs).with_context(|| format!("creating {}", size_logs.display()))?;
+        results.push(run_size(case, (width, height), first_domain + i as u16, &size_logs)?);
+    }
+    Ok(results)
+}
+
+/// The command that runs `case` alone.
+pub fn command(case: &PipelineCase) -> String {
+    let sizes: Vec<String> = case.sizes.iter().map(|(w, h)| format!("{w}x{h}")).collect();
+    format!("navid bench pipeline --size {} --camera-hz {} --seconds {}", sizes.join(" "), case.camera_hz, case.seconds)
+}
+
+/// One camera size in DDS domain `domain`; node logs go to `logs`.
+fn run_size(case: &PipelineCase, size: (u32, u32), domain: u16, logs: &Path) -> Result<PipelineResult> {
     let warmup = (case.warmup_s * case.camera_hz).round() as usize;
     let measured = (case.seconds * case.camera_hz).round() as usize;
-    eprintln!("[bench pipeline] rendering {} frames at {}x{} ...", warmup + measured, case.width, case.height);
-    let (frames, tf_static) = render_frames(case, warmup + measured)?;
+    eprintln!("[bench pipeline] rendering {} frames at {}x{} ...", warmup + measured, size.0, size.1);
+    let (frames, tf_static) = render_frames(case, size, warmup + measured)?;
     // A point goal in odom 10 m beyond where the drive ends, so that it is never reached (a
     // reached goal would turn plans into cheap stops).
     let end = &frames.last().context("no frames")?.odom.pose.pose;
@@ -179,31 +196,14 @@ pub fn run_case(case: &PipelineCase, domain: u16, logs: &Path) -> Result<Pipelin
         .enable_all()
         .build()
         .context("starting the async runtime")?;
-    let result = runtime.block_on(play(case, domain, &frames, tf_static, warmup, &mut children));
+    let result = runtime.block_on(play(case, size, domain, &frames, tf_static, warmup, &mut children));
     stop(&mut children);
     result.map_err(|e| anyhow!("{e:#} (node logs in {})", logs.display()))
 }
 
-/// `case` at each of `sizes` (its own width and height ignored), case i in domain
-/// `first_domain + i`, node logs under `logs/WxH`.
-pub fn run_sizes(
-    case: &PipelineCase,
-    sizes: &[(u32, u32)],
-    first_domain: u16,
-    logs: &Path,
-) -> Result<Vec<PipelineResult>> {
-    let mut results = Vec::new();
-    for (i, &(width, height)) in sizes.iter().enumerate() {
-        let case_logs = logs.join(format!("{width}x{height}"));
-        std::fs::create_dir_all(&case_logs).with_context(|| format!("creating {}", case_logs.display()))?;
-        let sized = PipelineCase { width, height, ..case.clone() };
-        results.push(run_case(&sized, first_domain + i as u16, &case_logs)?);
-    }
-    Ok(results)
-}
-
 async fn play(
     case: &PipelineCase,
+    (width, height): (u32, u32),
     domain: u16,
     frames: &[Frame],
     tf_static: TFMessage,
@@ -248,8 +248,7 @@ async fn play(
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Burst);
     let mut sent: HashMap<i64, (usize, Instant)> = HashMap::new();
-    let mut result =
-        PipelineResult { width: case.width, height: case.height, camera_hz: case.camera_hz, ..Default::default() };
+    let mut result = PipelineResult { width, height, camera_hz: case.camera_hz, ..Default::default() };
     let mut next = 0usize;
     let mut window: Option<(Instant, Instant)> = None;
     let drain_until = |last: Instant| last + Duration::from_secs(2);

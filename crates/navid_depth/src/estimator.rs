@@ -96,6 +96,17 @@ fn build_session(
     builder.commit_from_file(onnx).map_err(|e| DepthError::Model { path: onnx.to_path_buf(), reason: e.to_string() })
 }
 
+/// A session per view of `augmentation`, sharing out `runtime.threads`.
+fn view_sessions(
+    onnx: &Path,
+    active: &crate::backend::ActiveBackend,
+    runtime: &RuntimeOptions,
+    augmentation: Augmentation,
+) -> Result<Vec<Session>, DepthError> {
+    let views = augmentation.mode.views().len();
+    (0..views).map(|_| build_session(onnx, active, runtime, threads_per_view(runtime.threads, views))).collect()
+}
+
 /// What one pass of the graph gives: (values, output width, output height).
 type NetworkOutput = (Vec<f32>, usize, usize);
 
@@ -176,10 +187,7 @@ impl DepthEstimator {
         }
         let model_err = |reason: String| DepthError::Model { path: onnx.clone(), reason };
         let augmentation = Augmentation::default();
-        let views = augmentation.mode.views().len();
-        let sessions = (0..views)
-            .map(|_| build_session(&onnx, active, runtime, threads_per_view(runtime.threads, views)))
-            .collect::<Result<Vec<_>, _>>()?;
+        let sessions = view_sessions(&onnx, active, runtime, augmentation)?;
         let session = &sessions[0];
         let pick = |wanted: &str, names: Vec<String>, what: &str| -> Result<String, DepthError> {
             if wanted.is_empty() {
@@ -213,13 +221,8 @@ impl DepthEstimator {
     /// How `estimate` shows each frame to the network (default: [`Augmentation::default`]);
     /// builds a session per view, each with its share of the intra-op threads.
     pub fn set_augmentation(&mut self, augmentation: Augmentation) -> Result<(), DepthError> {
-        let views = augmentation.mode.views().len();
-        if views != self.sessions.len() {
-            let active = activate(&self.options)?;
-            let threads = threads_per_view(self.options.threads, views);
-            self.sessions = (0..views)
-                .map(|_| build_session(&self.model_path, active, &self.options, threads))
-                .collect::<Result<Vec<_>, _>>()?;
+        if augmentation.mode.views().len() != self.sessions.len() {
+            self.sessions = view_sessions(&self.model_path, activate(&self.options)?, &self.options, augmentation)?;
         }
         self.augmentation = augmentation;
         Ok(())
