@@ -109,10 +109,9 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     eprintln!("estimated depth through the nodes: {s:?}; counting high cells in unseen space too: {all:?}");
     assert!(s.true_obstacle_cells > 300, "{s:?}");
     assert!(s.detected_share >= 0.9, "{s:?}");
-    // The target is at most 5 %; the bundled depth model's errors on walls a few metres
-    // off leave about an eighth of the high-cost cells in free space (README "Perception"). This
-    // bound catches regressions: without depth_node's mirror pass it is 22 %, with the obstacle
-    // threshold at the fused surface instead of behind it 25 %, with neither 37 %.
+    // The targets: at most 5 % of high-cost cells in truly free space. The margins are small
+    // (README "Perception": 4.5 % with the defaults); without the error head's mask it is 4.7 %,
+    // with the previous depth model 12.8 % at the previous obstacle rule.
     let defaults = extra_depth.is_empty() && extra_costmap.is_empty();
-    assert!(s.false_share <= 0.18 || !defaults, "{s:?}");
+    assert!(s.false_share <= 0.05 || !defaults, "{s:?}");
 }

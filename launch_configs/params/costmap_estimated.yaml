@@ -19,6 +19,6 @@ costmap_node:
       smoothing_sigma_m: 0.1
       min_weight: 1.0
       # A band voxel is an obstacle when its fused signed distance is below this (behind the surface).
-      obstacle_below_sdf_m: -0.025
+      obstacle_below_sdf_m: -0.075
       # Obstacle cells more than this behind observed free space count as unobserved.
       max_behind_free_m: 0.1

@@ -134,6 +134,64 @@ class DepthModel(unittest.TestCase):
         self.assertAlmostEqual(m["abs_rel"], 0.5)
         self.assertEqual(m["delta_1_25"], 0.0)
 
+    def test_gradient_loss_ignores_a_global_scale_and_sees_a_misplaced_edge(self):
+        import torch
+
+        from navid_training.depth import gradient_loss
+
+        valid = torch.ones(1, 16, 16, dtype=torch.bool)
+        self.assertEqual(gradient_loss(torch.full((1, 16, 16), 0.3), valid).item(), 0.0, "a constant log ratio")
+        step = torch.zeros(1, 16, 16)
+        step[:, :, 8:] = 0.5  # the depth edge one column off: the residual jumps there
+        self.assertGreater(gradient_loss(step, valid).item(), 0.0)
+        valid[:, :, 6:10] = False  # no valid pair across the jump: nothing to match
+        self.assertEqual(gradient_loss(step, valid).item(), 0.0)
+
+    def test_error_head_loss_is_least_at_the_true_error_and_leaves_depth_alone(self):
+        import torch
+
+        from navid_training.depth import loss_fn
+
+        target = torch.full((1, 4, 4), 2.0)
+        log_pred = (torch.log(target) + 0.1).requires_grad_()  # every pixel 10 % (in log) too far
+        losses = {}
+        for e in (0.02, 0.1, 0.5):
+            log_error = torch.full((1, 4, 4), np.log(e), requires_grad=True)
+            losses[e] = loss_fn(log_pred, target, log_error).item()
+        self.assertLess(losses[0.1], min(losses[0.02], losses[0.5]))
+        # The residual is detached in the error term: depth's gradient is the plain L1's.
+        log_error = torch.full((1, 4, 4), np.log(0.02), requires_grad=True)
+        loss_fn(log_pred, target, log_error).backward()
+        self.assertTrue(torch.allclose(log_pred.grad, torch.full((1, 4, 4), 1 / 16)))
+
+    @unittest.skipUnless(__import__("importlib").util.find_spec("onnx"), "pip install onnx")
+    def test_warm_start_from_an_exported_model_gives_its_outputs(self):
+        import torch
+
+        from navid_training.depth import DepthNet, export_onnx, init_from_onnx
+
+        torch.manual_seed(3)
+        x = torch.randn(1, 3, 32, 48)
+        with tempfile.TemporaryDirectory() as d:
+            one = DepthNet().eval()
+            for m in one.modules():  # not GroupNorm's identity init, so the test sees its weights
+                if isinstance(m, torch.nn.GroupNorm):
+                    torch.nn.init.uniform_(m.weight, 0.5, 1.5)
+                    torch.nn.init.uniform_(m.bias, -0.5, 0.5)
+            export_onnx(one, Path(d), 32, 48, {})
+            two = DepthNet(uncertainty=True)
+            init_from_onnx(two, Path(d) / "model.onnx")
+            depth, error = two.eval()(x)
+            self.assertTrue(torch.allclose(depth, one(x), atol=1e-5), "the depth channel is the exported model's")
+            self.assertTrue(torch.allclose(error, torch.full_like(error, 0.05)), "the new error channel starts flat")
+            export_onnx(two, Path(d), 32, 48, {})
+            import yaml
+
+            doc = yaml.safe_load((Path(d) / "depth_model.yaml").read_text())
+            self.assertEqual(doc["output"]["uncertainty"], {"name": "uncertainty", "kind": "log_abs_error"})
+            with self.assertRaises(ValueError):
+                init_from_onnx(DepthNet(widths=(16, 32, 64, 64)), Path(d) / "model.onnx")
+
     @unittest.skipUnless(__import__("importlib").util.find_spec("onnxruntime"), "pip install onnxruntime")
     def test_bundled_onnx_model_sees_the_bundled_episode(self):
         import onnxruntime

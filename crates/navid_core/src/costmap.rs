@@ -27,6 +27,8 @@ pub struct CostmapConfig {
     /// (metres; negative: that far behind the fused surface). Voxels just behind a surface are
     /// where every view agrees something is; a voxel straddling a surface that noisy views put
     /// at different depths averages near zero, and counting it thickens walls towards the robot.
+    /// The default, 1.5 voxels behind, is what estimated depth needs (README, Perception); the
+    /// map's obstacle faces sit that much behind the fused surface, inside the safety distance.
     pub obstacle_below_sdf_m: f64,
     /// Obstacle cells farther than this from observed free space are treated as unobserved: they
     /// hold only the negative distances behind a surface (the truncation band, thickened by depth
@@ -45,7 +47,7 @@ impl Default for CostmapConfig {
             unobserved_cost: 0.3,
             smoothing_sigma_m: 0.1,
             min_weight: 1.0,
-            obstacle_below_sdf_m: -0.025,
+            obstacle_below_sdf_m: -0.075,
             max_behind_free_m: 0.1,
         }
     }

@@ -27,9 +27,11 @@ fn a_box_on_the_floor_becomes_a_cost_peak() {
     let behind = cost(3.6, 0.0);
     assert!((behind - cfg.unobserved_cost as f64).abs() < 0.05, "occluded behind the box: {behind}");
     assert!((cost(-3.0, 0.0) - cfg.unobserved_cost as f64).abs() < 1e-3, "behind the camera: never seen");
-    // The obstacle cells are where the box is and nowhere on the open floor.
+    // The obstacle cells are where the box is and nowhere on the open floor: they start
+    // `obstacle_below_sdf_m` (1.5 voxels) behind its face, so the face's own cell is not one.
     let cell = |x: f64, y: f64| grid.cell_of([x, y]).map(|(i, j)| j * n + i).unwrap();
-    assert!(occ.obstacle[cell(2.52, 0.0)]);
+    assert!(occ.obstacle[cell(2.62, 0.0)]);
+    assert!(!occ.obstacle[cell(2.42, 0.0)], "in front of the box");
     assert!(!occ.obstacle[cell(1.5, 0.0)] && occ.observed[cell(1.5, 0.0)]);
     let (_, grad) = grid.sample([2.3, 0.0]);
     assert!(grad[0] > 0.0, "the gradient points into the box: {grad:?}");
@@ -70,8 +72,9 @@ fn an_obstacle_that_moves_away_is_carved_out() {
         }
         let seen = |tsdf: &Tsdf| {
             let (origin, n, occ) = occupancy(tsdf, [0.0, 0.0], &cfg);
-            // The cell of the box's front face (x 2.0-2.05), at its centre.
-            let (i, j) = (((2.025 - origin[0]) / 0.05) as usize, ((0.025 - origin[1]) / 0.05) as usize);
+            // A cell just inside the box's front face (x 2.1-2.15; obstacle cells start 1.5
+            // voxels behind a surface), at its centre.
+            let (i, j) = (((2.125 - origin[0]) / 0.05) as usize, ((0.025 - origin[1]) / 0.05) as usize);
             occ.obstacle[j * n + i]
         };
         assert!(seen(&tsdf), "the box is there first");

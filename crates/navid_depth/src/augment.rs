@@ -67,6 +67,9 @@ pub struct Augmentation {
     /// Pixels whose views' standard deviation over mean exceeds this become unknown (NaN);
     /// 0 or less masks nothing. Only with more than one view.
     pub max_disagreement: f32,
+    /// For a model with an error output (`output.uncertainty`): pixels whose predicted relative
+    /// error (the views' median) exceeds this become unknown; 0 or less masks nothing.
+    pub max_predicted_error: f32,
 }
 
 impl Default for Augmentation {
@@ -74,8 +77,32 @@ impl Default for Augmentation {
         // Measured on the bundled episode (README, Perception): with the bundled model, the
         // share of obstacle cells in free space falls by a third at this threshold while the
         // mapped area stays.
-        Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.015 }
+        Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.015, max_predicted_error: 0.1 }
     }
+}
+
+impl Augmentation {
+    /// Plain views with `max_disagreement`, no predicted-error mask.
+    pub fn views(mode: TestTimeAugmentation, max_disagreement: f32) -> Self {
+        Augmentation { mode, max_disagreement, max_predicted_error: 0.0 }
+    }
+}
+
+/// Pixels of `depth` whose predicted relative `error` exceeds `max_error` set to NaN (none when
+/// `max_error` is not positive); returns how many were known before.
+pub fn mask_predicted_error(depth: &mut [f32], error: &[f32], max_error: f32) -> usize {
+    if max_error <= 0.0 {
+        return 0;
+    }
+    let mut masked = 0;
+    for (z, e) in depth.iter_mut().zip(error) {
+        // A NaN error is no confidence at all.
+        if z.is_finite() && (e.is_nan() || *e > max_error) {
+            *z = f32::NAN;
+            masked += 1;
+        }
+    }
+    masked
 }
 
 /// One way of showing the frame to the network: mirrored left-right first, then the content
@@ -233,6 +260,17 @@ mod tests {
         let shown = view.apply(&data, 20);
         assert_eq!(&shown[..9], &[0.0; 9]);
         assert_eq!(shown[19], 11.0);
+    }
+
+    #[test]
+    fn pixels_with_a_large_predicted_error_are_masked() {
+        let mut depth = vec![1.0, 2.0, f32::NAN, 4.0, 5.0];
+        let error = [0.01, 0.06, 0.5, f32::NAN, 0.05];
+        assert_eq!(mask_predicted_error(&mut depth.clone(), &error, 0.0), 0, "0 turns the mask off");
+        assert_eq!(mask_predicted_error(&mut depth, &error, 0.05), 2);
+        assert_eq!(depth[0], 1.0);
+        assert!(depth[1].is_nan() && depth[2].is_nan() && depth[3].is_nan());
+        assert_eq!(depth[4], 5.0, "at the threshold is kept");
     }
 
     #[test]

@@ -71,6 +71,24 @@ pub struct OutputSpec {
     /// Depths below this are unknown.
     #[serde(default = "min_depth")]
     pub min_depth_m: f32,
+    /// A second output with the network's own estimate of each pixel's error, if it has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub uncertainty: Option<UncertaintySpec>,
+}
+
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum UncertaintyKind {
+    /// The expected absolute error of log depth, about the relative depth error (0.03: 3 %).
+    LogAbsError,
+}
+
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct UncertaintySpec {
+    /// The graph's output name.
+    pub name: String,
+    pub kind: UncertaintyKind,
 }
 
 fn min_depth() -> f32 {
@@ -110,6 +128,9 @@ impl DepthModelConfig {
             return Err("input.mean must be finite and input.std positive".into());
         }
         let o = &self.output;
+        if o.uncertainty.as_ref().is_some_and(|u| u.name.is_empty() || u.name == o.name) {
+            return Err("output.uncertainty.name must name a second output of the graph".into());
+        }
         if !(o.min_depth_m >= 0.0 && o.max_depth_m > o.min_depth_m && o.max_depth_m.is_finite()) {
             return Err(format!("output depth range {}..{} m is empty", o.min_depth_m, o.max_depth_m));
         }
@@ -157,6 +178,7 @@ mod tests {
         assert_eq!((w % 14, h % 14), (0, 0));
         assert!(h >= 518 && (w as f64 / h as f64 - 640.0 / 480.0).abs() < 0.03, "{w}x{h}");
         assert_eq!(c.output.min_depth_m, 0.05);
+        assert_eq!(c.output.uncertainty, None);
     }
 
     #[test]
@@ -168,6 +190,10 @@ mod tests {
         c.input.height = Some(120);
         c.validate().unwrap();
         assert_eq!(c.input_size(640, 480), (160, 120));
+        c.output.uncertainty = Some(UncertaintySpec { name: String::new(), kind: UncertaintyKind::LogAbsError });
+        assert!(c.validate().unwrap_err().contains("uncertainty"));
+        c.output.uncertainty = Some(UncertaintySpec { name: "error".into(), kind: UncertaintyKind::LogAbsError });
+        c.validate().unwrap();
         c.input.std[1] = 0.0;
         assert!(c.validate().unwrap_err().contains("std"));
         let bad: Result<DepthModelConfig, _> = serde_yaml::from_str("name: x\ninput: {size: 1, mean: [0,0,0], std: [1,1,1], colour: rgb}\noutput: {kind: metric_depth, max_depth_m: 5}\n");

@@ -13,7 +13,7 @@ use ort::ep::ExecutionProviderDispatch;
 use ort::session::Session;
 use ort::value::Tensor;
 
-use crate::augment::{combine, Augmentation};
+use crate::augment::{combine, mask_predicted_error, Augmentation};
 use crate::backend::{activate, ExecutionProvider, RuntimeOptions};
 use crate::config::{ChannelOrder, DepthModelConfig, OutputKind};
 use crate::DepthError;
@@ -48,7 +48,8 @@ pub struct DepthEstimate {
     pub scale: ScaleReport,
     /// Pixels set to NaN (outside the depth range, not finite, or masked by disagreement).
     pub unknown: usize,
-    /// Of those, pixels whose test-time views disagreed (see [`crate::augment`]).
+    /// Of those, pixels whose test-time views disagreed or whose predicted error was too large
+    /// (see [`crate::augment`]).
     pub uncertain: usize,
 }
 
@@ -66,6 +67,8 @@ pub struct DepthEstimator {
     sessions: Vec<Session>,
     input_name: String,
     output_name: String,
+    /// The graph's error output, when the config names one.
+    error_name: Option<String>,
     model_path: PathBuf,
     runtime: String,
     options: RuntimeOptions,
@@ -107,14 +110,38 @@ fn view_sessions(
     (0..views).map(|_| build_session(onnx, active, runtime, threads_per_view(runtime.threads, views))).collect()
 }
 
-/// What one pass of the graph gives: (values, output width, output height).
-type NetworkOutput = (Vec<f32>, usize, usize);
+/// What one pass of the graph gives, at the graph's output size.
+struct NetworkOutput {
+    depth: Vec<f32>,
+    /// The predicted error, for a model with an error output.
+    error: Option<Vec<f32>>,
+    width: usize,
+    height: usize,
+}
+
+/// `predict_augmented`'s result at the image's size.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AugmentedOutput {
+    /// The network's output (metres or relative disparity), NaN where the views disagree.
+    pub raw: Vec<f32>,
+    /// Pixels the disagreement mask set to NaN.
+    pub disagreeing: usize,
+    /// The views' median predicted relative error, for a model with an error output.
+    pub error: Option<Vec<f32>>,
+}
+
+/// The graph's output names: depth, and the predicted error if the model has one.
+#[derive(Clone, Copy)]
+struct OutputNames<'a> {
+    depth: &'a str,
+    error: Option<&'a str>,
+}
 
 /// One pass of the graph on prepared input.
 fn run_network(
     session: &mut Session,
     input_name: &str,
-    output_name: &str,
+    names: OutputNames<'_>,
     data: Vec<f32>,
     iw: u32,
     ih: u32,
@@ -122,15 +149,31 @@ fn run_network(
     let infer = |e: ort::Error| DepthError::Inference(e.to_string());
     let tensor = Tensor::from_array(([1usize, 3, ih as usize, iw as usize], data)).map_err(infer)?;
     let outputs = session.run(ort::inputs![input_name => tensor]).map_err(infer)?;
-    let value = outputs.get(output_name).ok_or_else(|| DepthError::Inference(format!("no output '{output_name}'")))?;
-    let (shape, values) = value.try_extract_tensor::<f32>().map_err(infer)?;
-    let dims: Vec<i64> = shape.iter().copied().collect();
-    match dims.as_slice() {
-        [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => {
-            Ok((values.to_vec(), *w as usize, *h as usize))
+    let image = |name: &str| -> Result<(Vec<f32>, usize, usize), DepthError> {
+        let value = outputs.get(name).ok_or_else(|| DepthError::Inference(format!("no output '{name}'")))?;
+        let (shape, values) = value.try_extract_tensor::<f32>().map_err(infer)?;
+        let dims: Vec<i64> = shape.iter().copied().collect();
+        match dims.as_slice() {
+            [.., h, w] if *h > 0 && *w > 0 && (*h * *w) as usize == values.len() => {
+                Ok((values.to_vec(), *w as usize, *h as usize))
+            }
+            _ => Err(DepthError::Inference(format!("output '{name}' shape {dims:?} is not one image"))),
         }
-        _ => Err(DepthError::Inference(format!("output shape {dims:?} is not one depth image"))),
-    }
+    };
+    let (depth, width, height) = image(names.depth)?;
+    let error = match names.error {
+        Some(name) => {
+            let (error, w, h) = image(name)?;
+            if (w, h) != (width, height) {
+                return Err(DepthError::Inference(format!(
+                    "error output '{name}' is {w}x{h}, the depth {width}x{height}"
+                )));
+            }
+            Some(error)
+        }
+        None => None,
+    };
+    Ok(NetworkOutput { depth, error, width, height })
 }
 
 /// The (config, model) files of a model given as a directory (`depth_model.yaml` + `model.onnx`)
@@ -200,13 +243,18 @@ impl DepthEstimator {
         };
         let input_name =
             pick(&config.input.name, session.inputs().iter().map(|o| o.name().to_string()).collect(), "input")?;
-        let output_name =
-            pick(&config.output.name, session.outputs().iter().map(|o| o.name().to_string()).collect(), "output")?;
+        let output_names: Vec<String> = session.outputs().iter().map(|o| o.name().to_string()).collect();
+        let output_name = pick(&config.output.name, output_names.clone(), "output")?;
+        let error_name = match &config.output.uncertainty {
+            Some(u) => Some(pick(&u.name, output_names, "error output")?),
+            None => None,
+        };
         Ok(DepthEstimator {
             config,
             sessions,
             input_name,
             output_name,
+            error_name,
             model_path: onnx,
             runtime: active.description.clone(),
             options: runtime.clone(),
@@ -230,6 +278,11 @@ impl DepthEstimator {
 
     pub fn augmentation(&self) -> Augmentation {
         self.augmentation
+    }
+
+    /// Whether the model predicts its own per-pixel error (`output.uncertainty`).
+    pub fn predicts_error(&self) -> bool {
+        self.error_name.is_some()
     }
 
     pub fn model_path(&self) -> &Path {
@@ -265,18 +318,21 @@ impl DepthEstimator {
     /// The raw network output (metres or relative disparity) at the image's size, one pass.
     pub fn predict(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<Vec<f32>, DepthError> {
         let (iw, ih, data) = self.prepare(rgb, width, height)?;
-        let (values, ow, oh) = run_network(&mut self.sessions[0], &self.input_name, &self.output_name, data, iw, ih)?;
-        resize_f32_bilinear(&values, ow, oh, width as usize, height as usize)
+        let names = OutputNames { depth: &self.output_name, error: None };
+        let out = run_network(&mut self.sessions[0], &self.input_name, names, data, iw, ih)?;
+        resize_f32_bilinear(&out.depth, out.width, out.height, width as usize, height as usize)
             .map_err(|e| DepthError::Inference(e.to_string()))
     }
 
     /// The raw output with the estimator's test-time augmentation: every view's pass mapped back
-    /// and combined, disagreeing pixels NaN. Returns the map and how many pixels were masked.
-    pub fn predict_augmented(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<(Vec<f32>, usize), DepthError> {
+    /// and combined, pixels NaN where the views disagree; for models with an error output also
+    /// the views' combined error.
+    pub fn predict_augmented(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<AugmentedOutput, DepthError> {
         let (iw, ih, data) = self.prepare(rgb, width, height)?;
         let aug = self.augmentation;
         let views = aug.mode.views();
-        let (input_name, output_name) = (self.input_name.as_str(), self.output_name.as_str());
+        let names = OutputNames { depth: &self.output_name, error: self.error_name.as_deref() };
+        let input_name = self.input_name.as_str();
         // Every view through its own session, side by side.
         let passes: Vec<Result<NetworkOutput, DepthError>> = std::thread::scope(|scope| {
             let running: Vec<_> = self
@@ -285,7 +341,7 @@ impl DepthEstimator {
                 .zip(views)
                 .map(|(session, view)| {
                     let input = view.apply(&data, iw as usize);
-                    scope.spawn(move || run_network(session, input_name, output_name, input, iw, ih))
+                    scope.spawn(move || run_network(session, input_name, names, input, iw, ih))
                 })
                 .collect();
             running
@@ -293,22 +349,36 @@ impl DepthEstimator {
                 .map(|pass| pass.join().unwrap_or_else(|_| Err(DepthError::Inference("a depth pass panicked".into()))))
                 .collect()
         });
-        let mut outputs = Vec::new();
+        let (mut outputs, mut errors) = (Vec::new(), Vec::new());
         let mut size = (0, 0);
         for (view, pass) in views.iter().zip(passes) {
-            let (values, ow, oh) = pass?;
+            let pass = pass?;
             if outputs.is_empty() {
-                size = (ow, oh);
-            } else if size != (ow, oh) {
+                size = (pass.width, pass.height);
+            } else if size != (pass.width, pass.height) {
                 return Err(DepthError::Inference("the graph's output size changed between views".into()));
             }
-            outputs.push((*view, values));
+            outputs.push((*view, pass.depth));
+            if let Some(error) = pass.error {
+                errors.push((*view, error));
+            }
         }
         let (ow, oh) = size;
-        let (combined, masked) = combine(&outputs, ow, oh, ow as f64 / iw as f64, aug.max_disagreement);
-        let resized = resize_f32_bilinear(&combined, ow, oh, width as usize, height as usize)
-            .map_err(|e| DepthError::Inference(e.to_string()))?;
-        Ok((resized, masked * (width * height) as usize / (ow * oh).max(1)))
+        let scale = ow as f64 / iw as f64;
+        let (combined, masked) = combine(&outputs, ow, oh, scale, aug.max_disagreement);
+        let to_image = |map: &[f32]| {
+            resize_f32_bilinear(map, ow, oh, width as usize, height as usize)
+                .map_err(|e| DepthError::Inference(e.to_string()))
+        };
+        let error = match errors.is_empty() {
+            true => None,
+            false => Some(to_image(&combine(&errors, ow, oh, scale, 0.0).0)?),
+        };
+        Ok(AugmentedOutput {
+            raw: to_image(&combined)?,
+            disagreeing: masked * (width * height) as usize / (ow * oh).max(1),
+            error,
+        })
     }
 
     /// Metric depth for a packed RGB8 image. Relative models need the camera's `mounting` for the
@@ -321,7 +391,7 @@ impl DepthEstimator {
         mounting: Option<Mounting<'_>>,
         fit: &GroundFitConfig,
     ) -> Result<DepthEstimate, DepthError> {
-        let (raw, uncertain) = self.predict_augmented(rgb, width, height)?;
+        let AugmentedOutput { raw, disagreeing, error } = self.predict_augmented(rgb, width, height)?;
         let out = &self.config.output;
         let (mut depth, scale) = match out.kind {
             OutputKind::MetricDepth => (raw, ScaleReport::Metric),
@@ -342,6 +412,8 @@ impl DepthEstimator {
                 (raw.iter().map(|&d| s.depth(d)).collect(), report)
             }
         };
+        let uncertain = disagreeing
+            + error.map_or(0, |e| mask_predicted_error(&mut depth, &e, self.augmentation.max_predicted_error));
         let mut unknown = 0;
         for z in depth.iter_mut() {
             if !(z.is_finite() && *z >= out.min_depth_m && *z <= out.max_depth_m) {

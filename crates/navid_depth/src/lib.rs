@@ -13,7 +13,7 @@ use std::path::PathBuf;
 pub use augment::{Augmentation, TestTimeAugmentation};
 pub use backend::{activate, Backend, ExecutionProvider, RuntimeOptions};
 pub use config::{DepthModelConfig, OutputKind};
-pub use estimator::{DepthEstimate, DepthEstimator, ScaleReport};
+pub use estimator::{AugmentedOutput, DepthEstimate, DepthEstimator, ScaleReport};
 
 #[derive(Debug, thiserror::Error)]
 pub enum DepthError {

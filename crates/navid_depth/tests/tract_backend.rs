@@ -101,8 +101,9 @@ fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
     let of_mirror = model.predict(&mirrored, w as u32, h as u32).unwrap();
     // Flip with no threshold: every pixel is the mean of the frame's pass and the mirror's pass
     // read back at the mirrored column.
-    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.0 }).unwrap();
-    let (both, masked) = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    model.set_augmentation(Augmentation::views(TestTimeAugmentation::Flip, 0.0)).unwrap();
+    let out = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    let (both, masked) = (out.raw, out.disagreeing);
     assert_eq!(masked, 0);
     for y in 0..h {
         for x in 0..w {
@@ -111,11 +112,54 @@ fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
         }
     }
     // A tight threshold masks where the two passes differ, and only there.
-    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::Flip, max_disagreement: 0.01 }).unwrap();
-    let (kept, masked) = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    model.set_augmentation(Augmentation::views(TestTimeAugmentation::Flip, 0.01)).unwrap();
+    let out = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    let (kept, masked) = (out.raw, out.disagreeing);
     assert!(masked > 0 && masked < w * h, "{masked} of {} masked", w * h);
     assert_eq!(kept.iter().filter(|v| v.is_nan()).count(), masked);
     // None is one pass: what predict gives.
-    model.set_augmentation(Augmentation { mode: TestTimeAugmentation::None, max_disagreement: 0.01 }).unwrap();
-    assert_eq!(model.predict_augmented(&rgb, w as u32, h as u32).unwrap(), (plain, 0));
+    model.set_augmentation(Augmentation::views(TestTimeAugmentation::None, 0.01)).unwrap();
+    let out = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
+    assert_eq!((out.raw, out.disagreeing), (plain, 0));
+}
+
+/// The bundled model's error output: read, combined over the views, and used to mask pixels;
+/// a config naming an error output the graph lacks is refused at load.
+#[test]
+fn the_predicted_error_masks_the_pixels_the_model_is_unsure_of() {
+    use navid_core::depth_scale::GroundFitConfig;
+    use navid_depth::{Augmentation, TestTimeAugmentation};
+    let root = common::repo_root().join("models/navid_depth");
+    let mut model = DepthEstimator::load(&root, &tract()).unwrap();
+    assert!(model.predicts_error());
+    let rgb = common::formula_image(160, 120);
+    let out = model.predict_augmented(&rgb, 160, 120).unwrap();
+    let error = out.error.expect("the bundled model has an error output");
+    assert_eq!(error.len(), 160 * 120);
+    assert!(error.iter().all(|e| e.is_finite() && *e > 0.0), "a positive relative error everywhere");
+    let mut median = error.clone();
+    median.sort_by(f32::total_cmp);
+    let median = median[median.len() / 2];
+    // Masking at the median error drops about half the pixels; 0 drops none of them.
+    let fit = GroundFitConfig::default();
+    let with_threshold = |model: &mut DepthEstimator, max_predicted_error: f32| {
+        let aug = Augmentation { max_predicted_error, ..Augmentation::views(TestTimeAugmentation::Flip, 0.0) };
+        model.set_augmentation(aug).unwrap();
+        model.estimate(&rgb, 160, 120, None, &fit).unwrap()
+    };
+    let all = with_threshold(&mut model, 0.0);
+    let half = with_threshold(&mut model, median);
+    assert_eq!(all.uncertain, 0);
+    let share = half.uncertain as f64 / (160.0 * 120.0);
+    assert!((0.3..0.7).contains(&share), "{share}");
+    let nan = |d: &[f32]| d.iter().filter(|z| z.is_nan()).count();
+    assert_eq!(nan(&half.depth), nan(&all.depth) + half.uncertain, "each masked pixel is NaN");
+
+    let dir = tempfile::tempdir().unwrap();
+    let yaml = std::fs::read_to_string(root.join("depth_model.yaml")).unwrap();
+    assert!(yaml.contains("name: uncertainty"));
+    std::fs::write(dir.path().join("depth_model.yaml"), yaml.replace("name: uncertainty", "name: sigma")).unwrap();
+    std::fs::copy(root.join("model.onnx"), dir.path().join("model.onnx")).unwrap();
+    let err = DepthEstimator::load(dir.path(), &tract()).err().unwrap();
+    assert!(err.to_string().contains("'sigma'") && err.to_string().contains("uncertainty"), "{err}");
 }

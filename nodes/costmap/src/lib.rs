@@ -457,7 +457,9 @@ mod tests {
         assert!(g.sample([2.0, 0.0]).0 < 0.05);
         assert_eq!(out.cost_grid.header.frame_id, "odom");
         assert_eq!(out.occupancy_grid.data.len(), out.cost_grid.data.len());
-        let cell = g.cell_of([3.0, 0.0]).unwrap();
+        // Obstacle cells start 1.5 voxels behind the surface (obstacle_below_sdf_m): the viewer
+        // grid peaks just behind the face.
+        let cell = g.cell_of([3.06, 0.0]).unwrap();
         assert!(out.occupancy_grid.data[cell.1 * g.width + cell.0] >= 70);
         assert!(out.occupancy_grid.data.contains(&-1), "unobserved cells are unknown");
         let s = c.status("/costmap_node", 0);

@@ -68,6 +68,9 @@ pub struct DepthParams {
     /// With more than one view, pixels whose views disagree by more than this (standard
     /// deviation over mean) are unknown: a per-pixel confidence. 0 keeps every pixel.
     pub max_disagreement: f64,
+    /// For models that predict their own error (`output.uncertainty` in the model config):
+    /// pixels whose predicted relative error exceeds this are unknown. 0 keeps every pixel.
+    pub max_predicted_error: f64,
     pub diagnostics_period_s: f64,
 }
 
@@ -93,6 +96,7 @@ impl Default for DepthParams {
             edge_filter_ratio: 0.05,
             test_time_augmentation: augmentation.mode,
             max_disagreement: augmentation.max_disagreement as f64,
+            max_predicted_error: augmentation.max_predicted_error as f64,
             diagnostics_period_s: 1.0,
         }
     }
@@ -130,6 +134,12 @@ impl NodeParameters for DepthParams {
             "must be non-negative",
         )?;
         require(
+            self.max_predicted_error >= 0.0 && self.max_predicted_error.is_finite(),
+            "max_predicted_error",
+            self.max_predicted_error,
+            "must be non-negative",
+        )?;
+        require(
             self.diagnostics_period_s > 0.0,
             "diagnostics_period_s",
             self.diagnostics_period_s,
@@ -152,7 +162,11 @@ impl DepthParams {
     }
 
     pub fn augmentation(&self) -> Augmentation {
-        Augmentation { mode: self.test_time_augmentation, max_disagreement: self.max_disagreement as f32 }
+        Augmentation {
+            mode: self.test_time_augmentation,
+            max_disagreement: self.max_disagreement as f32,
+            max_predicted_error: self.max_predicted_error as f32,
+        }
     }
 
     pub fn ground_fit(&self) -> GroundFitConfig {
@@ -326,6 +340,7 @@ impl DepthCore {
             KeyValue::new("last_unknown_share", format!("{:.3}", self.last_unknown_share)),
             KeyValue::new("test_time_augmentation", self.estimator.augmentation().mode.as_str()),
             KeyValue::new("last_uncertain_share", format!("{:.3}", self.last_uncertain_share)),
+            KeyValue::new("predicts_error", self.estimator.predicts_error()),
         ];
         if config.output.kind == OutputKind::RelativeDisparity {
             let (source, a, b, note) = match &self.last_scale {
@@ -457,6 +472,8 @@ mod tests {
         assert!(bad.validate().unwrap_err().to_string().contains("edge_filter_ratio"));
         let bad = DepthParams { max_disagreement: -0.1, ..Default::default() };
         assert!(bad.validate().unwrap_err().to_string().contains("max_disagreement"));
+        let bad = DepthParams { max_predicted_error: f64::NAN, ..Default::default() };
+        assert!(bad.validate().unwrap_err().to_string().contains("max_predicted_error"));
         // The node's defaults are the estimator's.
         assert_eq!(DepthParams::default().augmentation(), Augmentation::default());
         let missing = DepthParams { model: "/nonexistent/model".into(), backend: Backend::Tract, ..Default::default() };
