@@ -109,9 +109,9 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     eprintln!("estimated depth through the nodes: {s:?}; counting high cells in unseen space too: {all:?}");
     assert!(s.true_obstacle_cells > 300, "{s:?}");
     assert!(s.detected_share >= 0.9, "{s:?}");
-    // The targets: at most 5 % of high-cost cells in truly free space. The margins are small
-    // (README "Perception": 4.5 % with the defaults); without the error head's mask it is 4.7 %,
-    // with the previous depth model 12.8 % at the previous obstacle rule.
+    // The target: at most 5 % of high-cost cells in truly free space (README "Perception": 3.9 %
+    // with the defaults; 6.1 % without depth_node's mirror pass, 8.1 % with the obstacle rule at
+    // half a voxel behind the surface, 12.8 % with the first depth model on that rule).
     let defaults = extra_depth.is_empty() && extra_costmap.is_empty();
     assert!(s.false_share <= 0.05 || !defaults, "{s:?}");
 }

@@ -13,24 +13,25 @@ output:
   max_depth_m: 12.0
   uncertainty: {name: uncertainty, kind: log_abs_error}
 training:
-  command: 'python -m navid_training.depth --data /tmp/dataset1000 --out /tmp/navid_depth_unc2
-    --cache /tmp/navid_depth_cache --steps 3000 --lr 3e-4 --warmup 100 --grad-weight
-    0.5 --uncertainty --init-onnx /tmp/navid_depth_v1/model.onnx --init-note ''models/navid_depth
-    of commit a08040b: git show a08040b:models/navid_depth/model.onnx > /tmp/navid_depth_v1/model.onnx''
-    --seed 0 --val-every 250'
+  command: 'python -m navid_training.depth --data /tmp/dataset1000 --out /tmp/navid_depth_v3
+    --cache /tmp/navid_depth_cache --every 4 --steps 4000 --lr 2e-4 --warmup 100 --grad-weight
+    0.5 --uncertainty --init-onnx /tmp/m3000/model.onnx --init-note ''models/navid_depth
+    of commit 6eb78bd: git show 6eb78bd:models/navid_depth/model.onnx > /tmp/m3000/model.onnx''
+    --seed 1 --val-every 500'
   data: [/tmp/dataset1000]
-  frames: {train: 15657, validation: 841}
-  steps: 3000
+  frames: {train: 30859, validation: 1654}
+  steps: 4000
   batch: 16
-  seed: 0
-  lr: 0.0003
-  train_time_s: 773.8
+  seed: 1
+  lr: 0.0002
+  train_time_s: 2179.8
   grad_weight: 0.5
   uncertainty: true
   error_weight: 0.5
-  init_onnx: /tmp/navid_depth_v1/model.onnx
-  init_note: 'models/navid_depth of commit a08040b: git show a08040b:models/navid_depth/model.onnx
-    > /tmp/navid_depth_v1/model.onnx'
-  validation: {step: 3000, train_log_l1: 0.031242431700229646, abs_rel: 0.03758993371557038,
-    delta_1_25: 0.9704633563490879, pixels: 12658141, kept_share: 0.5895355408033455,
-    kept_abs_rel: 0.01296274164604348, train_time_s: 773.8}
+  init_onnx: /tmp/m3000/model.onnx
+  init_note: 'models/navid_depth of commit 6eb78bd: git show 6eb78bd:models/navid_depth/model.onnx
+    > /tmp/m3000/model.onnx'
+  validation: {step: 4000, train_log_l1: 0.026890524173155426, abs_rel: 0.031944805978737854,
+    delta_1_25: 0.9757741839967813, pixels: 24886881, kept_share: 0.6867640022869881,
+    kept_abs_rel: 0.011763388852061872, train_time_s: 2179.8}
+  every: 4

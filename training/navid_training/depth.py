@@ -283,7 +283,7 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
     if dataset_json and dataset_json.exists():
         ds = json.loads(dataset_json.read_text())
         lines.append(f"- Data: `{dataset_command(ds)}` ({ds['episodes']} episodes, "
-                     f"{len(ds['worlds'])} training worlds); every 8th frame with its /sim/depth: "
+                     f"{len(ds['worlds'])} training worlds); every {ordinal(tr.get('every', 8))} frame with its /sim/depth: "
                      f"{tr['frames']['train']} training and {tr['frames']['validation']} validation frames (logs held out by name hash).")
     loss = "L1 of log depth on pixels with true depth above 0.05 m (sky clamped to 12 m)"
     if tr.get("grad_weight"):
@@ -322,6 +322,10 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
               "- Simulated images only; expect a domain gap on real cameras. For real robots use a Depth Anything V2 "
               "ONNX model (relative, with the ground-plane scale fit) or train on your own logs with depth.", ""]
     (out / "MODEL_CARD.md").write_text(repo_relative("\n".join(lines)))
+
+
+def ordinal(n: int) -> str:
+    return f"{n}{'st' if n == 1 else 'nd' if n == 2 else 'rd' if n == 3 else 'th'}"
 
 
 def info_init_note(tr: dict) -> str:
@@ -433,7 +437,7 @@ def main(argv=None):
             export_onnx(net, args.out, h, w, {
                 "command": "python -m navid_training.depth " + shlex.join(sys.argv[1:] if argv is None else argv),
                 "data": [str(d) for d in args.data], "frames": {"train": len(rgb), "validation": len(val_rgb)},
-                "steps": step, "batch": args.batch, "seed": args.seed, "lr": args.lr, "train_time_s": round(train_time, 1),
+                "steps": step, "every": args.every, "batch": args.batch, "seed": args.seed, "lr": args.lr, "train_time_s": round(train_time, 1),
                 "grad_weight": args.grad_weight, "uncertainty": args.uncertainty,
                 "error_weight": args.error_weight if args.uncertainty else None,
                 "init_onnx": str(args.init_onnx) if args.init_onnx else None, "init_note": args.init_note or None,
