@@ -169,8 +169,7 @@ def init_from_onnx(net: DepthNet, path: Path):
             src = torch.from_numpy(named[k].copy())
             if src.shape != v.shape:
                 raise ValueError(f"{path}: {k} has shape {tuple(src.shape)}, the network {tuple(v.shape)}")
-            else:
-                v.copy_(src)
+            v.copy_(src)
 
 
 def to_input(rgb: np.ndarray) -> torch.Tensor:
@@ -295,7 +294,7 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
               f"- {tr['steps']} steps at batch {tr['batch']}, seed {tr['seed']}, {tr['train_time_s'] / 60:.0f} min on a "
               f"2-core CPU machine; loss: {loss}; random horizontal flips."]
     if tr.get("init_onnx"):
-        lines.append(f"- Started from the weights of `{tr['init_onnx']}` ({info_init_note(tr)}).")
+        lines.append(f"- Started from the weights of `{tr['init_onnx']}` ({tr.get('init_note') or 'an earlier export of this network'}).")
     if tr.get("uncertainty"):
         lines.append(f"- Second output `uncertainty`: the predicted absolute log-depth error (about the relative error); "
                      f"depth_node's `max_predicted_error` masks pixels above it. The tables' kept columns score the pixels "
@@ -328,11 +327,6 @@ def ordinal(n: int) -> str:
     return f"{n}{'st' if n == 1 else 'nd' if n == 2 else 'rd' if n == 3 else 'th'}"
 
 
-def info_init_note(tr: dict) -> str:
-    """Where a warm start's weights came from, as the card says it."""
-    return tr.get("init_note") or "an earlier export of this network"
-
-
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", type=Path, nargs="+", required=True)
@@ -357,6 +351,7 @@ def main(argv=None):
     p.add_argument("--card", type=Path, help="with --evaluate-only: write this model directory's MODEL_CARD.md")
     p.add_argument("--dataset-json", type=Path, help="dataset.json of the training data (for the card)")
     args = p.parse_args(argv)
+    command = "python -m navid_training.depth " + shlex.join(sys.argv[1:] if argv is None else argv)
     torch.set_flush_denormal(True)
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -372,7 +367,7 @@ def main(argv=None):
         print(json.dumps(result))
         if args.card:
             data_json = next((d / "dataset.json" for d in args.data if (d / "dataset.json").exists()), None)
-            write_card(args.card, result, "python -m navid_training.depth " + shlex.join(sys.argv[1:] if argv is None else argv),
+            write_card(args.card, result, command,
                        args.dataset_json, data_json)
         return
     name = lambda q: q.name.rsplit("-", 2)[0]  # noqa: E731
@@ -435,7 +430,7 @@ def main(argv=None):
             ckpt_path.with_suffix(".partial").rename(ckpt_path)
             h, w = rgb.shape[1:3]
             export_onnx(net, args.out, h, w, {
-                "command": "python -m navid_training.depth " + shlex.join(sys.argv[1:] if argv is None else argv),
+                "command": command,
                 "data": [str(d) for d in args.data], "frames": {"train": len(rgb), "validation": len(val_rgb)},
                 "steps": step, "every": args.every, "batch": args.batch, "seed": args.seed, "lr": args.lr, "train_time_s": round(train_time, 1),
                 "grad_weight": args.grad_weight, "uncertainty": args.uncertainty,

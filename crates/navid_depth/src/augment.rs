@@ -82,8 +82,8 @@ impl Default for Augmentation {
 }
 
 impl Augmentation {
-    /// Plain views with `max_disagreement`, no predicted-error mask.
-    pub fn views(mode: TestTimeAugmentation, max_disagreement: f32) -> Self {
+    /// `mode`'s views with `max_disagreement`, and no predicted-error mask.
+    pub fn without_error_mask(mode: TestTimeAugmentation, max_disagreement: f32) -> Self {
         Augmentation { mode, max_disagreement, max_predicted_error: 0.0 }
     }
 }

@@ -126,7 +126,8 @@ pub struct AugmentedOutput {
     pub raw: Vec<f32>,
     /// Pixels the disagreement mask set to NaN.
     pub disagreeing: usize,
-    /// The views' median predicted relative error, for a model with an error output.
+    /// The views' median predicted relative error, for a model with an error output while the
+    /// augmentation's `max_predicted_error` mask is on (nothing reads it otherwise).
     pub error: Option<Vec<f32>>,
 }
 
@@ -325,13 +326,14 @@ impl DepthEstimator {
     }
 
     /// The raw output with the estimator's test-time augmentation: every view's pass mapped back
-    /// and combined, pixels NaN where the views disagree; for models with an error output also
-    /// the views' combined error.
+    /// and combined, pixels NaN where the views disagree; for models with an error output, and
+    /// with the error mask on, also the views' combined error.
     pub fn predict_augmented(&mut self, rgb: &[u8], width: u32, height: u32) -> Result<AugmentedOutput, DepthError> {
         let (iw, ih, data) = self.prepare(rgb, width, height)?;
         let aug = self.augmentation;
         let views = aug.mode.views();
-        let names = OutputNames { depth: &self.output_name, error: self.error_name.as_deref() };
+        let error = self.error_name.as_deref().filter(|_| aug.max_predicted_error > 0.0);
+        let names = OutputNames { depth: &self.output_name, error };
         let input_name = self.input_name.as_str();
         // Every view through its own session, side by side.
         let passes: Vec<Result<NetworkOutput, DepthError>> = std::thread::scope(|scope| {

@@ -101,7 +101,7 @@ fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
     let of_mirror = model.predict(&mirrored, w as u32, h as u32).unwrap();
     // Flip with no threshold: every pixel is the mean of the frame's pass and the mirror's pass
     // read back at the mirrored column.
-    model.set_augmentation(Augmentation::views(TestTimeAugmentation::Flip, 0.0)).unwrap();
+    model.set_augmentation(Augmentation::without_error_mask(TestTimeAugmentation::Flip, 0.0)).unwrap();
     let out = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
     let (both, masked) = (out.raw, out.disagreeing);
     assert_eq!(masked, 0);
@@ -112,13 +112,13 @@ fn the_mirror_view_is_mapped_back_and_disagreement_masks_pixels() {
         }
     }
     // A tight threshold masks where the two passes differ, and only there.
-    model.set_augmentation(Augmentation::views(TestTimeAugmentation::Flip, 0.01)).unwrap();
+    model.set_augmentation(Augmentation::without_error_mask(TestTimeAugmentation::Flip, 0.01)).unwrap();
     let out = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
     let (kept, masked) = (out.raw, out.disagreeing);
     assert!(masked > 0 && masked < w * h, "{masked} of {} masked", w * h);
     assert_eq!(kept.iter().filter(|v| v.is_nan()).count(), masked);
     // None is one pass: what predict gives.
-    model.set_augmentation(Augmentation::views(TestTimeAugmentation::None, 0.01)).unwrap();
+    model.set_augmentation(Augmentation::without_error_mask(TestTimeAugmentation::None, 0.01)).unwrap();
     let out = model.predict_augmented(&rgb, w as u32, h as u32).unwrap();
     assert_eq!((out.raw, out.disagreeing), (plain, 0));
 }
@@ -143,7 +143,8 @@ fn the_predicted_error_masks_the_pixels_the_model_is_unsure_of() {
     // Masking at the median error drops about half the pixels; 0 drops none of them.
     let fit = GroundFitConfig::default();
     let with_threshold = |model: &mut DepthEstimator, max_predicted_error: f32| {
-        let aug = Augmentation { max_predicted_error, ..Augmentation::views(TestTimeAugmentation::Flip, 0.0) };
+        let aug =
+            Augmentation { max_predicted_error, ..Augmentation::without_error_mask(TestTimeAugmentation::Flip, 0.0) };
         model.set_augmentation(aug).unwrap();
         model.estimate(&rgb, 160, 120, None, &fit).unwrap()
     };
