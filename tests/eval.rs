@@ -1,19 +1,29 @@
 //! `navid eval` end to end on the smallest protocol: one basic point-goal trial in one world,
 //! one method, closed loop through the node processes; then the same command again, which must
 //! find the trial done and leave its result as it was (resumable from the output folder).
-//! `navid compare` then steps through the run's planning cycles.
+//! `navid compare` then steps through the run's planning cycles. The same trial in one process
+//! (`--stack in_process`, the default) must drive exactly the same run, and a folder whose runs
+//! a build drives differently must be refused.
 
 use navid_e2e::{bin, bin_dir, repo_root, ros_command};
 
-fn eval(out: &std::path::Path) -> std::process::Output {
+fn eval_on(stack: &str, out: &std::path::Path) -> std::process::Output {
     ros_command(&bin("navid"), 0)
         .current_dir(repo_root())
         .env("NAVID_BIN_DIR", bin_dir())
         .args(["eval", "--worlds", "worlds/eval/indoor_07.yaml", "--tasks", "basic", "--goals", "point"])
-        .args(["--methods", "guided", "--trials", "1", "--domain-id", "72", "--out"])
+        .args(["--methods", "guided", "--trials", "1", "--domain-id", "72", "--stack", stack, "--out"])
         .arg(out)
         .output()
         .unwrap()
+}
+
+fn eval(out: &std::path::Path) -> std::process::Output {
+    eval_on("nodes", out)
+}
+
+fn read_json(path: &std::path::Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
 #[test]
@@ -65,4 +75,24 @@ fn one_trial_runs_through_the_nodes_is_scored_and_resumes() {
     assert!(again.status.success(), "{}", log(&again));
     assert_eq!(std::fs::read(&result_path).unwrap(), before, "a finished run is not run again");
     assert!(String::from_utf8_lossy(&again.stdout).contains("1 runs"), "{}", log(&again));
+
+    // The same trial in one process: the very same run, to the last bit of its path length.
+    let one = dir.path().join("in_process");
+    let ran = eval_on("in_process", &one);
+    assert!(ran.status.success(), "{}", log(&ran));
+    let one_result = one.join("trials").join(trial.file_name().unwrap()).join("guided.json");
+    let in_process = read_json(&one_result)["report"].clone();
+    for key in ["goal_reached", "declared_reached", "collisions", "path_length_m", "final_goal_distance_m"] {
+        assert_eq!(in_process[key], report[key], "{key}: in one process {in_process}, through the nodes {report}");
+    }
+    assert_eq!(in_process["plans"], report["plans"], "every frame planned alike: {in_process} vs {report}");
+
+    // A run another build drives differently is found before anything is added to the folder.
+    let mut altered = read_json(&one_result);
+    altered["build"] = "navid 0.0.0 (commit 0000000)".into();
+    altered["report"]["path_length_m"] = (in_process["path_length_m"].as_f64().unwrap() + 0.01).into();
+    std::fs::write(&one_result, serde_json::to_string_pretty(&altered).unwrap()).unwrap();
+    let refused = eval_on("in_process", &one);
+    assert!(!refused.status.success(), "{}", log(&refused));
+    assert!(log(&refused).contains("drives differently"), "{}", log(&refused));
 }

@@ -109,6 +109,17 @@ env:
         )
     }
 
+    /// Write the launch config beside the log and run it in this process, lockstep
+    /// ([`crate::in_process`]): the same run as [`ClosedLoop::run`] without the transport.
+    pub fn run_in_process(&self) -> Result<crate::in_process::InProcessSummary> {
+        let launch_path = self.bag.with_extension("launch.yaml");
+        std::fs::write(&launch_path, self.launch_yaml())
+            .with_context(|| format!("writing {}", launch_path.display()))?;
+        let _ = std::fs::remove_file(self.bag);
+        let config = crate::launch::load(&launch_path)?;
+        crate::in_process::run(&config).with_context(|| format!("{} in one process", launch_path.display()))
+    }
+
     /// Write the launch config beside the log and run it to the end.
     pub fn run(&self) -> Result<()> {
         let launch_path = self.bag.with_extension("launch.yaml");

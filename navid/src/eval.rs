@@ -13,6 +13,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use anyhow::{bail, Context, Result};
 use rand::SeedableRng;
@@ -95,6 +96,28 @@ macro_rules! named_enum_parse {
 named_enum_parse!(Task, "basic" => Task::Basic, "obstacle" => Task::Obstacle, "long" => Task::Long);
 named_enum_parse!(GoalType, "point" => GoalType::Point, "image" => GoalType::Image);
 named_enum_parse!(Method, "guided" => Method::Guided, "unguided" => Method::Unguided, "first_sample" => Method::FirstSample);
+named_enum_parse!(Stack, "in_process" => Stack::InProcess, "nodes" => Stack::Nodes);
+
+/// How a run's closed loop is executed (the same launch config either way).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Stack {
+    /// The nodes' cores in this process, lockstep ([`crate::in_process`]): no process start,
+    /// discovery or transport; several times faster.
+    #[default]
+    InProcess,
+    /// The node processes over DDS (`navid launch` of the run's launch config).
+    Nodes,
+}
+
+impl Stack {
+    pub fn name(self) -> &'static str {
+        match self {
+            Stack::InProcess => "in_process",
+            Stack::Nodes => "nodes",
+        }
+    }
+}
 
 impl Task {
     pub fn name(self) -> &'static str {
@@ -193,7 +216,10 @@ pub struct EvalOptions {
     /// Trials run side by side (each with its own ROS domain).
     pub jobs: usize,
     pub first_domain: u16,
+    pub stack: Stack,
     pub ablation: Ablation,
+    /// What made the runs ([`crate::bench_report::version_string`]), kept with each result.
+    pub build: String,
 }
 
 /// What a trial is, fixed by its seed (the same for every method).
@@ -220,6 +246,9 @@ pub struct TrialResult {
     pub obstacles_added: usize,
     pub report: RunReport,
     pub wall_s: f64,
+    /// The navid build that made the run (version and commit), when it was recorded.
+    #[serde(default)]
+    pub build: Option<String>,
 }
 
 /// "indoor" or "outdoor" from a world's file name.
@@ -333,7 +362,7 @@ fn run_trial(
         }
     };
     let limit = time_limit_s(prepared.route_length_m);
-    ClosedLoop {
+    let closed_loop = ClosedLoop {
         world: &prepared.world,
         start: spec.start,
         duration_s: limit,
@@ -343,8 +372,16 @@ fn run_trial(
         domain_id: Some(domain),
         bag: &bag,
         quiet: true,
+    };
+    match opts.stack {
+        Stack::Nodes => closed_loop.run()?,
+        Stack::InProcess => {
+            let summary = closed_loop.run_in_process()?;
+            let line = format!("{summary:?}\n");
+            std::fs::write(bag.with_extension("log"), line)
+                .with_context(|| format!("writing {}", bag.with_extension("log").display()))?;
+        }
     }
-    .run()?;
     let report = report(&bag, Some(spec.goal), opts.radius_m)?;
     Ok(TrialResult {
         trial: spec.clone(),
@@ -354,6 +391,7 @@ fn run_trial(
         obstacles_added: prepared.obstacles_added,
         report,
         wall_s: started.elapsed().as_secs_f64(),
+        build: Some(opts.build.clone()),
     })
 }
 
@@ -365,6 +403,9 @@ pub struct Settings {
     pub obstacles: usize,
     pub radius_m: f64,
     pub dt_s: f64,
+    /// Both stacks give the same runs (`tests/eval.rs`); a folder still keeps to one.
+    #[serde(default)]
+    pub stack: Stack,
     pub ablation: Ablation,
 }
 
@@ -375,6 +416,7 @@ impl Settings {
             obstacles: opts.obstacles,
             radius_m: opts.radius_m,
             dt_s: opts.dt_s,
+            stack: opts.stack,
             ablation: opts.ablation.clone(),
         }
     }
@@ -400,6 +442,47 @@ fn check_settings(out: &Path, settings: &Settings) -> Result<()> {
         .with_context(|| format!("writing {}", path.display()))
 }
 
+/// What must come out the same when another build reruns a run.
+fn outcome(r: &RunReport) -> (bool, bool, u32, f64, Option<f64>, usize) {
+    (r.goal_reached, r.declared_reached, r.collisions, r.path_length_m, r.final_goal_distance_m, r.plans)
+}
+
+/// Resuming with another build is allowed only where that build drives the same runs: the
+/// first finished run of each goal type made by another build is run again (in
+/// `OUT/build_check`) and must give the same outcome to the last bit of its path length.
+/// Runs are deterministic (seeded, lockstep), so a change that alters behaviour shows here, and
+/// an evaluation can be built up across sessions and commits without mixing behaviours.
+fn check_build(opts: &EvalOptions, done: &[TrialResult]) -> Result<()> {
+    let mut checked = Vec::new();
+    for r in done.iter().filter(|r| r.build.as_deref() != Some(opts.build.as_str())) {
+        if checked.contains(&r.trial.goal_type) {
+            continue;
+        }
+        checked.push(r.trial.goal_type);
+        eprintln!(
+            "[eval] {} {} was made by {}; checking that {} drives it the same ...",
+            r.trial.id,
+            r.method.name(),
+            r.build.as_deref().unwrap_or("an unrecorded build"),
+            opts.build
+        );
+        let dir = opts.out.join("build_check").join(&r.trial.id);
+        let prepared = prepare(&r.trial, &dir, opts)?;
+        let again = run_trial(&r.trial, r.method, &prepared, &dir, opts, opts.first_domain)?;
+        if outcome(&again.report) != outcome(&r.report) {
+            bail!(
+                "{} holds runs this build drives differently: {} {} gave {:?} then, {:?} now (goal reached, declared, collisions, path length, final distance, plans); use another --out",
+                opts.out.display(),
+                r.trial.id,
+                r.method.name(),
+                outcome(&r.report),
+                outcome(&again.report)
+            );
+        }
+    }
+    Ok(())
+}
+
 fn result_path(out: &Path, spec: &TrialSpec, method: Method) -> PathBuf {
     out.join("trials").join(&spec.id).join(format!("{}.json", method.name()))
 }
@@ -409,6 +492,7 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     check_settings(&opts.out, &Settings::of(opts))?;
     let specs = trial_specs(opts)?;
+    check_build(opts, &load_results(opts, &specs)?)?;
     let todo: Vec<&TrialSpec> =
         specs.iter().filter(|s| opts.methods.iter().any(|m| !result_path(&opts.out, s, *m).is_file())).collect();
     let runs = specs.len() * opts.methods.len();
@@ -422,49 +506,38 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     bar.set_position(done_before as u64);
     let jobs = opts.jobs.max(1);
     // Ctrl-C stops the run in progress (its launch sees the signal); no further run starts.
-    let interrupted = std::sync::atomic::AtomicBool::new(false);
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(jobs).build().context("starting the trial workers")?;
-    let failures: Vec<String> = pool.install(|| {
-        use rayon::prelude::*;
-        todo.par_iter()
-            .map(|spec| {
-                let dir = opts.out.join("trials").join(&spec.id);
-                let domain = opts.first_domain + worker_domain(jobs);
-                if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
-                    return None;
-                }
-                let outcome = (|| -> Result<()> {
-                    let prepared = prepare(spec, &dir, opts)?;
-                    for &method in &opts.methods {
-                        let path = result_path(&opts.out, spec, method);
-                        if path.is_file() {
-                            continue;
-                        }
-                        if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
-                            bail!("not run: the evaluation was interrupted");
-                        }
-                        bar.set_message(format!("{} {}", spec.id, method.name()));
-                        let r = run_trial(spec, method, &prepared, &dir, opts, domain).inspect_err(|e| {
-                            if e.downcast_ref::<crate::demo::Interrupted>().is_some() {
-                                interrupted.store(true, std::sync::atomic::Ordering::SeqCst);
-                            }
-                        })?;
-                        std::fs::write(&path, serde_json::to_string_pretty(&r)?)
-                            .with_context(|| format!("writing {}", path.display()))?;
-                        bar.inc(1);
+    let interrupted = AtomicBool::new(false);
+    // Each worker takes the next trial in turn: trial index by trial index across all cells,
+    // so an evaluation stopped part way has every cell about equally far.
+    let mut order = todo;
+    order.sort_by_key(|s| s.index);
+    let next = AtomicUsize::new(0);
+    let failures = std::sync::Mutex::new(Vec::new());
+    std::thread::scope(|scope| {
+        for worker in 0..jobs {
+            let (order, next, failures, interrupted, bar) = (&order, &next, &failures, &interrupted, &bar);
+            // Each worker has its own ROS domain, so parallel trials through the nodes never meet.
+            let domain = opts.first_domain + worker as u16;
+            scope.spawn(move || {
+                while let Some(spec) = order.get(next.fetch_add(1, Ordering::SeqCst)) {
+                    if interrupted.load(Ordering::SeqCst) {
+                        return;
                     }
-                    Ok(())
-                })();
-                outcome.err().map(|e| format!("{}: {e:#}", spec.id))
-            })
-            .filter_map(|f| f)
-            .collect()
+                    if let Err(e) = run_trial_methods(spec, opts, domain, interrupted, bar) {
+                        if let Ok(mut f) = failures.lock() {
+                            f.push(format!("{}: {e:#}", spec.id));
+                        }
+                    }
+                }
+            });
+        }
     });
+    let failures = failures.into_inner().unwrap_or_default();
     bar.finish();
     // The summary covers every run done so far, also after an interruption or a failure.
     let results = load_results(opts, &specs)?;
     write_summary(&opts.out, &results, &opts.methods)?;
-    if interrupted.load(std::sync::atomic::Ordering::SeqCst) {
+    if interrupted.load(Ordering::SeqCst) {
         bail!("interrupted; {} runs are done; the same command resumes", results.len());
     }
     for f in &failures {
@@ -476,9 +549,38 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     Ok(results)
 }
 
-/// Each rayon worker thread has its own ROS domain offset, so parallel trials never meet.
-fn worker_domain(jobs: usize) -> u16 {
-    rayon::current_thread_index().map(|i| (i % jobs) as u16).unwrap_or(0)
+/// Every method not yet run on one trial (sharing its route, world and map).
+fn run_trial_methods(
+    spec: &TrialSpec,
+    opts: &EvalOptions,
+    domain: u16,
+    interrupted: &AtomicBool,
+    bar: &indicatif::ProgressBar,
+) -> Result<()> {
+    let dir = opts.out.join("trials").join(&spec.id);
+    let prepared = prepare(spec, &dir, opts)?;
+    for &method in &opts.methods {
+        let path = result_path(&opts.out, spec, method);
+        if path.is_file() {
+            continue;
+        }
+        if interrupted.load(Ordering::SeqCst) {
+            bail!("not run: the evaluation was interrupted");
+        }
+        bar.set_message(format!("{} {}", spec.id, method.name()));
+        let r = run_trial(spec, method, &prepared, &dir, opts, domain).inspect_err(|e| {
+            if e.downcast_ref::<crate::demo::Interrupted>().is_some() {
+                interrupted.store(true, Ordering::SeqCst);
+            }
+        })?;
+        // Written whole, then renamed: a run killed part way leaves no half result.
+        let partial = path.with_extension("json.partial");
+        std::fs::write(&partial, serde_json::to_string_pretty(&r)?)
+            .with_context(|| format!("writing {}", partial.display()))?;
+        std::fs::rename(&partial, &path).with_context(|| format!("writing {}", path.display()))?;
+        bar.inc(1);
+    }
+    Ok(())
 }
 
 fn load_results(opts: &EvalOptions, specs: &[TrialSpec]) -> Result<Vec<TrialResult>> {
@@ -656,6 +758,7 @@ pub(crate) fn sample_result(task: Task, method: Method, reached: bool, collision
         obstacles_added: 2,
         report: RunReport { goal_reached: reached, collisions, path_length_m: length, ..Default::default() },
         wall_s: 1.0,
+        build: None,
     }
 }
 
@@ -670,7 +773,14 @@ mod tests {
     #[test]
     fn a_folder_refuses_runs_with_other_settings() {
         let dir = tempfile::tempdir().unwrap();
-        let settings = Settings { seed: 0, obstacles: 2, radius_m: 0.5, dt_s: 1.0, ablation: Ablation::default() };
+        let settings = Settings {
+            seed: 0,
+            obstacles: 2,
+            radius_m: 0.5,
+            dt_s: 1.0,
+            stack: Stack::InProcess,
+            ablation: Ablation::default(),
+        };
         check_settings(dir.path(), &settings).unwrap();
         check_settings(dir.path(), &settings).expect("the same settings resume");
         let other = Settings { ablation: Ablation { samples: 4, ..Ablation::default() }, ..settings.clone() };

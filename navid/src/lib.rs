@@ -10,6 +10,7 @@ pub mod demo;
 pub mod eval;
 pub mod eval_plots;
 pub mod executables;
+pub mod in_process;
 pub mod launch;
 pub mod model_bench;
 pub mod model_eval;

@@ -400,6 +400,9 @@ struct EvalArgs {
     jobs: usize,
     #[arg(long, default_value_t = 120)]
     domain_id: u16,
+    /// in_process (the nodes' cores in this process, lockstep) or nodes (the node processes over DDS).
+    #[arg(long, default_value = "in_process")]
+    stack: navid::eval::Stack,
     /// Ablation: the cost map from the simulator's ground-truth depth.
     #[arg(long)]
     ground_truth_depth: bool,
@@ -435,6 +438,8 @@ impl From<EvalArgs> for navid::eval::EvalOptions {
             dt_s: a.dt,
             jobs: a.jobs,
             first_domain: a.domain_id,
+            stack: a.stack,
+            build: navid::bench_report::version_string(std::path::Path::new(".")),
             ablation: navid::eval::Ablation {
                 ground_truth_depth: a.ground_truth_depth,
                 single_frame: a.single_frame,
