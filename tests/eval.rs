@@ -89,9 +89,9 @@ fn one_trial_runs_through_the_nodes_is_scored_and_resumes() {
         assert_eq!(in_process[key], report[key], "{key}: {both}");
     }
     let number = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();
-    let length = (number(&in_process, "path_length_m") - number(&report, "path_length_m")).abs();
+    let length = (number(&in_process, "path_length_m") - number(report, "path_length_m")).abs();
     assert!(length <= 0.5, "path lengths {length:.3} m apart: {both}");
-    let plans = (number(&in_process, "plans") - number(&report, "plans")).abs();
+    let plans = (number(&in_process, "plans") - number(report, "plans")).abs();
     assert!(plans <= 3.0, "{both}");
 
     // A run another build drives differently is found before anything is added to the folder.
