@@ -103,7 +103,7 @@ named_enum_parse!(Stack, "in_process" => Stack::InProcess, "nodes" => Stack::Nod
 #[serde(rename_all = "snake_case")]
 pub enum Stack {
     /// The nodes' cores in this process, lockstep ([`crate::in_process`]): no process start,
-    /// discovery or transport; several times faster.
+    /// discovery or transport; about twice as fast on 2 cores.
     #[default]
     InProcess,
     /// The node processes over DDS (`navid launch` of the run's launch config).
