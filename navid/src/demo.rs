@@ -112,21 +112,24 @@ env:
     /// Write the launch config beside the log and run it in this process, lockstep
     /// ([`crate::in_process`]): the same run as [`ClosedLoop::run`] without the transport.
     pub fn run_in_process(&self) -> Result<crate::in_process::InProcessSummary> {
+        let config = self.write_launch()?;
+        crate::in_process::run(&config)
+            .with_context(|| format!("{} in one process", self.bag.with_extension("launch.yaml").display()))
+    }
+
+    /// Write the launch config beside the log (removing an old log) and load it back.
+    fn write_launch(&self) -> Result<crate::launch::LaunchConfig> {
         let launch_path = self.bag.with_extension("launch.yaml");
         std::fs::write(&launch_path, self.launch_yaml())
             .with_context(|| format!("writing {}", launch_path.display()))?;
         let _ = std::fs::remove_file(self.bag);
-        let config = crate::launch::load(&launch_path)?;
-        crate::in_process::run(&config).with_context(|| format!("{} in one process", launch_path.display()))
+        Ok(crate::launch::load(&launch_path)?)
     }
 
     /// Write the launch config beside the log and run it to the end.
     pub fn run(&self) -> Result<()> {
         let launch_path = self.bag.with_extension("launch.yaml");
-        std::fs::write(&launch_path, self.launch_yaml())
-            .with_context(|| format!("writing {}", launch_path.display()))?;
-        let _ = std::fs::remove_file(self.bag);
-        let config = crate::launch::load(&launch_path)?;
+        let config = self.write_launch()?;
         let output = if self.quiet {
             let log = self.bag.with_extension("log");
             let file = std::fs::File::create(&log).with_context(|| format!("creating {}", log.display()))?;

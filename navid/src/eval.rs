@@ -110,15 +110,6 @@ pub enum Stack {
     Nodes,
 }
 
-impl Stack {
-    pub fn name(self) -> &'static str {
-        match self {
-            Stack::InProcess => "in_process",
-            Stack::Nodes => "nodes",
-        }
-    }
-}
-
 impl Task {
     pub fn name(self) -> &'static str {
         match self {
@@ -376,10 +367,10 @@ fn run_trial(
     match opts.stack {
         Stack::Nodes => closed_loop.run()?,
         Stack::InProcess => {
+            // The in-process run's counts and stage times, where the nodes' output would be.
             let summary = closed_loop.run_in_process()?;
-            let line = format!("{summary:?}\n");
-            std::fs::write(bag.with_extension("log"), line)
-                .with_context(|| format!("writing {}", bag.with_extension("log").display()))?;
+            let log = bag.with_extension("log");
+            std::fs::write(&log, format!("{summary:?}\n")).with_context(|| format!("writing {}", log.display()))?;
         }
     }
     let report = report(&bag, Some(spec.goal), opts.radius_m)?;
@@ -505,7 +496,8 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     );
     bar.set_position(done_before as u64);
     let jobs = opts.jobs.max(1);
-    // Ctrl-C stops the run in progress (its launch sees the signal); no further run starts.
+    // With `--stack nodes` Ctrl-C stops the run in progress (its launch sees the signal) and no
+    // further run starts; in one process it ends the process, and results are written whole.
     let interrupted = AtomicBool::new(false);
     // Each worker takes the next trial in turn: trial index by trial index across all cells,
     // so an evaluation stopped part way has every cell about equally far.

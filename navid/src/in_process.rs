@@ -271,6 +271,23 @@ impl Stack {
         Ok(answer)
     }
 
+    /// A depth frame and its calibration into the cost map, as costmap_node receives them
+    /// (a frame held for the calibration is fused first).
+    fn fuse(
+        &mut self,
+        info: navid_msgs::sensor_msgs::CameraInfo,
+        depth: &Image,
+        plans: &mut Vec<FrameResult>,
+    ) -> Result<()> {
+        let costmap = &mut self.costmap;
+        let (held, fused) =
+            timed(&mut self.seconds.costmap, || (costmap.on_camera_info(info), costmap.on_depth(depth)));
+        if let Some(h) = held {
+            self.on_costmap(h, plans)?;
+        }
+        self.on_costmap(fused, plans)
+    }
+
     /// One camera frame through depth → costmap, topomap and planner → controller.
     fn on_frame(
         &mut self,
@@ -283,39 +300,22 @@ impl Stack {
         let rgb = received(image)?;
         match &mut self.depth {
             Some(depth) => {
-                let mut frames = Vec::new();
-                let started = std::time::Instant::now();
-                if let Some(r) = depth.on_camera_info(info.clone()) {
-                    frames.push(r);
-                }
-                frames.push(depth.on_image(rgb.clone()));
-                self.seconds.depth += started.elapsed().as_secs_f64();
+                let frames = timed(&mut self.seconds.depth, || {
+                    let held = depth.on_camera_info(info.clone());
+                    held.into_iter().chain([depth.on_image(rgb.clone())]).collect::<Vec<_>>()
+                });
                 for frame in frames {
                     // A frame the depth node cannot use publishes nothing (it says so on /diagnostics).
                     let Ok(Some(frame)) = frame else { continue };
                     let t = frame.depth.header.stamp.to_nanos();
                     self.log.write("/depth/image", t, false, &frame.depth)?;
                     self.log.write("/depth/camera_info", t, false, &frame.camera_info)?;
-                    let costmap = &mut self.costmap;
-                    let (held, r) = timed(&mut self.seconds.costmap, || {
-                        (costmap.on_camera_info(frame.camera_info), costmap.on_depth(&frame.depth))
-                    });
-                    if let Some(h) = held {
-                        self.on_costmap(h, &mut plans)?;
-                    }
-                    self.on_costmap(r, &mut plans)?;
+                    self.fuse(frame.camera_info, &frame.depth, &mut plans)?;
                 }
             }
             None => {
                 let depth = gt_depth.ok_or_else(|| anyhow!("ground-truth depth needs sim's publish_depth: true"))?;
-                let costmap = &mut self.costmap;
-                let (held, r) = timed(&mut self.seconds.costmap, || {
-                    (costmap.on_camera_info(info.clone()), costmap.on_depth(depth))
-                });
-                if let Some(h) = held {
-                    self.on_costmap(h, &mut plans)?;
-                }
-                self.on_costmap(r, &mut plans)?;
+                self.fuse(info.clone(), depth, &mut plans)?;
             }
         }
         if let Some(topomap) = &mut self.topomap {
