@@ -1,7 +1,8 @@
 //! `navid bench planner`: one planning cycle of the bundled (or a given) policy per stage —
 //! preprocessing, encoders, the guided reverse loop (10 steps × N samples, with the cost
-//! gradient after each guided step), the unguided twin when asked, selection — as p50/p95 over
-//! repeats, on a synthetic camera context and a cost grid with an obstacle on the way.
+//! gradient after each guided step; with `--unguided` also the unguided twin, which shares the
+//! guided chain until guidance first changes it), selection — as p50/p95 over repeats, on a
+//! synthetic camera context and a cost grid with an obstacle on the way.
 
 use std::path::Path;
 use std::time::Instant;
@@ -65,7 +66,7 @@ pub fn bench_planner(
     let goal_image = frame(w, h, 7);
     let grid = grid()?;
     let mut stages: Vec<(&'static str, Vec<f64>)> =
-        ["preprocess", "encoders", "guided sampling", "unguided sampling", "selection", "cycle", "control"]
+        ["preprocess", "encoders", "guided sampling", "selection", "cycle", "control"]
             .into_iter()
             .map(|s| (s, Vec::new()))
             .collect();
@@ -97,16 +98,14 @@ pub fn bench_planner(
             continue; // warm-up
         }
         let t = out.times;
-        for (k, v) in [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.unguided_ms, t.selection_ms, total, control_ms]
-            .into_iter()
-            .enumerate()
+        for (k, v) in
+            [t.preprocess_ms, t.encode_ms, t.sampling_ms, t.selection_ms, total, control_ms].into_iter().enumerate()
         {
             stages[k].1.push(v);
         }
     }
     Ok(stages
         .into_iter()
-        .filter(|(name, _)| unguided || *name != "unguided sampling")
         .map(|(stage, v)| PlannerBenchRow {
             stage,
             input: [w, h],

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::ModelConfig;
 use crate::policy::{ObsTokenCache, Policy};
 use crate::preprocess::frames_to_tensor;
-use crate::sampling::sample_actions;
+use crate::sampling::{sample_actions, sample_actions_with_unguided_twin, StepView};
 use crate::ModelError;
 
 /// What the robot is asked to do.
@@ -98,8 +98,8 @@ pub struct Candidate {
 pub struct StageTimes {
     pub preprocess_ms: f64,
     pub encode_ms: f64,
+    /// Guided sampling, with the unguided twin when it is published.
     pub sampling_ms: f64,
-    pub unguided_ms: f64,
     pub selection_ms: f64,
 }
 
@@ -247,19 +247,29 @@ impl Planner {
         let seed = cycle_seed(self.config.seed, inputs.stamp_ns);
         let t = Instant::now();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        let guided = sample_actions(&self.policy, &self.scheduler, &condition, n, horizon, &mut rng, |step| {
-            objective.guide(&self.config.guidance, step.t, step.sample, step.predicted_clean, horizon);
-        })?;
-        times.sampling_ms = ms(t);
-        let unguided = if self.config.publish_unguided {
-            let t = Instant::now();
-            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-            let s = sample_actions(&self.policy, &self.scheduler, &condition, n, horizon, &mut rng, |_| {})?;
-            times.unguided_ms = ms(t);
-            Some(self.candidates(&objective, &s))
-        } else {
-            None
+        let guide = |step: StepView<'_>| {
+            objective.guide(&self.config.guidance, step.t, step.sample, step.predicted_clean, horizon)
         };
+        // The unguided twin shares the guided chain until guidance first changes it (see
+        // sample_actions_with_unguided_twin), so its time is inside sampling_ms.
+        let (guided, unguided) = if self.config.publish_unguided {
+            let (guided, twin) = sample_actions_with_unguided_twin(
+                &self.policy,
+                &self.scheduler,
+                &condition,
+                n,
+                horizon,
+                &mut rng,
+                guide,
+            )?;
+            (guided, Some(self.candidates(&objective, &twin)))
+        } else {
+            let guided = sample_actions(&self.policy, &self.scheduler, &condition, n, horizon, &mut rng, |step| {
+                guide(step);
+            })?;
+            (guided, None)
+        };
+        times.sampling_ms = ms(t);
 
         let t = Instant::now();
         let candidates = self.candidates(&objective, &guided);
@@ -284,11 +294,10 @@ impl Planner {
         let size = self.model.image_size;
         let norm = &self.model.normalisation;
         let obs = frames_to_tensor(observations, size, norm, &self.device)?;
-        let obs = obs.broadcast_as((goals.len(), obs.dim(1)?, size[1], size[0]))?.contiguous()?;
         let goal_tensors: Vec<Tensor> =
             goals.iter().map(|g| frames_to_tensor(&[*g], size, norm, &self.device)).collect::<Result<_, _>>()?;
         let goal = Tensor::cat(&goal_tensors, 0)?;
-        let condition = self.policy.encode(&obs, &goal, &vec![false; goals.len()])?;
+        let condition = self.policy.encode_against_goals(&obs, &goal)?;
         Ok(self.policy.dist_pred_net.forward(&condition)?.flatten_all()?.to_vec1()?)
     }
 }

@@ -226,6 +226,37 @@ impl Policy {
         self.context.forward(&tokens, &[goal_masked])
     }
 
+    /// The condition (B, D) of one observation context `obs` (1, 3*(context+1), H, W) against each
+    /// of `goals` (B, 3, H, W), none masked: what [`Policy::encode`] gives for `obs` repeated B
+    /// times, bit for bit, but with the context frames encoded once instead of B times (the
+    /// topological localiser compares one context with every node in its window).
+    pub fn encode_against_goals(&self, obs: &Tensor, goals: &Tensor) -> Result<Tensor, ModelError> {
+        let ctx = self.config.context.context_size;
+        let (one, c, h, w) = obs.dims4()?;
+        if one != 1 || c != 3 * (ctx + 1) {
+            return Err(ModelError::Config(format!(
+                "obs is {one}x{c}; one context of {ctx} needs 1x{} channels",
+                3 * (ctx + 1)
+            )));
+        }
+        let b = goals.dim(0)?;
+        let newest = obs.narrow(1, 3 * ctx, 3)?.broadcast_as((b, 3, h, w))?.contiguous()?;
+        let newest_and_goal = Tensor::cat(&[&newest, goals], 1)?;
+        let frames: Vec<Tensor> = (0..=ctx).map(|i| obs.narrow(1, 3 * i, 3)).collect::<candle_core::Result<_>>()?;
+        let frames = Tensor::cat(&frames, 0)?;
+        // Independent, so side by side on rayon's pool as in `encode_frames`.
+        let (goal_tok, obs_tok) = rayon::join(
+            || -> Result<Tensor, ModelError> {
+                Ok(self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?)
+            },
+            || -> Result<Tensor, ModelError> { Ok(self.compress_obs.forward(&self.obs_encoder.forward(&frames)?)?) },
+        );
+        let d = self.config.context.d_model;
+        let obs_tok = obs_tok?.unsqueeze(0)?.broadcast_as((b, ctx + 1, d))?;
+        let tokens = Tensor::cat(&[&obs_tok, &goal_tok?], 1)?.contiguous()?;
+        self.context.forward(&tokens, &vec![false; b])
+    }
+
     /// The condition (B, D) from `obs` (B, 3*(context+1), H, W, oldest frame first, normalised)
     /// and `goal` (B, 3, H, W), the goal hidden where `goal_masked`.
     pub fn encode(&self, obs: &Tensor, goal: &Tensor, goal_masked: &[bool]) -> Result<Tensor, ModelError> {

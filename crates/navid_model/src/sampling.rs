@@ -34,6 +34,45 @@ pub fn sample_actions(
     rng: &mut dyn RngCore,
     mut hook: impl FnMut(StepView<'_>),
 ) -> Result<Vec<f32>, ModelError> {
+    let (sample, _) = denoise(policy, scheduler, condition, n, horizon, rng, false, |step| {
+        hook(step);
+        false
+    })?;
+    Ok(sample)
+}
+
+/// Like [`sample_actions`], and also the unguided twin: the same noise denoised with no hook,
+/// bit for bit what `sample_actions` with a no-op hook and the same seed gives. `hook` returns
+/// whether it changed the sample. Until it first does, both chains are one, so the twin costs
+/// only the steps after guidance starts (nothing when guidance is off), and its chunks run in
+/// the same parallel batch as the guided ones.
+pub fn sample_actions_with_unguided_twin(
+    policy: &Policy,
+    scheduler: &DdpmScheduler,
+    condition: &Tensor,
+    n: usize,
+    horizon: usize,
+    rng: &mut dyn RngCore,
+    hook: impl FnMut(StepView<'_>) -> bool,
+) -> Result<(Vec<f32>, Vec<f32>), ModelError> {
+    let (sample, twin) = denoise(policy, scheduler, condition, n, horizon, rng, true, hook)?;
+    let twin = twin.unwrap_or_else(|| sample.clone());
+    Ok((sample, twin))
+}
+
+/// The reverse loop. With `want_twin`, the sample before the first step whose hook changed it
+/// becomes the twin, which then takes every later step with the same noise and no hook.
+#[allow(clippy::too_many_arguments)]
+fn denoise(
+    policy: &Policy,
+    scheduler: &DdpmScheduler,
+    condition: &Tensor,
+    n: usize,
+    horizon: usize,
+    rng: &mut dyn RngCore,
+    want_twin: bool,
+    mut hook: impl FnMut(StepView<'_>) -> bool,
+) -> Result<(Vec<f32>, Option<Vec<f32>>), ModelError> {
     let device = Device::Cpu;
     let (rows, d) = condition.dims2()?;
     if rows != 1 {
@@ -44,14 +83,23 @@ pub fn sample_actions(
     let conditions: Vec<Tensor> =
         chunks.iter().map(|r| condition.broadcast_as((r.len(), d))?.contiguous()).collect::<Result<_, _>>()?;
     let mut sample = normal(rng, len);
+    let mut twin: Option<Vec<f32>> = None;
     for &t in scheduler.timesteps() {
-        let eps = noise_prediction(policy, &sample, t, &chunks, &conditions, horizon, &device)?;
+        let chains: Vec<&[f32]> = std::iter::once(sample.as_slice()).chain(twin.as_deref()).collect();
+        let mut eps = noise_prediction(policy, &chains, t, &chunks, &conditions, horizon, &device)?;
         let noise = normal(rng, len);
-        let out = scheduler.step(&eps, t, &sample, &noise)?;
+        if let (Some(x), Some(e)) = (twin.as_mut(), eps.get(1)) {
+            *x = scheduler.step(e, t, x, &noise)?.prev_sample;
+        }
+        let out = scheduler.step(&eps.swap_remove(0), t, &sample, &noise)?;
         sample = out.prev_sample;
-        hook(StepView { t, sample: &mut sample, predicted_clean: &out.pred_original_sample });
+        let before = (want_twin && twin.is_none()).then(|| sample.clone());
+        let changed = hook(StepView { t, sample: &mut sample, predicted_clean: &out.pred_original_sample });
+        if changed && twin.is_none() {
+            twin = before;
+        }
     }
-    Ok(sample)
+    Ok((sample, twin))
 }
 
 /// How many samples one network forward takes at most. The UNet's layers are too small for a
@@ -64,27 +112,39 @@ fn sample_chunks(n: usize) -> Vec<std::ops::Range<usize>> {
     (0..n).step_by(SAMPLES_PER_FORWARD).map(|s| s..(s + SAMPLES_PER_FORWARD).min(n)).collect()
 }
 
-/// ε for every sample at step `t` (flat, in sample order), the chunks evaluated in parallel.
+/// ε for every sample of each chain at step `t` (flat, in sample order, one vector per chain),
+/// all chunks of all chains evaluated in parallel. A chunk's product does not depend on what
+/// else runs beside it, so a chain's ε is the same alone or with a twin.
 fn noise_prediction(
     policy: &Policy,
-    sample: &[f32],
+    chains: &[&[f32]],
     t: usize,
     chunks: &[std::ops::Range<usize>],
     conditions: &[Tensor],
     horizon: usize,
     device: &Device,
-) -> Result<Vec<f32>, ModelError> {
+) -> Result<Vec<Vec<f32>>, ModelError> {
     let per = horizon * 2;
-    let forward = |(range, condition): (&std::ops::Range<usize>, &Tensor)| -> Result<Vec<f32>, ModelError> {
-        let b = range.len();
-        let x = Tensor::from_slice(&sample[range.start * per..range.end * per], (b, horizon, 2), device)?;
-        let ts = Tensor::from_vec(vec![t as f32; b], b, device)?;
-        Ok(policy.noise_pred_net.forward(&x, &ts, condition)?.flatten_all()?.to_vec1()?)
-    };
-    let parts: Vec<Result<Vec<f32>, ModelError>> = chunks.par_iter().zip(conditions.par_iter()).map(forward).collect();
-    let mut eps = Vec::with_capacity(sample.len());
-    for part in parts {
-        eps.extend(part?);
+    let jobs: Vec<(&[f32], &std::ops::Range<usize>, &Tensor)> = chains
+        .iter()
+        .flat_map(|sample| chunks.iter().zip(conditions).map(move |(range, condition)| (*sample, range, condition)))
+        .collect();
+    let forward =
+        |&(sample, range, condition): &(&[f32], &std::ops::Range<usize>, &Tensor)| -> Result<Vec<f32>, ModelError> {
+            let b = range.len();
+            let x = Tensor::from_slice(&sample[range.start * per..range.end * per], (b, horizon, 2), device)?;
+            let ts = Tensor::from_vec(vec![t as f32; b], b, device)?;
+            Ok(policy.noise_pred_net.forward(&x, &ts, condition)?.flatten_all()?.to_vec1()?)
+        };
+    let parts: Vec<Result<Vec<f32>, ModelError>> = jobs.par_iter().map(forward).collect();
+    let mut parts = parts.into_iter();
+    let mut out = Vec::with_capacity(chains.len());
+    for sample in chains {
+        let mut eps = Vec::with_capacity(sample.len());
+        for part in parts.by_ref().take(chunks.len()) {
+            eps.extend(part?);
+        }
+        out.push(eps);
     }
-    Ok(eps)
+    Ok(out)
 }

@@ -75,3 +75,45 @@ fn chunked_sampling_equals_one_batch_forward() {
     let worst = chunked.iter().zip(&sample).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
     assert!(worst < 1e-5, "chunked and whole-batch sampling differ by {worst}");
 }
+
+/// The twin must be exactly what a separate unguided run from the same seed gives, whether the
+/// hook starts changing the sample late (guidance on the last steps), at once, or never; and
+/// the guided result must be exactly what `sample_actions` with the same hook gives.
+#[test]
+fn the_unguided_twin_equals_a_separate_unguided_run_bit_for_bit() {
+    use navid_model::sampling::sample_actions_with_unguided_twin;
+    let policy = policy();
+    let scheduler = DdpmScheduler::nomad();
+    let tensors = common::fixture("policy_golden.safetensors");
+    let condition = common::get(&tensors, "output.condition").narrow(0, 0, 1).unwrap();
+    let (n, horizon, seed) = (8, 8, 5);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let plain = sample_actions(&policy, &scheduler, &condition, n, horizon, &mut rng(), |_| {}).unwrap();
+    for guided_from in [6usize, 9, 99] {
+        let nudge = |t: usize, sample: &mut [f32]| {
+            let on = t <= guided_from;
+            if on {
+                sample.iter_mut().for_each(|x| *x -= 0.03 * *x);
+            }
+            on
+        };
+        let (guided, twin) =
+            sample_actions_with_unguided_twin(&policy, &scheduler, &condition, n, horizon, &mut rng(), |v| {
+                nudge(v.t, v.sample)
+            })
+            .unwrap();
+        let alone = sample_actions(&policy, &scheduler, &condition, n, horizon, &mut rng(), |v| {
+            nudge(v.t, v.sample);
+        })
+        .unwrap();
+        assert_eq!(bits(&twin), bits(&plain), "twin, guidance from t = {guided_from}");
+        assert_eq!(bits(&guided), bits(&alone), "guided, guidance from t = {guided_from}");
+        assert_ne!(bits(&guided), bits(&plain), "the nudge must change the guided chain");
+    }
+    // A hook that never changes anything: the twin is the guided chain itself.
+    let (guided, twin) =
+        sample_actions_with_unguided_twin(&policy, &scheduler, &condition, n, horizon, &mut rng(), |_| false).unwrap();
+    assert_eq!(bits(&guided), bits(&plain));
+    assert_eq!(bits(&twin), bits(&plain));
+}

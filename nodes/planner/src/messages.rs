@@ -74,7 +74,6 @@ pub fn cycle_status(cycle: &CycleOutput, mode: GoalMode, header: &Header) -> Dia
         KeyValue::new("preprocess_ms", format!("{:.2}", t.preprocess_ms)),
         KeyValue::new("encode_ms", format!("{:.2}", t.encode_ms)),
         KeyValue::new("sampling_ms", format!("{:.2}", t.sampling_ms)),
-        KeyValue::new("unguided_ms", format!("{:.2}", t.unguided_ms)),
         KeyValue::new("selection_ms", format!("{:.2}", t.selection_ms)),
     ];
     if let Some(d) = cycle.goal_distance {
