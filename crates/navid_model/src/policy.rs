@@ -168,6 +168,16 @@ impl Policy {
         }
     }
 
+    /// Observation tokens (B, D) of frames (B, 3, H, W).
+    fn obs_tokens(&self, frames: &Tensor) -> Result<Tensor, ModelError> {
+        Ok(self.compress_obs.forward(&self.obs_encoder.forward(frames)?)?)
+    }
+
+    /// Goal tokens (B, 1, D) of newest-frame-and-goal stacks (B, 6, H, W).
+    fn goal_tokens(&self, newest_and_goal: &Tensor) -> Result<Tensor, ModelError> {
+        Ok(self.compress_goal.forward(&self.goal_encoder.forward(newest_and_goal)?)?.unsqueeze(1)?)
+    }
+
     /// The condition (1, D) of one sample whose context frames come separately: `keys` identify
     /// each frame's content (oldest first) and `frame(i)` gives frame i as (1, 3, H, W); `goal`
     /// (1, 3, H, W). Consecutive planning cycles share all but their newest frame, so a frame's
@@ -199,15 +209,9 @@ impl Policy {
         // The goal encoder and the uncached observation frames are independent: they run side
         // by side on rayon's pool (see crate::cpu for why not inside each product).
         let (goal_tok, fresh) = rayon::join(
-            || -> Result<Tensor, ModelError> {
-                let newest_and_goal = Tensor::cat(&[&newest, goal], 1)?;
-                Ok(self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?)
-            },
+            || -> Result<Tensor, ModelError> { self.goal_tokens(&Tensor::cat(&[&newest, goal], 1)?) },
             || -> Result<Vec<Tensor>, ModelError> {
-                missing
-                    .par_iter()
-                    .map(|(_, image)| Ok(self.compress_obs.forward(&self.obs_encoder.forward(image)?)?))
-                    .collect()
+                missing.par_iter().map(|(_, image)| self.obs_tokens(image)).collect()
             },
         );
         let goal_tok = goal_tok?;
@@ -245,12 +249,7 @@ impl Policy {
         let frames: Vec<Tensor> = (0..=ctx).map(|i| obs.narrow(1, 3 * i, 3)).collect::<candle_core::Result<_>>()?;
         let frames = Tensor::cat(&frames, 0)?;
         // Independent, so side by side on rayon's pool as in `encode_frames`.
-        let (goal_tok, obs_tok) = rayon::join(
-            || -> Result<Tensor, ModelError> {
-                Ok(self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?)
-            },
-            || -> Result<Tensor, ModelError> { Ok(self.compress_obs.forward(&self.obs_encoder.forward(&frames)?)?) },
-        );
+        let (goal_tok, obs_tok) = rayon::join(|| self.goal_tokens(&newest_and_goal), || self.obs_tokens(&frames));
         let d = self.config.context.d_model;
         let obs_tok = obs_tok?.unsqueeze(0)?.broadcast_as((b, ctx + 1, d))?;
         let tokens = Tensor::cat(&[&obs_tok, &goal_tok?], 1)?.contiguous()?;
@@ -266,10 +265,10 @@ impl Policy {
             return Err(ModelError::Config(format!("obs has {c} channels; context {ctx} needs {}", 3 * (ctx + 1))));
         }
         let newest_and_goal = Tensor::cat(&[&obs.narrow(1, 3 * ctx, 3)?, goal], 1)?;
-        let goal_tok = self.compress_goal.forward(&self.goal_encoder.forward(&newest_and_goal)?)?.unsqueeze(1)?;
+        let goal_tok = self.goal_tokens(&newest_and_goal)?;
         // Frame-major batch, as NoMaD: [frame 0 of every sample, frame 1, ...].
         let frames: Vec<Tensor> = (0..=ctx).map(|i| obs.narrow(1, 3 * i, 3)).collect::<candle_core::Result<_>>()?;
-        let obs_tok = self.compress_obs.forward(&self.obs_encoder.forward(&Tensor::cat(&frames, 0)?)?)?;
+        let obs_tok = self.obs_tokens(&Tensor::cat(&frames, 0)?)?;
         let d = self.config.context.d_model;
         let obs_tok = obs_tok.reshape((ctx + 1, b, d))?.transpose(0, 1)?;
         let tokens = Tensor::cat(&[&obs_tok, &goal_tok], 1)?.contiguous()?;

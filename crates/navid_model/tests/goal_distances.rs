@@ -2,17 +2,14 @@
 //! context once for all goals of the window, and must give exactly what the batch encoder gives
 //! for the context repeated once per goal (so switching to it changes no localisation).
 
-use std::path::PathBuf;
+mod common;
 
 use candle_core::{Device, Tensor};
-use navid_model::load_policy;
 use navid_model::planner::{Planner, PlannerConfig};
 use navid_model::preprocess::frames_to_tensor;
 
 fn bundled_planner() -> Planner {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/navid_default");
-    let (model, policy) = load_policy(&dir, &Device::Cpu).expect("bundled model loads");
-    Planner::new(model, policy, PlannerConfig::default()).expect("planner")
+    common::bundled_planner(PlannerConfig::default())
 }
 
 /// Deterministic pseudo-random RGB8 bytes (a 64-bit LCG), different for each `seed`.

@@ -2,20 +2,13 @@
 //! samples against a cost grid (compared with the same noise unguided), goal guidance pulls the
 //! samples toward a point goal, and a stamp fixes the result.
 
-use std::path::PathBuf;
+mod common;
 
-use candle_core::Device;
+use common::bundled_planner;
 use nalgebra::{Isometry2, Vector2};
 use navid_core::guidance::GridInBase;
 use navid_core::CostGrid;
-use navid_model::load_policy;
 use navid_model::planner::{Candidate, CycleInputs, CycleOutput, GoalMode, Planner, PlannerConfig};
-
-fn bundled_planner(config: PlannerConfig) -> Planner {
-    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/navid_default");
-    let (model, policy) = load_policy(&dir, &Device::Cpu).expect("bundled model loads");
-    Planner::new(model, policy, config).expect("planner")
-}
 
 /// A deterministic textured frame (a floor-like gradient with stripes), `w` x `h` RGB8.
 fn frame(w: usize, h: usize, phase: usize) -> Vec<u8> {

@@ -84,3 +84,10 @@ pub fn small_policy_config() -> navid_model::PolicyConfig {
         groups: 8,
     }
 }
+
+/// A planner over the bundled model (`models/navid_default`).
+pub fn bundled_planner(config: navid_model::planner::PlannerConfig) -> navid_model::planner::Planner {
+    let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../models/navid_default");
+    let (model, policy) = navid_model::load_policy(&dir, &Device::Cpu).expect("bundled model loads");
+    navid_model::planner::Planner::new(model, policy, config).expect("planner")
+}
