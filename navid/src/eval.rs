@@ -659,6 +659,72 @@ pub fn table(results: &[TrialResult], methods: &[Method]) -> String {
     s
 }
 
+/// Wilson score interval (95 %) of `successes` in `trials`, as fractions: honest at the
+/// small counts and at 0 or all that a subset of the protocol gives.
+pub fn wilson_interval(successes: usize, trials: usize) -> (f64, f64) {
+    if trials == 0 {
+        return (0.0, 1.0);
+    }
+    let (n, z) = (trials as f64, 1.96);
+    let p = successes as f64 / n;
+    let centre = p + z * z / (2.0 * n);
+    let spread = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt();
+    let denominator = 1.0 + z * z / n;
+    (((centre - spread) / denominator).max(0.0), ((centre + spread) / denominator).min(1.0))
+}
+
+/// The totals under the table, a column per method: goals reached per goal type, over all
+/// tasks and per task (with a 95 % interval), and collision events over all runs and per task.
+pub fn totals(results: &[TrialResult], methods: &[Method]) -> String {
+    let mut goals: Vec<GoalType> = results.iter().map(|r| r.trial.goal_type).collect();
+    goals.sort();
+    goals.dedup();
+    let mut tasks: Vec<Task> = results.iter().map(|r| r.trial.task).collect();
+    tasks.sort();
+    tasks.dedup();
+    let runs = |method: Method, keep: &dyn Fn(&TrialResult) -> bool| -> Vec<&TrialResult> {
+        results.iter().filter(|r| r.method == method && keep(r)).collect()
+    };
+    let mut s = String::from("| totals |");
+    for m in methods {
+        let _ = write!(s, " {} |", m.label());
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(methods.len());
+    s += "\n";
+    let reached_row = |s: &mut String, label: String, keep: &dyn Fn(&TrialResult) -> bool| {
+        let _ = write!(s, "| {label} |");
+        for &m in methods {
+            let rs = runs(m, keep);
+            let hits = rs.iter().filter(|r| r.report.goal_reached).count();
+            let (lo, hi) = wilson_interval(hits, rs.len());
+            let _ = write!(s, " {hits} of {} ({:.0}–{:.0} %) |", rs.len(), 100.0 * lo, 100.0 * hi);
+        }
+        s.push('\n');
+    };
+    for &goal in &goals {
+        reached_row(&mut s, format!("{} goals reached", goal.name()), &|r| r.trial.goal_type == goal);
+        for &task in &tasks {
+            let keep = |r: &TrialResult| r.trial.goal_type == goal && r.trial.task == task;
+            reached_row(&mut s, format!("{} task, {} goals reached", task.name(), goal.name()), &keep);
+        }
+    }
+    let collisions_row = |s: &mut String, label: String, keep: &dyn Fn(&TrialResult) -> bool| {
+        let _ = write!(s, "| {label} |");
+        for &m in methods {
+            let rs = runs(m, keep);
+            let events: u64 = rs.iter().map(|r| r.report.collisions as u64).sum();
+            let _ = write!(s, " {events} in {} runs |", rs.len());
+        }
+        s.push('\n');
+    };
+    collisions_row(&mut s, "collision events, all runs".into(), &|_| true);
+    for &task in &tasks {
+        collisions_row(&mut s, format!("collision events, {} task", task.name()), &|r| r.trial.task == task);
+    }
+    s
+}
+
 fn csv(results: &[TrialResult]) -> String {
     let mut s = String::from(
         "trial,task,goal_type,scene,world,index,seed,method,start_x,start_y,start_yaw,goal_x,goal_y,route_length_m,time_limit_s,obstacles_added,reached,declared_reached,final_goal_distance_m,collisions,path_length_m,sim_time_s,plans,wall_s\n",
@@ -702,10 +768,11 @@ fn csv(results: &[TrialResult]) -> String {
 pub fn write_summary(out: &Path, results: &[TrialResult], methods: &[Method]) -> Result<()> {
     let wall: f64 = results.iter().map(|r| r.wall_s).sum();
     let md = format!(
-        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n![success and collisions](success_collisions.svg)\n",
+        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n{}\n![success and collisions](success_collisions.svg)\n",
         results.len(),
         wall,
-        table(results, methods)
+        table(results, methods),
+        totals(results, methods)
     );
     std::fs::write(out.join("results.md"), md)?;
     std::fs::write(out.join("trials.csv"), csv(results))?;
@@ -802,6 +869,33 @@ mod tests {
         assert!(t.contains("| goal | method | indoor obstacle: success | collisions | length (m) |"), "{t}");
         assert!(t.contains("| point | navid (guided) | 1/1 (100 %) | 0.00 | 4.00 ± 0.00 |"), "{t}");
         assert!(t.contains("| point | w/o guidance | 0/1 (0 %) | 2.00 | – |"), "{t}");
+    }
+
+    #[test]
+    fn totals_count_goals_reached_and_collision_events_per_method() {
+        let rs = vec![
+            result(Method::Guided, true, 0, 4.0),
+            result(Method::Guided, false, 1, 1.0),
+            sample_result(Task::Basic, Method::Guided, true, 2, 5.0),
+            result(Method::Unguided, false, 3, 1.0),
+        ];
+        let t = totals(&rs, &[Method::Guided, Method::Unguided]);
+        assert!(t.starts_with("| totals | navid (guided) | w/o guidance |\n|---|---|---|\n"), "{t}");
+        assert!(t.contains("| point goals reached | 2 of 3 (21–94 %) | 0 of 1 (0–79 %) |"), "{t}");
+        assert!(t.contains("| obstacle task, point goals reached | 1 of 2 (9–91 %) | 0 of 1 (0–79 %) |"), "{t}");
+        assert!(t.contains("| basic task, point goals reached | 1 of 1 (21–100 %) | 0 of 0 (0–100 %) |"), "{t}");
+        assert!(t.contains("| collision events, all runs | 3 in 3 runs | 3 in 1 runs |"), "{t}");
+        assert!(t.contains("| collision events, obstacle task | 1 in 2 runs | 3 in 1 runs |"), "{t}");
+        assert!(!t.contains("image"), "no image-goal rows without image-goal runs: {t}");
+    }
+
+    #[test]
+    fn the_wilson_interval_brackets_the_rate_and_stays_within_zero_and_one() {
+        let (lo, hi) = wilson_interval(73, 120);
+        assert!((lo - 0.519).abs() < 1e-3 && (hi - 0.691).abs() < 1e-3, "{lo} {hi}");
+        assert_eq!(wilson_interval(0, 20).0, 0.0);
+        assert!(wilson_interval(0, 20).1 > 0.1 && wilson_interval(20, 20).1 > 0.999);
+        assert_eq!(wilson_interval(0, 0), (0.0, 1.0));
     }
 
     #[test]
