@@ -620,12 +620,8 @@ pub fn cell_stats(results: &[&TrialResult]) -> CellStats {
 /// The Markdown table laid out like the paper's Table 1: a row per (goal type, method), a
 /// column group per (scene, task) with Success, Collision and Length.
 pub fn table(results: &[TrialResult], methods: &[Method]) -> String {
-    let mut columns: Vec<(String, Task)> = results.iter().map(|r| (r.trial.scene.clone(), r.trial.task)).collect();
-    columns.sort();
-    columns.dedup();
-    let mut goals: Vec<GoalType> = results.iter().map(|r| r.trial.goal_type).collect();
-    goals.sort();
-    goals.dedup();
+    let columns = sorted_distinct(results.iter().map(|r| (r.trial.scene.clone(), r.trial.task)));
+    let goals = sorted_distinct(results.iter().map(|r| r.trial.goal_type));
     let by_cell = cells(results);
     let mut s = String::from("| goal | method |");
     for (scene, task) in &columns {
@@ -676,12 +672,8 @@ pub fn wilson_interval(successes: usize, trials: usize) -> (f64, f64) {
 /// The totals under the table, a column per method: goals reached per goal type, over all
 /// tasks and per task (with a 95 % interval), and collision events over all runs and per task.
 pub fn totals(results: &[TrialResult], methods: &[Method]) -> String {
-    let mut goals: Vec<GoalType> = results.iter().map(|r| r.trial.goal_type).collect();
-    goals.sort();
-    goals.dedup();
-    let mut tasks: Vec<Task> = results.iter().map(|r| r.trial.task).collect();
-    tasks.sort();
-    tasks.dedup();
+    let goals = sorted_distinct(results.iter().map(|r| r.trial.goal_type));
+    let tasks = sorted_distinct(results.iter().map(|r| r.trial.task));
     let runs = |method: Method, keep: &dyn Fn(&TrialResult) -> bool| -> Vec<&TrialResult> {
         results.iter().filter(|r| r.method == method && keep(r)).collect()
     };
@@ -780,6 +772,14 @@ pub fn write_summary(out: &Path, results: &[TrialResult], methods: &[Method]) ->
     crate::eval_plots::bar_chart(results, methods, &out.join("success_collisions.svg"))?;
     crate::eval_plots::trajectories(results, methods, &out.join("trajectories"))?;
     Ok(())
+}
+
+/// The distinct values of `items`, in order: the rows and columns a set of results spans.
+pub fn sorted_distinct<T: Ord>(items: impl Iterator<Item = T>) -> Vec<T> {
+    let mut out: Vec<T> = items.collect();
+    out.sort();
+    out.dedup();
+    out
 }
 
 /// The runs of `method` among a cell's (none when the cell is absent).

@@ -8,7 +8,7 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use navid_sim::topdown::{Overlay, TopDown};
 
-use crate::eval::{cell_stats, cells, of_method, Method, TrialResult};
+use crate::eval::{cell_stats, cells, of_method, sorted_distinct, Method, TrialResult};
 
 /// A colour per method, the same in every picture.
 pub fn colour(method: Method) -> [u8; 3] {
@@ -114,10 +114,7 @@ pub fn bar_chart(results: &[TrialResult], methods: &[Method], out: &Path) -> Res
 pub fn trajectories(results: &[TrialResult], methods: &[Method], dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for ((goal, _, task), rs) in cells(results) {
-        let mut worlds: Vec<&str> = rs.iter().map(|r| r.trial.world.as_str()).collect();
-        worlds.sort();
-        worlds.dedup();
-        for world in worlds {
+        for world in sorted_distinct(rs.iter().map(|r| r.trial.world.as_str())) {
             for &m in methods {
                 let runs: Vec<&&TrialResult> = rs.iter().filter(|r| r.method == m && r.trial.world == world).collect();
                 let Some(first) = runs.first() else { continue };
