@@ -18,6 +18,8 @@ nodes:
       control_period_s: 0.05
       camera_rate_hz: 4.0
       lockstep_timeout_s: 1.0
+      # depth, planner and recorder read the camera: none may miss the first frame.
+      wait_for_image_subscribers: 3
       duration_s: 30.0
   - kind: depth
     name: depth

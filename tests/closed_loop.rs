@@ -12,6 +12,7 @@ use navid_bag::Bag;
 use navid_e2e::{start_node, stop_node, wait_with_timeout, PlanningStack};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
+use navid_msgs::nav_msgs::Path as PlanPath;
 use navid_msgs::std_msgs::{Bool, UInt32};
 
 const GOAL: [f64; 2] = [4.89, 7.04];
@@ -23,6 +24,10 @@ struct Run {
     last_pose: [f64; 2],
     collisions: u32,
     goal_reached: bool,
+    /// sim_node's log, to tell how two runs came to differ.
+    sim_log: String,
+    /// The planning stack's warnings (skipped frames among them).
+    stack_warnings: String,
 }
 
 fn closed_loop(domain: u16, out: &Path) -> Run {
@@ -47,6 +52,8 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("control_period_s:=0.05"),
             p("camera_rate_hz:=4.0"),
             p("lockstep_timeout_s:=5.0"),
+            // depth_node and planner_node: neither may miss the first frame while loading.
+            p("wait_for_image_subscribers:=2"),
             p("duration_s:=14.0"),
         ],
     );
@@ -67,6 +74,8 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
         last_pose: [0.0; 2],
         collisions: 0,
         goal_reached: false,
+        sim_log,
+        stack_warnings: logs.lines().filter(|l| l.contains("WARN")).collect::<Vec<_>>().join("\n"),
     };
     Bag::open(out).unwrap().scan(|ch, m| match ch.topic.as_str() {
         "/plan" => run.plans.push(m.data.to_vec()),
@@ -109,8 +118,29 @@ fn the_stack_drives_to_a_point_goal_in_lockstep_and_repeats_itself() {
     );
     assert!(report.path_length_m > 3.0 && report.final_goal_distance_m.is_some_and(|d| (d - miss).abs() < 1e-9));
     let b = closed_loop(43, &dir.path().join("b.mcap"));
-    assert!(a.plans == b.plans, "the two runs planned differently");
+    assert!(a.plans == b.plans, "the two runs planned differently: {}", first_difference(&a, &b));
     // The shutdown stop carries the wall clock: compare the answers only.
     let n = a.plans.len();
     assert!(a.commands[..n] == b.commands[..n], "the two runs commanded differently");
+}
+
+/// Where two runs' plans part: the plan counts, the first differing plan's stamp in each, and the
+/// frames each sim_node advanced without an answer, and each stack's warnings.
+fn first_difference(a: &Run, b: &Run) -> String {
+    let stamp = |plan: &[u8]| from_cdr::<PlanPath>(plan).map(|p| p.header.stamp.to_secs_f64()).unwrap_or(f64::NAN);
+    let i = a.plans.iter().zip(&b.plans).take_while(|(x, y)| x == y).count();
+    let at = |r: &Run| r.plans.get(i).map_or("none".to_string(), |p| format!("{:.2} s", stamp(p)));
+    let unanswered = |r: &Run| r.sim_log.lines().filter(|l| l.contains("no /cmd_vel within")).count();
+    format!(
+        "{} and {} plans; plan {i} stamped {} and {}; {} and {} frames unanswered\n\
+         run a's stack warned:\n{}\nrun b's stack warned:\n{}",
+        a.plans.len(),
+        b.plans.len(),
+        at(a),
+        at(b),
+        unanswered(a),
+        unanswered(b),
+        a.stack_warnings,
+        b.stack_warnings
+    )
 }

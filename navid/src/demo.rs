@@ -76,6 +76,7 @@ env:
       control_period_s: 0.05
       camera_rate_hz: 4.0
       lockstep_timeout_s: 2.0
+      wait_for_image_subscribers: {image_subscribers}
       duration_s: {duration_s:.1}
   - kind: depth
     name: depth
@@ -103,6 +104,8 @@ env:
             sy = self.start[1],
             syaw = self.start[2],
             duration_s = self.duration_s,
+            // depth, planner and recorder read the camera, and topomap_node when there is one.
+            image_subscribers = 3 + self.extra_nodes.matches("kind: topomap").count(),
             extra_nodes = self.extra_nodes,
             planner = self.planner_params,
             bag = self.bag.display(),

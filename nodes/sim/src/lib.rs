@@ -76,8 +76,13 @@ pub struct SimParams {
     pub lockstep_on_frames: bool,
     /// Lockstep: give up waiting after this many wall seconds and advance with a stop (0: never).
     pub lockstep_timeout_s: f64,
-    /// Lockstep: wait this long (wall) for a /cmd_vel publisher before the first frame.
+    /// Lockstep: wait at most this long (wall) before the first frame for a /cmd_vel publisher
+    /// and `wait_for_image_subscribers` camera subscribers.
     pub wait_for_controller_s: f64,
+    /// Lockstep: how many matched subscribers camera/image_raw needs before the first frame (the
+    /// depth node and the planner: 2; a recorder or topomap_node of the topic counts too), so
+    /// that no node misses it while still loading its model.
+    pub wait_for_image_subscribers: i64,
     /// Stop after this much sim time (0: run until shut down).
     pub duration_s: f64,
 }
@@ -110,6 +115,7 @@ impl Default for SimParams {
             lockstep_on_frames: true,
             lockstep_timeout_s: 0.0,
             wait_for_controller_s: 30.0,
+            wait_for_image_subscribers: 1,
             duration_s: 0.0,
         }
     }
@@ -146,6 +152,12 @@ impl NodeParameters for SimParams {
         require(self.cmd_timeout_s > 0.0, "cmd_timeout_s", self.cmd_timeout_s, "must be positive")?;
         require(self.lockstep_timeout_s >= 0.0, "lockstep_timeout_s", self.lockstep_timeout_s, "must be >= 0")?;
         require(self.duration_s >= 0.0, "duration_s", self.duration_s, "must be >= 0")?;
+        require(
+            self.wait_for_image_subscribers >= 0,
+            "wait_for_image_subscribers",
+            self.wait_for_image_subscribers,
+            "must be >= 0",
+        )?;
         require((0.0..=0.2).contains(&self.odom_drift), "odom_drift", self.odom_drift, "must be in 0..0.2")?;
         if let Err(e) = self.sim_config().validate() {
             return require(false, "width", self.width, &e);
@@ -397,5 +409,7 @@ mod tests {
         assert!(e.contains("camera_rate_hz"), "{e}");
         let e = SimParams { world: String::new(), ..params() }.validate().unwrap_err().to_string();
         assert!(e.contains("world"), "{e}");
+        let e = SimParams { wait_for_image_subscribers: -1, ..params() }.validate().unwrap_err().to_string();
+        assert!(e.contains("wait_for_image_subscribers"), "{e}");
     }
 }

@@ -134,14 +134,34 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         tracing::info!("autopilot on: the built-in expert drives to random goals; /cmd_vel is ignored");
     }
     if p.mode == Mode::Lockstep && !p.autopilot {
-        // The first frame must not be lost to discovery: wait for whoever answers it.
+        // The first frame must not be lost to discovery: wait for whoever answers it, and for the
+        // nodes that read it (a node still loading its model subscribes late; a frame one of
+        // them missed would make the run differ from the next).
         let deadline = Instant::now() + Duration::from_secs_f64(p.wait_for_controller_s);
-        while !node.discovered_publishers().iter().any(|d| d.topic == cmd_topic) && Instant::now() < deadline {
+        let wanted = usize::try_from(p.wait_for_image_subscribers).unwrap_or(0);
+        loop {
+            let controller = node.discovered_publishers().iter().any(|d| d.topic == cmd_topic);
+            let readers = pubs.image.get_subscription_count(node.inner());
+            if controller && readers >= wanted {
+                tracing::info!("lockstep: /cmd_vel publisher and {readers} image subscribers found");
+                break;
+            }
+            if Instant::now() >= deadline {
+                tracing::warn!(
+                    "lockstep: starting after wait_for_controller_s {} s with{} a /cmd_vel publisher and {readers} of \
+                     wait_for_image_subscribers {wanted} image subscribers",
+                    p.wait_for_controller_s,
+                    if controller { "" } else { "out" }
+                );
+                break;
+            }
             tokio::select! {
                 _ = tokio::time::sleep(Duration::from_millis(100)) => {}
                 _ = shutdown.wait() => return Ok(()),
             }
         }
+        // Discovery between the other nodes (depth → costmap → planner → controller) runs at the
+        // same time; give it a moment to finish.
         tokio::time::sleep(Duration::from_millis(500)).await;
     }
     let period = Duration::from_secs_f64(p.control_period_s / p.rate_factor);
