@@ -26,6 +26,8 @@ type Stamp = (i32, u32);
 
 /// How long the end of a replay waits for reliable readers to acknowledge the last messages.
 const ACK_TIMEOUT: Duration = Duration::from_secs(10);
+/// How long the readers get to finish matching after every writer has matched one.
+const MATCH_SETTLE: Duration = Duration::from_millis(300);
 
 async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     let p = node.params().clone();
@@ -66,6 +68,10 @@ async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
             plan.topics[i].topic,
             p.wait_for_subscribers_s
         );
+    } else {
+        // A writer's match can come before its reader's: a first sample sent at once may reach a
+        // reader that does not know the writer yet, and a volatile reader never asks for it again.
+        tokio::time::sleep(MATCH_SETTLE).await;
     }
 
     let mut shutdown = node.shutdown();
