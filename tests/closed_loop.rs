@@ -24,8 +24,8 @@ struct Run {
     last_pose: [f64; 2],
     collisions: u32,
     goal_reached: bool,
-    /// sim_node's log, to tell how two runs came to differ.
-    sim_log: String,
+    /// Frames sim_node advanced without an answer.
+    unanswered: usize,
     /// The planning stack's warnings (skipped frames among them).
     stack_warnings: String,
 }
@@ -64,8 +64,8 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
     stop_node(recorder, "record_node");
     assert!(status.success(), "sim_node failed:\n{sim_log}\n{logs}");
     // Waiting only happens while the planner collects its first context (3 frames).
-    let timeouts = sim_log.matches("no /cmd_vel within").count();
-    assert!(timeouts <= 3, "{timeouts} frames went unanswered:\n{sim_log}\n{logs}");
+    let unanswered = sim_log.matches("no /cmd_vel within").count();
+    assert!(unanswered <= 3, "{unanswered} frames went unanswered:\n{sim_log}\n{logs}");
 
     let mut run = Run {
         plans: vec![],
@@ -74,7 +74,7 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
         last_pose: [0.0; 2],
         collisions: 0,
         goal_reached: false,
-        sim_log,
+        unanswered,
         stack_warnings: logs.lines().filter(|l| l.contains("WARN")).collect::<Vec<_>>().join("\n"),
     };
     Bag::open(out).unwrap().scan(|ch, m| match ch.topic.as_str() {
@@ -130,7 +130,6 @@ fn first_difference(a: &Run, b: &Run) -> String {
     let stamp = |plan: &[u8]| from_cdr::<PlanPath>(plan).map(|p| p.header.stamp.to_secs_f64()).unwrap_or(f64::NAN);
     let i = a.plans.iter().zip(&b.plans).take_while(|(x, y)| x == y).count();
     let at = |r: &Run| r.plans.get(i).map_or("none".to_string(), |p| format!("{:.2} s", stamp(p)));
-    let unanswered = |r: &Run| r.sim_log.lines().filter(|l| l.contains("no /cmd_vel within")).count();
     format!(
         "{} and {} plans; plan {i} stamped {} and {}; {} and {} frames unanswered\n\
          run a's stack warned:\n{}\nrun b's stack warned:\n{}",
@@ -138,8 +137,8 @@ fn first_difference(a: &Run, b: &Run) -> String {
         b.plans.len(),
         at(a),
         at(b),
-        unanswered(a),
-        unanswered(b),
+        a.unanswered,
+        b.unanswered,
         a.stack_warnings,
         b.stack_warnings
     )
