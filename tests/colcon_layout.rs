@@ -45,20 +45,22 @@ fn between(text: &str, start: &str, end: &str) -> String {
 }
 
 /// colcon-ros-cargo gives each package `--target-dir <build-base>/<pkg>`, so every node package
-/// would compile all dependencies again. Point each package's folder at one shared target.
-fn share_one_cargo_target(build_base: &Path, packages: &[(String, Vec<String>)]) {
-    let shared = build_base.join("shared_target");
-    std::fs::create_dir_all(&shared).unwrap();
+/// would compile all its dependencies again. Point each package's folder at the cargo target
+/// folder this test suite was built in: navid_workspace_hack gives every package's standalone
+/// build the workspace's feature set (scripts/test checks that), so colcon reuses the suite's
+/// artifacts instead of compiling the dependency tree once per package.
+fn share_the_suites_cargo_target(build_base: &Path, packages: &[(String, Vec<String>)]) {
+    let target = suite_target_dir();
+    std::fs::create_dir_all(build_base).unwrap();
     for (package, _) in packages {
-        let link = build_base.join(package);
-        if link.is_symlink() {
-            continue;
-        }
-        if link.exists() {
-            std::fs::remove_dir_all(&link).unwrap();
-        }
-        std::os::unix::fs::symlink(&shared, &link).unwrap();
+        std::os::unix::fs::symlink(&target, build_base.join(package)).unwrap();
     }
+}
+
+/// The cargo target folder of this test executable (`<target>/<profile>/deps/<test>`).
+fn suite_target_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    exe.ancestors().nth(3).expect("test executable under <target>/<profile>/deps").to_path_buf()
 }
 
 #[test]
@@ -75,12 +77,8 @@ fn colcon_installs_every_node_where_ros2_run_finds_it() {
     }
     // colcon-ros-cargo writes .cargo/config.toml into its working folder: use a scratch one.
     let scratch = tempfile::tempdir().unwrap();
-    // It builds each package with `--target-dir <build-base>/<pkg>`: keep the build base beside a
-    // persistent CARGO_TARGET_DIR so that repeated runs compile incrementally.
-    let build_base = std::env::var_os("CARGO_TARGET_DIR")
-        .map(|t| PathBuf::from(t).join("colcon-build"))
-        .unwrap_or_else(|| scratch.path().join("build"));
-    share_one_cargo_target(&build_base, &packages);
+    let build_base = scratch.path().join("build");
+    share_the_suites_cargo_target(&build_base, &packages);
     // scripts/colcon: colcon with a line limit that fits the workspace's `cargo metadata`.
     let out = Command::new("python3")
         .arg(repo.join("scripts/colcon"))

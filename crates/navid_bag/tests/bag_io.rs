@@ -91,17 +91,11 @@ fn round_trip_with_every_compression() {
     }
 }
 
-/// The rosbag2-written bags of the project's `shared/` folder, which lies beside the checkout
-/// (`NAVID_SHARED_DIR` overrides).
-fn shared_bags() -> Vec<PathBuf> {
-    let shared = std::env::var_os("NAVID_SHARED_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared"));
-    let dir = shared.join("bags/rosbag2");
+/// The rosbag2-written bags copied into this crate's fixtures (see the README there for their origin).
+fn rosbag2_written_bags() -> Vec<PathBuf> {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbag2");
     let mut bags: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap_or_else(|e| {
-            panic!("{}: {e} (the shared/ folder beside the checkout, or set NAVID_SHARED_DIR)", dir.display())
-        })
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
         .map(|e| e.unwrap().path())
         .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
         .collect();
@@ -111,7 +105,7 @@ fn shared_bags() -> Vec<PathBuf> {
 
 #[test]
 fn every_rosbag2_written_bag_reads_completely() {
-    let bags = shared_bags();
+    let bags = rosbag2_written_bags();
     assert_eq!(bags.len(), 5);
     for path in bags {
         let bag = Bag::open(&path).unwrap();
