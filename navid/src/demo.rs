@@ -44,6 +44,8 @@ pub struct ClosedLoop<'a> {
     pub planner_params: String,
     /// e.g. "depth_source: ground_truth"; empty for the defaults.
     pub costmap_params: String,
+    /// e.g. "recovery.enabled: false"; empty for the defaults.
+    pub controller_params: String,
     /// Whole node entries (YAML list items) added before the planner, e.g. topomap_node.
     pub extra_nodes: String,
     /// The ROS domain (None: the caller's ROS_DOMAIN_ID).
@@ -52,13 +54,21 @@ pub struct ClosedLoop<'a> {
     pub bag: &'a Path,
     /// Write the nodes' output to `<bag>.log` instead of the terminal.
     pub quiet: bool,
+    /// End the run `END_SETTLE_S` after the robot comes within `radius` of this goal (map), or
+    /// after the stack declares it reached; `None`: run to `duration_s`.
+    pub end_at_goal: Option<([f64; 2], f64)>,
 }
+
+/// How long a run goes on after its goal is reached (truly or as declared), so that the final
+/// pose is where the robot came to rest.
+pub const END_SETTLE_S: f64 = 1.0;
 
 impl ClosedLoop<'_> {
     /// The launch config (YAML text).
     pub fn launch_yaml(&self) -> String {
         let domain = self.domain_id.map(|d| format!("  ROS_DOMAIN_ID: \"{d}\"\n")).unwrap_or_default();
-        let costmap = if self.costmap_params.is_empty() { String::new() } else { format!(", {}", self.costmap_params) };
+        let extra = |params: &str| if params.is_empty() { String::new() } else { format!(", {params}") };
+        let (costmap, controller) = (extra(&self.costmap_params), extra(&self.controller_params));
         format!(
             r#"# Written by `navid`; rerun with `navid launch {launch}`.
 env:
@@ -78,7 +88,7 @@ env:
       lockstep_timeout_s: 2.0
       wait_for_image_subscribers: {image_subscribers}
       duration_s: {duration_s:.1}
-  - kind: depth
+{end_goal}  - kind: depth
     name: depth
     params: {{model: models/navid_depth, image_qos: reliable, drop_frames: false}}
   - kind: costmap
@@ -89,14 +99,14 @@ env:
     params: {{{planner}, grid_sync: exact, image_qos: reliable, drop_frames: false, publish_unguided: true}}
   - kind: controller
     name: controller
-    params: {{answer_plans: true, cmd_vel_type: twist_stamped}}
+    params: {{answer_plans: true, cmd_vel_type: twist_stamped{controller}}}
   - kind: record
     name: recorder
     params:
       output: {bag}
       topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions,
                /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /plan, /plan/candidates,
-               /plan/diagnostics, /cmd_vel, /goal_reached, /diagnostics]
+               /plan/diagnostics, /cmd_vel, /controller/diagnostics, /goal_reached, /diagnostics]
 "#,
             launch = self.bag.with_extension("launch.yaml").display(),
             world = self.world.display(),
@@ -104,6 +114,13 @@ env:
             sy = self.start[1],
             syaw = self.start[2],
             duration_s = self.duration_s,
+            end_goal = match self.end_at_goal {
+                Some((g, radius)) => format!(
+                    "      end_goal: [{}, {}]\n      end_goal_radius_m: {radius}\n      end_on_goal_reached: true\n      end_settle_s: {END_SETTLE_S}\n",
+                    g[0], g[1]
+                ),
+                None => String::new(),
+            },
             // depth, planner and recorder read the camera, and topomap_node when there is one.
             image_subscribers = 3 + self.extra_nodes.matches("kind: topomap").count(),
             extra_nodes = self.extra_nodes,
@@ -206,10 +223,12 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
             duration_s,
             planner_params,
             costmap_params: String::new(),
+            controller_params: String::new(),
             extra_nodes,
             domain_id: None,
             bag,
             quiet: false,
+            end_at_goal: Some((opts.goal, DEFAULT_GOAL_RADIUS_M)),
         }
         .run()
     };

@@ -49,16 +49,23 @@ pub enum Method {
     Unguided,
     /// No guidance, sample 0 (the reference NoMaD code).
     FirstSample,
+    /// Guided point goals along the expert's route (point-goal trials only): its driven path
+    /// every `ROUTE_SPACING_M` as successive subgoals, the goal last.
+    Route,
 }
 
+/// Spacing of a route method's points along the expert's drive.
+pub const ROUTE_SPACING_M: f64 = 2.0;
+
 impl Method {
-    pub const ALL: [Method; 3] = [Method::Guided, Method::Unguided, Method::FirstSample];
+    pub const ALL: [Method; 4] = [Method::Guided, Method::Unguided, Method::FirstSample, Method::Route];
 
     pub fn name(self) -> &'static str {
         match self {
             Method::Guided => "guided",
             Method::Unguided => "unguided",
             Method::FirstSample => "first_sample",
+            Method::Route => "route",
         }
     }
 
@@ -68,6 +75,7 @@ impl Method {
             Method::Guided => "navid (guided)",
             Method::Unguided => "w/o guidance",
             Method::FirstSample => "first sample (NoMaD)",
+            Method::Route => "navid (route)",
         }
     }
 
@@ -76,6 +84,7 @@ impl Method {
             Method::Guided => "",
             Method::Unguided => ", guidance.enabled: false",
             Method::FirstSample => ", guidance.enabled: false, selection.mode: first",
+            Method::Route => "",
         }
     }
 }
@@ -95,7 +104,7 @@ macro_rules! named_enum_parse {
 }
 named_enum_parse!(Task, "basic" => Task::Basic, "obstacle" => Task::Obstacle, "long" => Task::Long);
 named_enum_parse!(GoalType, "point" => GoalType::Point, "image" => GoalType::Image);
-named_enum_parse!(Method, "guided" => Method::Guided, "unguided" => Method::Unguided, "first_sample" => Method::FirstSample);
+named_enum_parse!(Method, "guided" => Method::Guided, "unguided" => Method::Unguided, "first_sample" => Method::FirstSample, "route" => Method::Route);
 named_enum_parse!(Stack, "in_process" => Stack::InProcess, "nodes" => Stack::Nodes);
 
 /// How a run's closed loop is executed (the same launch config either way).
@@ -139,6 +148,7 @@ impl GoalType {
 
 /// Ablations applied to every method.
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(default)]
 pub struct Ablation {
     /// The cost map from the simulator's ground-truth depth instead of estimated depth.
     pub ground_truth_depth: bool,
@@ -151,6 +161,14 @@ pub struct Ablation {
     pub goal_weight: f64,
     /// The paper's consistent, smoothed selection (false: lowest cost, no history).
     pub selection: bool,
+    /// s_t of the guidance step.
+    pub guidance_scale: f64,
+    /// Take the cost gradient at the step's predicted clean sample instead of the noisy one.
+    pub guide_predicted_clean: bool,
+    /// The selection's hard constraint: never a candidate the controller would stop on.
+    pub avoid_blocked: bool,
+    /// The controller's recoveries (spin, back up, wait).
+    pub recovery: bool,
 }
 
 impl Default for Ablation {
@@ -163,6 +181,10 @@ impl Default for Ablation {
             collision_weight: 0.006,
             goal_weight: 0.03,
             selection: true,
+            guidance_scale: 1.0,
+            guide_predicted_clean: false,
+            avoid_blocked: true,
+            recovery: true,
         }
     }
 }
@@ -176,7 +198,15 @@ impl Ablation {
         if !self.selection {
             s += ", selection.mode: lowest_cost";
         }
+        let _ = write!(s, ", guidance.scale: {}, selection.avoid_blocked: {}", self.guidance_scale, self.avoid_blocked);
+        if self.guide_predicted_clean {
+            s += ", guidance.target: predicted_clean";
+        }
         s
+    }
+
+    fn controller_params(&self) -> String {
+        format!("recovery.enabled: {}", self.recovery)
     }
 
     fn costmap_params(&self) -> String {
@@ -306,6 +336,8 @@ pub fn trial_specs(opts: &EvalOptions) -> Result<Vec<TrialSpec>> {
 struct Prepared {
     world: PathBuf,
     topomap: Option<PathBuf>,
+    /// The expert's drive as route points (map), for the route method.
+    route_points: Vec<[f64; 2]>,
     route_length_m: f64,
     obstacles_added: usize,
 }
@@ -333,7 +365,9 @@ fn prepare(spec: &TrialSpec, dir: &Path, opts: &EvalOptions) -> Result<Prepared>
     } else {
         None
     };
-    Ok(Prepared { world, topomap, route_length_m: episode.route_length_m, obstacles_added: added })
+    let driven = crate::topomap_tools::ground_truth_track(&route_bag)?;
+    let route_points = navid_core::route::resample(&driven, ROUTE_SPACING_M);
+    Ok(Prepared { world, topomap, route_points, route_length_m: episode.route_length_m, obstacles_added: added })
 }
 
 fn run_trial(
@@ -349,7 +383,17 @@ fn run_trial(
     let goal = match spec.goal_type {
         GoalType::Image => "mode: image_goal, goal_image_sync: exact".to_string(),
         GoalType::Point => {
-            format!("mode: point_goal, point_goal: [{}, {}], point_goal_frame: map", spec.goal[0], spec.goal[1])
+            let mut goal =
+                format!("mode: point_goal, point_goal: [{}, {}], point_goal_frame: map", spec.goal[0], spec.goal[1]);
+            if method == Method::Route {
+                let flat: Vec<String> = prepared
+                    .route_points
+                    .iter()
+                    .flat_map(|p| [format!("{:.3}", p[0]), format!("{:.3}", p[1])])
+                    .collect();
+                let _ = write!(goal, ", route_points: [{}]", flat.join(", "));
+            }
+            goal
         }
     };
     let limit = time_limit_s(prepared.route_length_m);
@@ -359,10 +403,12 @@ fn run_trial(
         duration_s: limit,
         planner_params: format!("{goal}{}{}", method.planner_params(), opts.ablation.planner_params()),
         costmap_params: opts.ablation.costmap_params(),
+        controller_params: opts.ablation.controller_params(),
         extra_nodes: prepared.topomap.as_deref().map(topomap_node_entry).unwrap_or_default(),
         domain_id: Some(domain),
         bag: &bag,
         quiet: true,
+        end_at_goal: Some((spec.goal, opts.radius_m)),
     };
     match opts.stack {
         Stack::Nodes => closed_loop.run()?,
@@ -474,6 +520,11 @@ fn check_build(opts: &EvalOptions, done: &[TrialResult]) -> Result<()> {
     Ok(())
 }
 
+/// The methods that run on a trial: the route method only on point goals.
+fn methods_for<'a>(opts: &'a EvalOptions, spec: &'a TrialSpec) -> impl Iterator<Item = Method> + 'a {
+    opts.methods.iter().copied().filter(move |m| *m != Method::Route || spec.goal_type == GoalType::Point)
+}
+
 fn result_path(out: &Path, spec: &TrialSpec, method: Method) -> PathBuf {
     out.join("trials").join(&spec.id).join(format!("{}.json", method.name()))
 }
@@ -485,10 +536,10 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     let specs = trial_specs(opts)?;
     check_build(opts, &load_results(opts, &specs)?)?;
     let todo: Vec<&TrialSpec> =
-        specs.iter().filter(|s| opts.methods.iter().any(|m| !result_path(&opts.out, s, *m).is_file())).collect();
-    let runs = specs.len() * opts.methods.len();
+        specs.iter().filter(|s| methods_for(opts, s).any(|m| !result_path(&opts.out, s, m).is_file())).collect();
+    let runs: usize = specs.iter().map(|s| methods_for(opts, s).count()).sum();
     let done_before: usize =
-        specs.iter().map(|s| opts.methods.iter().filter(|m| result_path(&opts.out, s, **m).is_file()).count()).sum();
+        specs.iter().map(|s| methods_for(opts, s).filter(|m| result_path(&opts.out, s, *m).is_file()).count()).sum();
     let bar = indicatif::ProgressBar::new(runs as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("[eval] {bar:40} {pos}/{len} runs, {elapsed} (eta {eta}) {msg}")
@@ -551,7 +602,7 @@ fn run_trial_methods(
 ) -> Result<()> {
     let dir = opts.out.join("trials").join(&spec.id);
     let prepared = prepare(spec, &dir, opts)?;
-    for &method in &opts.methods {
+    for method in methods_for(opts, spec) {
         let path = result_path(&opts.out, spec, method);
         if path.is_file() {
             continue;
@@ -578,7 +629,7 @@ fn run_trial_methods(
 fn load_results(opts: &EvalOptions, specs: &[TrialSpec]) -> Result<Vec<TrialResult>> {
     let mut out = Vec::new();
     for spec in specs {
-        for &method in &opts.methods {
+        for method in methods_for(opts, spec) {
             let path = result_path(&opts.out, spec, method);
             if let Ok(text) = std::fs::read_to_string(&path) {
                 out.push(serde_json::from_str(&text).with_context(|| format!("reading {}", path.display()))?);
@@ -615,6 +666,79 @@ pub fn cell_stats(results: &[&TrialResult]) -> CellStats {
         collisions_per_trial: if trials > 0 { collisions / trials as f64 } else { 0.0 },
         length_m,
     }
+}
+
+/// Success weighted by path length (Anderson et al. 2018) over `results`: the mean of
+/// S · l / max(p, l), l the expert route's length (the shortest path the evaluation knows), p the
+/// path driven.
+pub fn spl(results: &[&TrialResult]) -> f64 {
+    if results.is_empty() {
+        return 0.0;
+    }
+    let sum: f64 = results
+        .iter()
+        .filter(|r| r.report.goal_reached)
+        .map(|r| r.route_length_m / r.report.path_length_m.max(r.route_length_m).max(1e-9))
+        .sum();
+    sum / results.len() as f64
+}
+
+/// How every run of a cell ended: a row per (goal type, method, scene, task) with the runs
+/// reached, SPL, the mean time to the goal over the runs that reached it, the count of each
+/// outcome class ([`crate::run_outcome::Outcome`]), what held the stuck robots, the longest
+/// stand-still outside a recovery, and the recoveries' share of commands.
+pub fn outcome_table(results: &[TrialResult], methods: &[Method]) -> String {
+    use crate::run_outcome::{Outcome, StillReason};
+    let mut s = String::from("| goal | method | cell | runs | reached | SPL | time to goal (s) |");
+    for o in Outcome::ALL.iter().skip(1) {
+        let _ = write!(s, " {} |", o.label());
+    }
+    s += " stuck because | longest stand-still (s) |\n|---|---|---|---|---|---|---|";
+    s += &"---|".repeat(Outcome::ALL.len() - 1 + 2);
+    s += "\n";
+    for ((goal, scene, task), cell) in cells(results) {
+        for &method in methods {
+            let runs = of_method(Some(&cell), method);
+            if runs.is_empty() {
+                continue;
+            }
+            let reached: Vec<f64> =
+                runs.iter().filter_map(|r| r.report.time_to_goal_s.filter(|_| r.report.goal_reached)).collect();
+            let time = if reached.is_empty() {
+                "–".to_string()
+            } else {
+                format!("{:.1}", reached.iter().sum::<f64>() / reached.len() as f64)
+            };
+            let outcome_of = |r: &TrialResult| r.report.classification.map(|c| c.outcome);
+            let _ = write!(
+                s,
+                "| {} | {} | {scene} {} | {} | {} | {:.2} | {time} |",
+                goal.name(),
+                method.label(),
+                task.name(),
+                runs.len(),
+                runs.iter().filter(|r| r.report.goal_reached).count(),
+                spl(&runs),
+            );
+            for o in Outcome::ALL.iter().skip(1) {
+                let _ = write!(s, " {} |", runs.iter().filter(|r| outcome_of(r) == Some(*o)).count());
+            }
+            let reasons: Vec<String> = StillReason::ALL
+                .iter()
+                .filter_map(|w| {
+                    let n = runs
+                        .iter()
+                        .filter(|r| r.report.classification.and_then(|c| c.still_reason) == Some(*w))
+                        .count();
+                    (n > 0).then(|| format!("{} {n}", w.label()))
+                })
+                .collect();
+            let still = runs.iter().map(|r| r.report.longest_still_s).fold(0.0f64, f64::max);
+            let reasons = if reasons.is_empty() { "–".to_string() } else { reasons.join(", ") };
+            let _ = writeln!(s, " {reasons} | {still:.1} |");
+        }
+    }
+    s
 }
 
 /// The Markdown table laid out like the paper's Table 1: a row per (goal type, method), a
@@ -719,14 +843,14 @@ pub fn totals(results: &[TrialResult], methods: &[Method]) -> String {
 
 fn csv(results: &[TrialResult]) -> String {
     let mut s = String::from(
-        "trial,task,goal_type,scene,world,index,seed,method,start_x,start_y,start_yaw,goal_x,goal_y,route_length_m,time_limit_s,obstacles_added,reached,declared_reached,final_goal_distance_m,collisions,path_length_m,sim_time_s,plans,wall_s\n",
+        "trial,task,goal_type,scene,world,index,seed,method,start_x,start_y,start_yaw,goal_x,goal_y,route_length_m,time_limit_s,obstacles_added,reached,declared_reached,final_goal_distance_m,collisions,path_length_m,sim_time_s,plans,wall_s,time_to_goal_s,outcome,still_reason,longest_still_s\n",
     );
     for r in results {
         let t = &r.trial;
         let p = &r.report;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{},{:.3},{:.2},{},{:.1}",
+            "{},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{},{:.3},{:.2},{},{:.1},{},{},{},{:.1}",
             t.id,
             t.task.name(),
             t.goal_type.name(),
@@ -750,7 +874,11 @@ fn csv(results: &[TrialResult]) -> String {
             p.path_length_m,
             p.sim_time_s,
             p.plans,
-            r.wall_s
+            r.wall_s,
+            p.time_to_goal_s.map(|t| format!("{t:.2}")).unwrap_or_default(),
+            p.classification.map(|c| format!("{:?}", c.outcome)).unwrap_or_default(),
+            p.classification.and_then(|c| c.still_reason).map(|w| format!("{w:?}")).unwrap_or_default(),
+            p.longest_still_s
         );
     }
     s
@@ -760,11 +888,12 @@ fn csv(results: &[TrialResult]) -> String {
 pub fn write_summary(out: &Path, results: &[TrialResult], methods: &[Method]) -> Result<()> {
     let wall: f64 = results.iter().map(|r| r.wall_s).sum();
     let md = format!(
-        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n{}\n![success and collisions](success_collisions.svg)\n",
+        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n{}\n## How the runs ended\n\n{}\n![success and collisions](success_collisions.svg)\n",
         results.len(),
         wall,
         table(results, methods),
-        totals(results, methods)
+        totals(results, methods),
+        outcome_table(results, methods)
     );
     std::fs::write(out.join("results.md"), md)?;
     std::fs::write(out.join("trials.csv"), csv(results))?;

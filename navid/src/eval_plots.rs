@@ -16,6 +16,7 @@ pub fn colour(method: Method) -> [u8; 3] {
         Method::Guided => [30, 110, 220],
         Method::Unguided => [230, 120, 20],
         Method::FirstSample => [120, 120, 120],
+        Method::Route => [40, 160, 80],
     }
 }
 

@@ -16,7 +16,7 @@ use std::path::Path;
 
 use anyhow::{anyhow, bail, Context, Result};
 use navid_bag::{BagWriter, OfferedQos, WriterOptions};
-use navid_controller_node::{twist_stamped_msg, ControllerCore, ControllerParams};
+use navid_controller_node::{command_diagnostics, twist_stamped_msg, ControllerCore, ControllerParams};
 use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams, DepthSource, FrameError};
 use navid_depth_node::{DepthCore, DepthParams};
 use navid_msgs::diagnostic_msgs::DiagnosticArray;
@@ -30,6 +30,10 @@ use navid_sim_node::{Mode, SimCore, SimParams};
 use navid_topomap_node::{TopomapCore, TopomapParams};
 
 use crate::launch::{LaunchConfig, LaunchNode};
+
+/// The controller's fully qualified name in the launch configs `navid` writes (its statuses say
+/// it, as the node process's do).
+const CONTROLLER_NAME: &str = "/controller";
 
 /// What the run did.
 #[derive(Debug, Clone, PartialEq)]
@@ -128,7 +132,6 @@ fn received(image: &Image) -> Result<ReceivedImage> {
 /// The nodes of a closed loop, as cores.
 struct Stack {
     sim: SimCore,
-    sim_params: SimParams,
     /// None with ground-truth depth (its output would go unused).
     depth: Option<DepthCore>,
     costmap: CostmapCore,
@@ -194,7 +197,6 @@ impl Stack {
                 .map_err(|e| anyhow!("controller configuration: {e}"))?,
             controller_params,
             log: Log::create(params_of(node("record")?)?)?,
-            sim_params,
             seconds: StageSeconds::default(),
         })
     }
@@ -240,6 +242,7 @@ impl Stack {
                     let t = stop_plan.header.stamp.to_nanos();
                     if first {
                         self.log.write("/goal_reached", t, true, &Bool { data: true })?;
+                        self.sim.goal_declared();
                     }
                     self.log.write("/plan", t, false, &stop_plan)?;
                     stop_plan
@@ -263,6 +266,8 @@ impl Stack {
             let stamp = path.header.stamp;
             let cmd = self.controller.answer(stamp);
             let msg = twist_stamped_msg(&cmd, stamp, &self.controller_params.base_frame);
+            let status = command_diagnostics(&cmd, stamp, CONTROLLER_NAME);
+            self.log.write("/controller/diagnostics", stamp.to_nanos(), false, &status)?;
             self.log.write("/cmd_vel", stamp.to_nanos(), false, &msg)?;
             if stamp.to_nanos() == now_ns {
                 answer = Some((msg.twist.linear.x, msg.twist.angular.z));
@@ -338,6 +343,7 @@ impl Stack {
                 if out.goal_just_reached {
                     self.log.write("/goal_reached", now_ns, true, &Bool { data: true })?;
                     self.controller.on_goal_reached(true);
+                    self.sim.goal_declared();
                 }
             }
         }
@@ -356,11 +362,10 @@ impl Stack {
         }
         self.costmap.on_tf_static(&tf_static);
         self.planner.on_tf_static(&tf_static);
-        let end_ns = t0 + (self.sim_params.duration_s * 1e9) as i64;
         let mut summary =
             InProcessSummary { frames: 0, answered: 0, unanswered: 0, messages: 0, seconds: StageSeconds::default() };
         loop {
-            if self.sim_params.duration_s > 0.0 && self.sim.time_ns() >= end_ns {
+            if self.sim.finished().is_some() {
                 break;
             }
             let sim = &mut self.sim;

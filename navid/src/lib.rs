@@ -18,6 +18,7 @@ pub mod model_tools;
 pub mod perception_bench;
 pub mod pipeline_bench;
 pub mod planner_bench;
+pub mod run_outcome;
 pub mod run_report;
 pub mod topomap_tools;
 pub mod world_tools;

@@ -378,7 +378,7 @@ struct EvalArgs {
     /// point, image.
     #[arg(long, value_delimiter = ',', default_value = "point,image")]
     goals: Vec<navid::eval::GoalType>,
-    /// guided, unguided, first_sample.
+    /// guided, unguided, first_sample, route (point goals only).
     #[arg(long, value_delimiter = ',', default_value = "guided,unguided,first_sample")]
     methods: Vec<navid::eval::Method>,
     /// Trials per (task, goal type, world).
@@ -421,17 +421,48 @@ struct EvalArgs {
     /// Ablation: lowest-cost selection without consistency or smoothing.
     #[arg(long)]
     no_selection: bool,
+    /// s_t of each guidance step.
+    #[arg(long, default_value_t = 1.0)]
+    guidance_scale: f64,
+    /// Take the cost gradient at each step's predicted clean sample.
+    #[arg(long)]
+    guide_predicted_clean: bool,
+    /// Ablation: let the selection choose candidates the controller would stop on.
+    #[arg(long)]
+    no_avoid_blocked: bool,
+    /// Ablation: no controller recoveries (spin, back up, wait).
+    #[arg(long)]
+    no_recovery: bool,
+    /// The quick protocol for iterating: basic and obstacle tasks, point goals, guided and
+    /// w/o guidance, `QUICK_TRIALS` trials per cell on the evaluation worlds (replaces --tasks,
+    /// --goals, --methods and --trials).
+    #[arg(long)]
+    quick: bool,
 }
+
+/// Trials per cell of `navid eval --quick`.
+const QUICK_TRIALS: usize = 6;
 
 impl From<EvalArgs> for navid::eval::EvalOptions {
     fn from(a: EvalArgs) -> Self {
+        use navid::eval::{GoalType, Method, Task};
+        let (tasks, goals, methods, trials) = if a.quick {
+            (
+                vec![Task::Basic, Task::Obstacle],
+                vec![GoalType::Point],
+                vec![Method::Guided, Method::Unguided],
+                QUICK_TRIALS,
+            )
+        } else {
+            (a.tasks, a.goals, a.methods, a.trials)
+        };
         navid::eval::EvalOptions {
             out: a.out,
             worlds: a.worlds,
-            tasks: a.tasks,
-            goals: a.goals,
-            methods: a.methods,
-            trials: a.trials,
+            tasks,
+            goals,
+            methods,
+            trials,
             seed: a.seed,
             obstacles: a.obstacles,
             radius_m: a.radius,
@@ -448,6 +479,10 @@ impl From<EvalArgs> for navid::eval::EvalOptions {
                 collision_weight: a.collision_weight,
                 goal_weight: a.goal_weight,
                 selection: !a.no_selection,
+                guidance_scale: a.guidance_scale,
+                guide_predicted_clean: a.guide_predicted_clean,
+                avoid_blocked: !a.no_avoid_blocked,
+                recovery: !a.no_recovery,
             },
         }
     }

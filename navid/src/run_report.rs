@@ -9,9 +9,12 @@ use std::path::Path;
 use anyhow::{Context, Result};
 use navid_bag::Bag;
 use navid_msgs::cdr::from_cdr;
+use navid_msgs::diagnostic_msgs::DiagnosticArray;
 use navid_msgs::geometry_msgs::{PoseStamped, TwistStamped};
 use navid_msgs::std_msgs::{Bool, UInt32};
 use serde::{Deserialize, Serialize};
+
+use crate::run_outcome::{classify, longest_still_s, Classification, CommandState, RunTrace};
 
 #[derive(Serialize, Deserialize, Clone, Debug, Default, PartialEq)]
 pub struct RunReport {
@@ -28,6 +31,18 @@ pub struct RunReport {
     pub commands: usize,
     pub max_linear_mps: f64,
     pub max_angular_rps: f64,
+    /// Sim time from the start until the true pose first came within the radius of the goal.
+    #[serde(default)]
+    pub time_to_goal_s: Option<f64>,
+    /// Why the run ended as it did (with a goal; see [`crate::run_outcome`]).
+    #[serde(default)]
+    pub classification: Option<Classification>,
+    /// The longest stretch the controller stood still outside a recovery and not at the goal.
+    #[serde(default)]
+    pub longest_still_s: f64,
+    /// Commands sent by a recovery (spin, back up, wait).
+    #[serde(default)]
+    pub recovery_commands: usize,
 }
 
 /// The radius of "reached" when none is given (`navid report --radius`).
@@ -37,6 +52,8 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunRe
     let bag_file = Bag::open(bag).with_context(|| format!("opening {}", bag.display()))?;
     let mut r = RunReport::default();
     let mut poses: Vec<(f64, [f64; 2])> = Vec::new();
+    let mut collisions: Vec<(f64, u32)> = Vec::new();
+    let mut commands: Vec<CommandState> = Vec::new();
     let mut errors = 0usize;
     bag_file.scan(|channel, msg| match channel.topic.as_str() {
         "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
@@ -44,9 +61,17 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunRe
             Err(_) => errors += 1,
         },
         "/sim/collisions" => match from_cdr::<UInt32>(msg.data) {
-            Ok(c) => r.collisions = r.collisions.max(c.data),
+            Ok(c) => {
+                r.collisions = r.collisions.max(c.data);
+                collisions.push((msg.log_time as f64 * 1e-9, c.data));
+            }
             Err(_) => errors += 1,
         },
+        "/controller/diagnostics" => {
+            if let Ok(array) = from_cdr::<DiagnosticArray>(msg.data) {
+                commands.extend(array.status.iter().map(|s| command_state(array.header.stamp.to_secs_f64(), s)));
+            }
+        }
         "/goal_reached" => r.declared_reached |= from_cdr::<Bool>(msg.data).is_ok_and(|b| b.data),
         "/plan" => r.plans += 1,
         "/cmd_vel" => {
@@ -77,7 +102,38 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunRe
         Some(d) => d <= radius_m,
         None => r.declared_reached,
     };
+    let t0 = poses[0].0;
+    if let Some(g) = goal {
+        r.time_to_goal_s =
+            poses.iter().find(|(_, p)| (p[0] - g[0]).hypot(p[1] - g[1]) <= radius_m).map(|(t, _)| t - t0);
+        collisions.sort_by(|a, b| a.0.total_cmp(&b.0));
+        commands.sort_by(|a, b| a.t_s.total_cmp(&b.t_s));
+        let trace = RunTrace {
+            poses: &poses,
+            collisions: &collisions,
+            commands: &commands,
+            goal: g,
+            reached: r.goal_reached,
+            declared: r.declared_reached,
+        };
+        r.classification = Some(classify(&trace));
+    }
+    r.longest_still_s = longest_still_s(&commands);
+    r.recovery_commands = commands.iter().filter(|c| c.state == "recovery").count();
     Ok(r)
+}
+
+/// A controller status of /controller/diagnostics as the classification reads it.
+fn command_state(t_s: f64, status: &navid_msgs::diagnostic_msgs::DiagnosticStatus) -> CommandState {
+    let value = |key: &str| status.values.iter().find(|v| v.key == key).map(|v| v.value.clone());
+    let number = |key: &str| value(key).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    CommandState {
+        t_s,
+        linear: number("linear_mps"),
+        angular: number("angular_rps"),
+        state: value("state").unwrap_or_default(),
+        stop_reason: value("stop_reason"),
+    }
 }
 
 pub fn text(r: &RunReport) -> String {
@@ -100,6 +156,17 @@ pub fn text(r: &RunReport) -> String {
     if let Some(d) = r.final_goal_distance_m {
         s += &format!("final distance to the goal: {d:.2} m\n");
     }
+    if let Some(t) = r.time_to_goal_s {
+        s += &format!("time to goal: {t:.1} s\n");
+    }
+    if let Some(c) = &r.classification {
+        let why = c.still_reason.map(|w| format!(" ({})", w.label())).unwrap_or_default();
+        s += &format!("outcome: {}{why}\n", c.outcome.label());
+    }
+    s += &format!(
+        "longest stand-still outside recoveries: {:.1} s; recovery commands: {}\n",
+        r.longest_still_s, r.recovery_commands
+    );
     s
 }
 

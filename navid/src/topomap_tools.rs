@@ -43,6 +43,24 @@ pub fn record_expert_route(
     Ok(episode)
 }
 
+/// The ground-truth track (/sim/pose, map) of a recorded drive, in time order.
+pub fn ground_truth_track(bag_path: &Path) -> Result<Vec<[f64; 2]>> {
+    let bag = Bag::open(bag_path).with_context(|| format!("opening {}", bag_path.display()))?;
+    let mut track = Vec::new();
+    bag.scan(|channel, msg| {
+        if channel.topic == "/sim/pose" {
+            if let Ok(p) = from_cdr::<PoseStamped>(msg.data) {
+                track.push((p.header.stamp.to_secs_f64(), [p.pose.position.x, p.pose.position.y]));
+            }
+        }
+    });
+    if track.is_empty() {
+        bail!("{}: no /sim/pose", bag_path.display());
+    }
+    track.sort_by(|a, b| a.0.total_cmp(&b.0));
+    Ok(track.into_iter().map(|(_, p)| p).collect())
+}
+
 pub struct BuildOptions<'a> {
     pub camera_topic: &'a str,
     pub odom_topic: &'a str,

@@ -18,10 +18,12 @@ fn recorded_topics() -> Vec<String> {
         duration_s: 1.0,
         planner_params: "mode: explore".into(),
         costmap_params: String::new(),
+        controller_params: String::new(),
         extra_nodes: String::new(),
         domain_id: None,
         bag: Path::new("run.mcap"),
         quiet: true,
+        end_at_goal: None,
     }
     .launch_yaml();
     let doc: serde_yaml::Value = serde_yaml::from_str(&yaml).unwrap();

@@ -45,6 +45,51 @@ pub struct ControllerConfig {
     /// value 0.2 m from an obstacle (obstacle_cost 1, safety distance 0.6 m): a 0.2 m-radius
     /// robot's centre that close touches it.
     pub monitor_cost: f32,
+    /// What to do when the robot cannot follow its plan (see [`RecoveryConfig`]).
+    pub recovery: RecoveryConfig,
+}
+
+/// Recovery behaviours after Nav2's (spin, back up, wait): when the collision monitor has held
+/// the robot for `blocked_trigger_s`, or the robot moved less than `progress_m` in
+/// `no_progress_s` while following fresh plans, it turns in place toward the freest heading of
+/// the cost grid, backs up a little if the way ahead is still blocked, then stands still for
+/// `wait_s` so the planner can plan from the new view. At most `max_tries` recoveries run
+/// without progress in between; then the controller only follows plans (and says so).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecoveryConfig {
+    pub enabled: bool,
+    pub blocked_trigger_s: f64,
+    pub no_progress_s: f64,
+    pub progress_m: f64,
+    /// Headings closer than this to the current one are not "away from the blockage".
+    pub min_spin_rad: f64,
+    pub max_spin_rad: f64,
+    /// How far the rays that find the freest heading look.
+    pub scan_range_m: f64,
+    /// 0 disables backing up.
+    pub backup_m: f64,
+    pub backup_mps: f64,
+    pub wait_s: f64,
+    pub max_tries: u32,
+}
+
+impl Default for RecoveryConfig {
+    fn default() -> Self {
+        RecoveryConfig {
+            enabled: true,
+            blocked_trigger_s: 2.0,
+            no_progress_s: 8.0,
+            progress_m: 0.3,
+            min_spin_rad: 0.35,
+            max_spin_rad: std::f64::consts::PI,
+            scan_range_m: 1.5,
+            backup_m: 0.3,
+            backup_mps: 0.15,
+            wait_s: 1.0,
+            max_tries: 6,
+        }
+    }
 }
 
 impl Default for ControllerConfig {
@@ -64,6 +109,7 @@ impl Default for ControllerConfig {
             collision_monitor: true,
             monitor_horizon_s: 1.0,
             monitor_cost: 0.45,
+            recovery: RecoveryConfig::default(),
         }
     }
 }
@@ -74,6 +120,8 @@ pub enum ControlError {
     AboveHardLimit { key: &'static str, value: f64, limit: f64 },
     #[error("{key} = {value} must be positive and finite")]
     NotPositive { key: &'static str, value: f64 },
+    #[error("{key} = {value} must be finite and at least 0")]
+    Negative { key: &'static str, value: f64 },
 }
 
 impl ControllerConfig {
@@ -100,6 +148,35 @@ impl ControllerConfig {
             if !(value > 0.0 && value.is_finite()) {
                 return Err(ControlError::NotPositive { key, value });
             }
+        }
+        let r = &self.recovery;
+        for (key, value) in [
+            ("recovery.blocked_trigger_s", r.blocked_trigger_s),
+            ("recovery.no_progress_s", r.no_progress_s),
+            ("recovery.progress_m", r.progress_m),
+            ("recovery.max_spin_rad", r.max_spin_rad),
+            ("recovery.scan_range_m", r.scan_range_m),
+            ("recovery.backup_mps", r.backup_mps),
+        ] {
+            if !(value > 0.0 && value.is_finite()) {
+                return Err(ControlError::NotPositive { key, value });
+            }
+        }
+        for (key, value) in [
+            ("recovery.min_spin_rad", r.min_spin_rad),
+            ("recovery.backup_m", r.backup_m),
+            ("recovery.wait_s", r.wait_s),
+        ] {
+            if !(value >= 0.0 && value.is_finite()) {
+                return Err(ControlError::Negative { key, value });
+            }
+        }
+        if r.backup_mps > self.max_linear_mps.min(HARD_MAX_LINEAR_MPS) {
+            return Err(ControlError::AboveHardLimit {
+                key: "recovery.backup_mps",
+                value: r.backup_mps,
+                limit: self.max_linear_mps.min(HARD_MAX_LINEAR_MPS),
+            });
         }
         Ok(())
     }
@@ -139,10 +216,74 @@ impl StopReason {
     }
 }
 
+/// The step of a recovery a command belongs to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecoveryPhase {
+    /// Turning in place toward the freest heading.
+    Spin,
+    /// Reversing a little because the way ahead is still blocked.
+    BackUp,
+    /// Standing still for a plan from the new view.
+    Wait,
+}
+
+impl RecoveryPhase {
+    pub fn name(&self) -> &'static str {
+        match self {
+            RecoveryPhase::Spin => "spin",
+            RecoveryPhase::BackUp => "back_up",
+            RecoveryPhase::Wait => "wait",
+        }
+    }
+}
+
+/// Why a recovery started.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RecoveryTrigger {
+    /// The collision monitor held the robot for `blocked_trigger_s`.
+    Blocked,
+    /// The robot moved less than `progress_m` in `no_progress_s`.
+    NoProgress,
+}
+
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Command {
     pub twist: Twist2,
     pub stop: Option<StopReason>,
+    /// Set while a recovery drives the robot (its phase and try, counted from 1).
+    pub recovery: Option<(RecoveryPhase, u32)>,
+}
+
+impl Command {
+    pub fn zero() -> Command {
+        Command { twist: Twist2::default(), stop: None, recovery: None }
+    }
+}
+
+/// A recovery under way.
+#[derive(Clone, Copy, Debug, PartialEq)]
+struct Recovery {
+    phase: RecoveryPhase,
+    phase_started_s: f64,
+    /// Spin: the yaw to turn to (grid frame).
+    target_yaw: f64,
+    /// Back up: where it started.
+    from: [f64; 2],
+    try_number: u32,
+}
+
+/// Recovery counters for diagnostics.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct RecoveryStats {
+    /// Recoveries started since the controller started.
+    pub started: u32,
+    /// Recoveries since the robot last made progress.
+    pub tries_without_progress: u32,
+    pub last_trigger: Option<RecoveryTrigger>,
+    /// `max_tries` recoveries ran without progress: no more until the robot makes some.
+    pub exhausted: bool,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -162,6 +303,12 @@ pub struct Controller {
     grid_from_base: Option<Isometry2<f64>>,
     last: Twist2,
     last_tick_s: Option<f64>,
+    /// Since when the collision monitor has been holding the robot.
+    blocked_since_s: Option<f64>,
+    /// Where and when the robot last made progress (moved `progress_m` from the previous anchor).
+    progress_anchor: Option<(f64, [f64; 2])>,
+    recovery: Option<Recovery>,
+    recovery_stats: RecoveryStats,
 }
 
 impl Controller {
@@ -175,7 +322,15 @@ impl Controller {
             grid_from_base: None,
             last: Twist2::default(),
             last_tick_s: None,
+            blocked_since_s: None,
+            progress_anchor: None,
+            recovery: None,
+            recovery_stats: RecoveryStats::default(),
         })
+    }
+
+    pub fn recovery_stats(&self) -> RecoveryStats {
+        self.recovery_stats
     }
 
     pub fn config(&self) -> &ControllerConfig {
@@ -204,43 +359,228 @@ impl Controller {
     fn stop(&mut self, now_s: f64, reason: StopReason) -> Command {
         self.last = Twist2::default();
         self.last_tick_s = Some(now_s);
-        Command { twist: self.last, stop: Some(reason) }
+        Command { twist: self.last, stop: Some(reason), recovery: None }
     }
 
     /// The command at `now_s`.
     pub fn tick(&mut self, now_s: f64) -> Command {
         if self.goal_reached {
+            self.recovery = None;
             return self.stop(now_s, StopReason::GoalReached);
         }
-        let Some(plan) = &self.plan else { return self.stop(now_s, StopReason::NoPlan) };
-        let age = now_s - plan.stamp_s;
+        let Some(plan_stamp_s) = self.plan.as_ref().map(|p| p.stamp_s) else {
+            return self.stop(now_s, StopReason::NoPlan);
+        };
+        let age = now_s - plan_stamp_s;
         // A plan from the future by more than the timeout means clocks disagree: not trusted.
+        // Recoveries need fresh plans too: a planner that stopped answering stops the robot.
         if age.is_nan() || age.abs() > self.config.plan_timeout_s {
+            self.recovery = None;
+            self.blocked_since_s = None;
             return self.stop(now_s, StopReason::StalePlan);
         }
-        let Some(raw) = self.law(&plan.waypoints) else { return self.stop(now_s, StopReason::EmptyPlan) };
-        let wanted = self.clamp_to_limits(raw);
+        self.track_progress(now_s);
+        let (raw, phase) = match self.recovery_twist(now_s) {
+            Some((twist, phase)) => (twist, Some(phase)),
+            None => match self.plan.as_ref().and_then(|p| self.law(&p.waypoints)) {
+                Some(t) => (t, None),
+                None => return self.stop(now_s, StopReason::EmptyPlan),
+            },
+        };
+        let reverse_allowed = self.config.allow_reverse || phase == Some(RecoveryPhase::BackUp);
+        let wanted = self.clamp_to_limits(raw, reverse_allowed);
         let dt = match self.last_tick_s {
             Some(t) if now_s > t => (now_s - t).min(self.config.period_s() * 4.0),
             _ => self.config.period_s(),
         };
         let ramp = |last: f64, want: f64, accel: f64| last + (want - last).clamp(-accel * dt, accel * dt);
-        let twist = self.clamp_to_limits(Twist2 {
-            linear: ramp(self.last.linear, wanted.linear, self.config.max_linear_accel_mps2),
-            angular: ramp(self.last.angular, wanted.angular, self.config.max_angular_accel_rps2),
-        });
+        let twist = self.clamp_to_limits(
+            Twist2 {
+                linear: ramp(self.last.linear, wanted.linear, self.config.max_linear_accel_mps2),
+                angular: ramp(self.last.angular, wanted.angular, self.config.max_angular_accel_rps2),
+            },
+            reverse_allowed,
+        );
         if self.config.collision_monitor && self.arc_crosses_high_cost(twist) {
+            if phase == Some(RecoveryPhase::BackUp) {
+                // Something behind as well: stop reversing and wait for a plan instead.
+                self.enter_phase(RecoveryPhase::Wait, now_s);
+            } else if phase.is_none() {
+                let since = *self.blocked_since_s.get_or_insert(now_s);
+                if now_s - since >= self.config.recovery.blocked_trigger_s {
+                    self.start_recovery(now_s, RecoveryTrigger::Blocked);
+                }
+            }
             return self.stop(now_s, StopReason::CollisionAhead);
+        }
+        if phase.is_none() {
+            self.blocked_since_s = None;
+            if self.no_progress(now_s) {
+                self.start_recovery(now_s, RecoveryTrigger::NoProgress);
+            }
         }
         self.last = twist;
         self.last_tick_s = Some(now_s);
-        Command { twist, stop: None }
+        let recovery = phase.zip(self.recovery.map(|r| r.try_number));
+        Command { twist, stop: None, recovery }
     }
 
-    fn clamp_to_limits(&self, t: Twist2) -> Twist2 {
+    fn position(&self) -> Option<[f64; 2]> {
+        self.grid_from_base.map(|p| [p.translation.x, p.translation.y])
+    }
+
+    /// Moves the progress anchor once the robot is `progress_m` from it; progress also ends a
+    /// run of recoveries.
+    fn track_progress(&mut self, now_s: f64) {
+        let Some(here) = self.position() else { return };
+        match self.progress_anchor {
+            Some((_, at)) if (here[0] - at[0]).hypot(here[1] - at[1]) < self.config.recovery.progress_m => {}
+            Some(_) => {
+                self.progress_anchor = Some((now_s, here));
+                if self.recovery.is_none() {
+                    self.recovery_stats.tries_without_progress = 0;
+                    self.recovery_stats.exhausted = false;
+                }
+            }
+            None => self.progress_anchor = Some((now_s, here)),
+        }
+    }
+
+    fn no_progress(&self, now_s: f64) -> bool {
+        self.progress_anchor.is_some_and(|(t, _)| now_s - t >= self.config.recovery.no_progress_s)
+    }
+
+    fn start_recovery(&mut self, now_s: f64, trigger: RecoveryTrigger) {
+        let r = &self.config.recovery;
+        let stats = &mut self.recovery_stats;
+        if !r.enabled || stats.exhausted || self.grid_from_base.is_none() {
+            return;
+        }
+        if stats.tries_without_progress >= r.max_tries {
+            stats.exhausted = true;
+            return;
+        }
+        stats.tries_without_progress += 1;
+        stats.started += 1;
+        stats.last_trigger = Some(trigger);
+        let try_number = stats.tries_without_progress;
+        let yaw = self.grid_from_base.map_or(0.0, |p| p.rotation.angle());
+        let turn = self.freest_turn(try_number);
+        self.recovery = Some(Recovery {
+            phase: RecoveryPhase::Spin,
+            phase_started_s: now_s,
+            target_yaw: yaw + turn,
+            from: self.position().unwrap_or([0.0, 0.0]),
+            try_number,
+        });
+        self.blocked_since_s = None;
+    }
+
+    fn enter_phase(&mut self, phase: RecoveryPhase, now_s: f64) {
+        let from = self.position().unwrap_or([0.0, 0.0]);
+        if let Some(r) = &mut self.recovery {
+            r.phase = phase;
+            r.phase_started_s = now_s;
+            r.from = from;
+        }
+    }
+
+    /// The twist the recovery under way asks for, advancing its phases; `None` when there is
+    /// none (or it just ended: then the progress window restarts).
+    fn recovery_twist(&mut self, now_s: f64) -> Option<(Twist2, RecoveryPhase)> {
+        let r = self.recovery?;
+        let cfg = self.config.recovery.clone();
+        let w_max = self.config.max_angular_rps.min(HARD_MAX_ANGULAR_RPS);
+        let elapsed = now_s - r.phase_started_s;
+        match r.phase {
+            RecoveryPhase::Spin => {
+                let yaw = self.grid_from_base.map_or(r.target_yaw, |p| p.rotation.angle());
+                let left = wrap_angle(r.target_yaw - yaw);
+                // A spin that cannot finish (slipping, a pose that stopped coming) gives up.
+                let timeout = cfg.max_spin_rad / w_max + 2.0;
+                if left.abs() > 0.05 && elapsed < timeout {
+                    return Some((Twist2 { linear: 0.0, angular: left.signum() * w_max }, RecoveryPhase::Spin));
+                }
+                let v = self.config.max_linear_mps.min(HARD_MAX_LINEAR_MPS);
+                let ahead_blocked = self.arc_crosses_high_cost(Twist2 { linear: v, angular: 0.0 });
+                let next =
+                    if ahead_blocked && cfg.backup_m > 0.0 { RecoveryPhase::BackUp } else { RecoveryPhase::Wait };
+                self.enter_phase(next, now_s);
+                self.recovery_twist(now_s)
+            }
+            RecoveryPhase::BackUp => {
+                let here = self.position().unwrap_or(r.from);
+                let moved = (here[0] - r.from[0]).hypot(here[1] - r.from[1]);
+                if moved < cfg.backup_m && elapsed < cfg.backup_m / cfg.backup_mps + 2.0 {
+                    return Some((Twist2 { linear: -cfg.backup_mps, angular: 0.0 }, RecoveryPhase::BackUp));
+                }
+                self.enter_phase(RecoveryPhase::Wait, now_s);
+                self.recovery_twist(now_s)
+            }
+            RecoveryPhase::Wait => {
+                if elapsed < cfg.wait_s {
+                    return Some((Twist2::default(), RecoveryPhase::Wait));
+                }
+                self.recovery = None;
+                self.progress_anchor = self.position().map(|p| (now_s, p));
+                None
+            }
+        }
+    }
+
+    /// The turn (rad, + left) to the freest heading: the smallest turn of at least
+    /// `min_spin_rad` whose ray stays below `monitor_cost` for `scan_range_m`, trying the side
+    /// with more free space around it first (the other side first on even tries, so repeated
+    /// recoveries do not repeat one turn); without a clear ray, the ray that runs farthest.
+    fn freest_turn(&self, try_number: u32) -> f64 {
+        let r = &self.config.recovery;
+        let step = 15f64.to_radians();
+        let n = (r.max_spin_rad / step).floor() as i64;
+        let turns: Vec<f64> = (-n..=n).map(|k| k as f64 * step).filter(|t| t.abs() >= r.min_spin_rad - 1e-9).collect();
+        if turns.is_empty() {
+            return 0.0;
+        }
+        let free: Vec<f64> = turns.iter().map(|&t| self.free_distance(t)).collect();
+        let side_room =
+            |sign: f64| -> f64 { turns.iter().zip(&free).filter(|(t, _)| t.signum() == sign).map(|(_, f)| f).sum() };
+        let mut first = if side_room(1.0) >= side_room(-1.0) { 1.0 } else { -1.0 };
+        if try_number.is_multiple_of(2) {
+            first = -first;
+        }
+        let clear = |i: &usize| free[*i] >= r.scan_range_m - 1e-9;
+        let order = |i: &usize| (turns[*i].abs(), if turns[*i].signum() == first { 0 } else { 1 });
+        let mut idx: Vec<usize> = (0..turns.len()).collect();
+        idx.sort_by(|a, b| order(a).partial_cmp(&order(b)).unwrap_or(std::cmp::Ordering::Equal));
+        if let Some(i) = idx.iter().find(|i| clear(i)) {
+            return turns[*i];
+        }
+        // Farthest ray; ties to the smaller turn on the preferred side.
+        let best = idx.iter().copied().fold(idx[0], |b, i| if free[i] > free[b] + 1e-9 { i } else { b });
+        turns[best]
+    }
+
+    /// How far the robot's centre can go from here along heading `turn` (relative) before a
+    /// cell of at least `monitor_cost`, up to `scan_range_m`.
+    fn free_distance(&self, turn: f64) -> f64 {
+        let (Some(grid), Some(pose)) = (&self.grid, &self.grid_from_base) else { return 0.0 };
+        let range = self.config.recovery.scan_range_m;
+        let step = (grid.resolution_m * 0.5).max(0.01);
+        let (c, s) = (turn.cos(), turn.sin());
+        let mut d = step;
+        while d <= range + 1e-9 {
+            let p = pose * Point2::new(d * c, d * s);
+            if cost_at(grid, [p.x, p.y]) >= self.config.monitor_cost {
+                return d - step;
+            }
+            d += step;
+        }
+        range
+    }
+
+    fn clamp_to_limits(&self, t: Twist2, reverse_allowed: bool) -> Twist2 {
         let v_max = self.config.max_linear_mps.min(HARD_MAX_LINEAR_MPS);
         let w_max = self.config.max_angular_rps.min(HARD_MAX_ANGULAR_RPS);
-        let v_min = if self.config.allow_reverse { -v_max } else { 0.0 };
+        let v_min = if reverse_allowed { -v_max } else { 0.0 };
         let finite = |x: f64| if x.is_finite() { x } else { 0.0 };
         Twist2 { linear: finite(t.linear).clamp(v_min, v_max), angular: finite(t.angular).clamp(-w_max, w_max) }
     }
@@ -300,12 +640,26 @@ impl Controller {
             y += twist.linear * dt * yaw.sin();
             yaw += twist.angular * dt;
             let p = pose * Point2::new(x, y);
-            let cost = match grid.cell_of([p.x, p.y]) {
-                Some((i, j)) => grid.cells[j * grid.width + i],
-                None => grid.outside_cost,
-            };
-            cost >= self.config.monitor_cost
+            cost_at(grid, [p.x, p.y]) >= self.config.monitor_cost
         })
+    }
+}
+
+/// The cell value under a grid-frame point (no interpolation: what the monitor compares).
+fn cost_at(grid: &CostGrid, p: [f64; 2]) -> f32 {
+    match grid.cell_of(p) {
+        Some((i, j)) => grid.cells[j * grid.width + i],
+        None => grid.outside_cost,
+    }
+}
+
+/// An angle wrapped to (−π, π].
+fn wrap_angle(a: f64) -> f64 {
+    let w = a.rem_euclid(std::f64::consts::TAU);
+    if w > std::f64::consts::PI {
+        w - std::f64::consts::TAU
+    } else {
+        w
     }
 }
 
@@ -390,6 +744,106 @@ mod tests {
         c.set_pose(Isometry2::new(Vector2::new(0.0, 0.0), 0.0));
         c.set_plan(0.1, vec![[-0.5, 0.5]]);
         assert_eq!(c.tick(0.1).stop, None);
+    }
+
+    /// A wall across the robot's way 0.4 m ahead (x >= 0.4 in odom), open to the left and right,
+    /// in a grid 20 m across.
+    fn wall_ahead() -> CostGrid {
+        let cells: Vec<f32> = (0..200)
+            .flat_map(|_| (0..200).map(|i| if -10.0 + (i as f64 + 0.5) * 0.1 >= 0.4 { 1.0 } else { 0.0 }))
+            .collect();
+        CostGrid::new(0.1, [-10.0, -10.0], 200, 200, cells, 0.0).expect("grid")
+    }
+
+    /// Drive the controller on unicycle kinematics for `seconds` at 20 Hz, the planner always
+    /// asking for 1 m straight ahead of wherever the robot faces; returns the final pose and
+    /// the recovery phases seen, and checks that the robot's centre never reached a cell of
+    /// cost 1.
+    fn drive_into(c: &mut Controller, seconds: f64) -> ([f64; 3], Vec<RecoveryPhase>) {
+        let grid = c.grid.clone().expect("a grid");
+        let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+        let mut phases = Vec::new();
+        let dt = 0.05;
+        for k in 0..(seconds / dt) as usize {
+            let now = k as f64 * dt;
+            c.set_pose(Isometry2::new(Vector2::new(x, y), yaw));
+            c.set_plan(now, ahead(8, 0.125, 0.0));
+            let cmd = c.tick(now);
+            if let Some((p, _)) = cmd.recovery {
+                if phases.last() != Some(&p) {
+                    phases.push(p);
+                }
+            }
+            x += cmd.twist.linear * dt * yaw.cos();
+            y += cmd.twist.linear * dt * yaw.sin();
+            yaw += cmd.twist.angular * dt;
+            assert!(cost_at(&grid, [x, y]) < 1.0, "drove into a wall at ({x}, {y}), t = {now}");
+        }
+        ([x, y, yaw], phases)
+    }
+
+    #[test]
+    fn a_robot_blocked_on_every_side_it_plans_turns_away_and_then_moves_on() {
+        let mut c = Controller::new(ControllerConfig::default()).expect("config");
+        c.set_grid(wall_ahead());
+        let (pose, phases) = drive_into(&mut c, 30.0);
+        let stats = c.recovery_stats();
+        assert!(stats.started >= 1 && stats.last_trigger == Some(RecoveryTrigger::Blocked), "{stats:?}");
+        assert_eq!(phases.first(), Some(&RecoveryPhase::Spin), "{phases:?}");
+        // Turned at least 60° away from the wall, and drove on along it for more than a metre.
+        assert!(pose[2].abs() > 1.0, "final yaw {}", pose[2]);
+        assert!(pose[1].abs() > 1.0, "final pose {pose:?}");
+        // Without recoveries the monitor holds it in front of the wall for good.
+        let off = ControllerConfig {
+            recovery: RecoveryConfig { enabled: false, ..Default::default() },
+            ..Default::default()
+        };
+        let mut c = Controller::new(off).expect("config");
+        c.set_grid(wall_ahead());
+        let (pose, phases) = drive_into(&mut c, 30.0);
+        assert!(phases.is_empty() && pose[0] < 0.4 && pose[1].abs() < 0.05, "{pose:?}");
+    }
+
+    #[test]
+    fn recoveries_stop_after_max_tries_without_progress_and_back_up_when_still_blocked() {
+        // Walls all round (a box 0.2 m across, less than `progress_m` corner to corner): every
+        // spin still faces a wall and no move counts as progress.
+        let cells: Vec<f32> = (0..60)
+            .flat_map(|j| {
+                (0..60).map(move |i| {
+                    let (x, y) = (-3.0 + (i as f64 + 0.5) * 0.1, -3.0 + (j as f64 + 0.5) * 0.1);
+                    if x.abs().max(y.abs()) >= 0.1 {
+                        1.0
+                    } else {
+                        0.0
+                    }
+                })
+            })
+            .collect();
+        let boxed = CostGrid::new(0.1, [-3.0, -3.0], 60, 60, cells, 1.0).expect("grid");
+        let config =
+            ControllerConfig { recovery: RecoveryConfig { max_tries: 3, ..Default::default() }, ..Default::default() };
+        let mut c = Controller::new(config).expect("config");
+        c.set_grid(boxed);
+        let (pose, phases) = drive_into(&mut c, 90.0);
+        let stats = c.recovery_stats();
+        assert_eq!((stats.started, stats.exhausted), (3, true), "{stats:?}");
+        assert!(phases.contains(&RecoveryPhase::Wait), "{phases:?}");
+        assert!(pose[0].abs() < 0.1 && pose[1].abs() < 0.1, "{pose:?}");
+    }
+
+    #[test]
+    fn recovery_parameters_are_validated_with_their_keys() {
+        let bad = ControllerConfig {
+            recovery: RecoveryConfig { backup_mps: 0.9, ..Default::default() },
+            ..Default::default()
+        };
+        assert!(matches!(bad.validate(), Err(ControlError::AboveHardLimit { key: "recovery.backup_mps", .. })));
+        let bad = ControllerConfig {
+            recovery: RecoveryConfig { wait_s: f64::NAN, ..Default::default() },
+            ..Default::default()
+        };
+        assert!(matches!(bad.validate(), Err(ControlError::Negative { key: "recovery.wait_s", .. })));
     }
 
     #[test]

@@ -14,6 +14,7 @@ pub mod guidance;
 pub mod local_map;
 pub mod pose_track;
 pub mod resize;
+pub mod route;
 pub mod selection;
 pub mod topomap;
 pub mod tsdf;

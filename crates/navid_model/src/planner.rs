@@ -12,7 +12,7 @@ use std::time::Instant;
 use candle_core::{Device, Tensor};
 use navid_core::ddpm::DdpmScheduler;
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig, PathCosts, PathObjective};
-use navid_core::selection::{select, Selection, SelectionConfig};
+use navid_core::selection::{path_blocked, select, Selection, SelectionConfig};
 use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
@@ -275,8 +275,14 @@ impl Planner {
         let candidates = self.candidates(&objective, &guided);
         let paths: Vec<Vec<[f64; 2]>> = candidates.iter().map(|c| c.waypoints.clone()).collect();
         let totals: Vec<f64> = candidates.iter().map(|c| c.costs.total).collect();
-        let selection =
-            select(&paths, &totals, inputs.previous, &self.config.selection).ok_or(PlanError::NoSelection)?;
+        let rule = &self.config.selection;
+        let blocked: Vec<bool> = match &inputs.grid {
+            Some(grid) => {
+                paths.iter().map(|p| path_blocked(p, grid, rule.blocked_cost, rule.blocked_distance_m)).collect()
+            }
+            None => Vec::new(),
+        };
+        let selection = select(&paths, &totals, &blocked, inputs.previous, rule).ok_or(PlanError::NoSelection)?;
         times.selection_ms = ms(t);
         Ok(CycleOutput { candidates, unguided, selection, goal_distance, times })
     }

@@ -6,10 +6,10 @@ use std::collections::VecDeque;
 use std::sync::Arc;
 
 use nalgebra::{Isometry2, Vector2};
-use navid_core::control::{Command, ControlLaw, Controller, ControllerConfig, StopReason};
+use navid_core::control::{Command, ControlLaw, Controller, ControllerConfig, RecoveryConfig, StopReason};
 use navid_core::costgrid::CostGrid;
 use navid_msgs::builtin_interfaces::Time;
-use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use navid_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
 use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
@@ -43,6 +43,8 @@ pub struct ControllerParams {
     pub collision_monitor: bool,
     pub monitor_horizon_s: f64,
     pub monitor_cost: f32,
+    /// Spin / back up / wait when the robot cannot follow its plan (`recovery.*`).
+    pub recovery: RecoveryConfig,
     pub cmd_vel_type: CmdVelType,
     pub base_frame: String,
     pub odom_frame: String,
@@ -70,6 +72,7 @@ impl Default for ControllerParams {
             collision_monitor: c.collision_monitor,
             monitor_horizon_s: c.monitor_horizon_s,
             monitor_cost: c.monitor_cost,
+            recovery: c.recovery,
             cmd_vel_type: CmdVelType::Twist,
             base_frame: "base_link".into(),
             odom_frame: "odom".into(),
@@ -96,6 +99,7 @@ impl ControllerParams {
             collision_monitor: self.collision_monitor,
             monitor_horizon_s: self.monitor_horizon_s,
             monitor_cost: self.monitor_cost,
+            recovery: self.recovery.clone(),
         }
     }
 }
@@ -106,6 +110,7 @@ impl NodeParameters for ControllerParams {
             key: match &e {
                 navid_core::control::ControlError::AboveHardLimit { key, .. } => key.to_string(),
                 navid_core::control::ControlError::NotPositive { key, .. } => key.to_string(),
+                navid_core::control::ControlError::Negative { key, .. } => key.to_string(),
             },
             value: String::new(),
             reason: e.to_string(),
@@ -256,12 +261,15 @@ impl ControllerCore {
             values.push(KeyValue::new("linear_mps", format!("{:.3}", cmd.twist.linear)));
             values.push(KeyValue::new("angular_rps", format!("{:.3}", cmd.twist.angular)));
         }
-        let (level, message) = match self.last.and_then(|c| c.stop) {
-            Some(StopReason::GoalReached) => (DiagnosticStatus::OK, "stopped: goal reached".to_string()),
-            Some(why) => (DiagnosticStatus::WARN, format!("stopped: {}", why.describe())),
-            None if self.last.is_some() => (DiagnosticStatus::OK, "following the plan".to_string()),
+        let r = self.controller.recovery_stats();
+        values.push(KeyValue::new("recoveries", r.started));
+        values.push(KeyValue::new("recoveries_without_progress", r.tries_without_progress));
+        values.push(KeyValue::new("recoveries_exhausted", r.exhausted));
+        let (level, message) = match &self.last {
+            Some(cmd) => command_summary(cmd),
             None => (DiagnosticStatus::WARN, "not started".to_string()),
         };
+        let message = if r.exhausted { format!("{message} (recoveries exhausted)") } else { message };
         DiagnosticStatus {
             level,
             name: format!("{node_name}: controller"),
@@ -269,6 +277,53 @@ impl ControllerCore {
             hardware_id: String::new(),
             values,
         }
+    }
+}
+
+/// Level and message of one command: following the plan, stopped (why) or in a recovery.
+fn command_summary(cmd: &Command) -> (u8, String) {
+    match (cmd.stop, cmd.recovery) {
+        (Some(StopReason::GoalReached), _) => (DiagnosticStatus::OK, "stopped: goal reached".to_string()),
+        (Some(why), _) => (DiagnosticStatus::WARN, format!("stopped: {}", why.describe())),
+        (None, Some((phase, n))) => (DiagnosticStatus::WARN, format!("recovery {n}: {}", phase.name())),
+        (None, None) => (DiagnosticStatus::OK, "following the plan".to_string()),
+    }
+}
+
+/// What one command was, for `controller/diagnostics` (one status per command, stamped like
+/// it): `state` is `following`, `stopped` or `recovery`, with the stop reason or the
+/// recovery's phase and try. Logs then say why the robot stood still, frame by frame.
+pub fn command_diagnostics(cmd: &Command, stamp: Time, node_name: &str) -> DiagnosticArray {
+    let (level, message) = command_summary(cmd);
+    let mut values = vec![
+        KeyValue::new("linear_mps", format!("{:.3}", cmd.twist.linear)),
+        KeyValue::new("angular_rps", format!("{:.3}", cmd.twist.angular)),
+    ];
+    match (cmd.stop, cmd.recovery) {
+        (Some(why), _) => {
+            values.push(KeyValue::new("state", "stopped"));
+            values.push(KeyValue::new("stop_reason", stop_reason_name(why)));
+        }
+        (None, Some((phase, n))) => {
+            values.push(KeyValue::new("state", "recovery"));
+            values.push(KeyValue::new("recovery_phase", phase.name()));
+            values.push(KeyValue::new("recovery_try", n));
+        }
+        (None, None) => values.push(KeyValue::new("state", "following")),
+    }
+    let status =
+        DiagnosticStatus { level, name: format!("{node_name}: command"), message, hardware_id: String::new(), values };
+    DiagnosticArray { header: Header::new(stamp, ""), status: vec![status] }
+}
+
+/// The snake_case name of a stop reason (as serde writes it).
+pub fn stop_reason_name(why: StopReason) -> &'static str {
+    match why {
+        StopReason::NoPlan => "no_plan",
+        StopReason::StalePlan => "stale_plan",
+        StopReason::EmptyPlan => "empty_plan",
+        StopReason::GoalReached => "goal_reached",
+        StopReason::CollisionAhead => "collision_ahead",
     }
 }
 

@@ -7,7 +7,9 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use anyhow::anyhow;
-use navid_controller_node::{twist_msg, twist_stamped_msg, CmdVelType, ControllerCore, ControllerParams};
+use navid_controller_node::{
+    command_diagnostics, twist_msg, twist_stamped_msg, CmdVelType, ControllerCore, ControllerParams,
+};
 use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::diagnostic_msgs::DiagnosticArray;
 use navid_msgs::geometry_msgs::{Twist, TwistStamped};
@@ -53,6 +55,8 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         }
     };
     let status = node.publisher::<DiagnosticArray>("/diagnostics", &qos::reliable(10))?;
+    // One status per command: why the robot stood still, or which recovery step drove it.
+    let command_status = node.publisher::<DiagnosticArray>("controller/diagnostics", &qos::reliable(100))?;
     tracing::info!(
         "{:?} at {} Hz, |v| <= {} m/s, |w| <= {} rad/s",
         p.law,
@@ -71,6 +75,10 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         if let Some(why) = c.stop {
             stop_log.warn(format!("zero velocity: {}", why.describe()));
         }
+        if let Some((phase, n)) = c.recovery {
+            stop_log.warn(format!("recovery {n}: {}", phase.name()));
+        }
+        let _ = command_status.publish(command_diagnostics(&c, now, &name));
         cmd.send(&c, now)
     };
     loop {
@@ -111,7 +119,7 @@ async fn run(mut node: RosNode<ControllerParams>) -> anyhow::Result<()> {
         }
     }
     // Leave the robot stopped.
-    let stop = navid_core::control::Command { twist: Default::default(), stop: None };
+    let stop = navid_core::control::Command::zero();
     cmd.send(&stop, node.now())?;
     tokio::time::sleep(Duration::from_millis(200)).await;
     Ok(())

@@ -15,6 +15,7 @@ use candle_core::Device;
 use nalgebra::{Isometry2, Vector2};
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
 use navid_core::pose_track::PoseTrack;
+use navid_core::route::{RouteConfig, RouteFollower, RouteStatus};
 use navid_core::selection::{transform_path, SelectionConfig};
 use navid_core::CostGrid;
 use navid_model::planner::{CycleInputs, CycleOutput, GoalMode, PlanError, Planner, PlannerConfig};
@@ -76,8 +77,14 @@ pub struct PlannerParams {
     pub goal_tolerance_m: f64,
     /// A point goal given as a parameter, [x, y] in `point_goal_frame` ([]: wait for goal_pose).
     pub point_goal: Vec<f64>,
-    /// The frame of `point_goal`: odom, base_link, or one /tf_static relates to odom (map).
+    /// The frame of `point_goal` and `route_points`: odom, base_link, or one /tf_static relates
+    /// to odom (map).
     pub point_goal_frame: String,
+    /// A route given as a parameter, [x0, y0, x1, y1, ...] in `point_goal_frame` ([]: none; a
+    /// `nav_msgs/Path` on goal_path sets one too): point goals followed one after another.
+    pub route_points: Vec<f64>,
+    /// How a route's points advance (`route.*`).
+    pub route: RouteConfig,
     /// Drop a waiting camera frame when a newer one arrives.
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
@@ -108,6 +115,8 @@ impl Default for PlannerParams {
             goal_tolerance_m: 0.3,
             point_goal: Vec::new(),
             point_goal_frame: "odom".into(),
+            route_points: Vec::new(),
+            route: RouteConfig::default(),
             drop_frames: true,
             diagnostics_period_s: 1.0,
         }
@@ -143,6 +152,17 @@ impl NodeParameters for PlannerParams {
             format!("{:?}", self.point_goal),
             "must be [] or [x, y]",
         )?;
+        require(
+            self.route_points.len().is_multiple_of(2) && self.route_points.iter().all(|v| v.is_finite()),
+            "route_points",
+            format!("{:?}", self.route_points),
+            "must be [] or [x0, y0, x1, y1, ...]",
+        )?;
+        self.route.validate().map_err(|reason| ParamError::Invalid {
+            key: "route".into(),
+            value: format!("{:?}", self.route),
+            reason,
+        })?;
         require(
             !self.odom_frame.is_empty() && !self.base_frame.is_empty(),
             "odom_frame",
@@ -247,6 +267,9 @@ pub struct PlannerCore {
     grid: Option<(f64, CostGrid)>,
     goal_in_odom: Option<[f64; 2]>,
     goal_reached: bool,
+    /// Point goals along a route; the current one is `goal_in_odom`.
+    route: Option<RouteFollower>,
+    route_status: Option<RouteStatus>,
     /// The subgoal image and its stamp (s).
     goal_image: Option<Vec<u8>>,
     goal_image_stamp: f64,
@@ -282,6 +305,8 @@ impl PlannerCore {
             grid: None,
             goal_in_odom: None,
             goal_reached: false,
+            route: None,
+            route_status: None,
             goal_image: None,
             goal_image_stamp: f64::NEG_INFINITY,
             tf: TfTree::default(),
@@ -292,6 +317,7 @@ impl PlannerCore {
             last_times: None,
         };
         core.goal_from_params();
+        core.route_from_params();
         Ok(core)
     }
 
@@ -313,6 +339,41 @@ impl PlannerCore {
     pub fn on_tf_static(&mut self, msg: &TFMessage) {
         self.tf.add(&msg.transforms);
         let _ = self.goal_from_params();
+        let _ = self.route_from_params();
+    }
+
+    /// The `route_points` parameter as the route, once its frame can be resolved; `None` while
+    /// it cannot (or when there is none, or one is set).
+    pub fn route_from_params(&mut self) -> Option<usize> {
+        if self.params.route_points.len() < 2 || self.route.is_some() || self.goal_reached {
+            return None;
+        }
+        let frame = self.params.point_goal_frame.clone();
+        let points: Vec<[f64; 2]> = self.params.route_points.chunks_exact(2).map(|c| [c[0], c[1]]).collect();
+        self.set_route(&frame, navid_msgs::builtin_interfaces::Time::default(), &points).ok()
+    }
+
+    /// A route as a `nav_msgs/Path` (Nav2's waypoint follower's input) in any frame `on_goal` takes.
+    pub fn on_goal_path(&mut self, path: &Path) -> Result<usize, String> {
+        let points: Vec<[f64; 2]> = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
+        self.set_route(&path.header.frame_id, path.header.stamp, &points)
+    }
+
+    fn set_route(
+        &mut self,
+        frame: &str,
+        stamp: navid_msgs::builtin_interfaces::Time,
+        points: &[[f64; 2]],
+    ) -> Result<usize, String> {
+        let in_odom =
+            points.iter().map(|p| self.to_odom(frame, stamp, p[0], p[1], 0.0)).collect::<Result<Vec<_>, _>>()?;
+        let follower = RouteFollower::new(in_odom, self.params.route.clone()).map_err(|e| e.to_string())?;
+        self.goal_in_odom = Some(follower.points()[0]);
+        self.route = Some(follower);
+        self.route_status = None;
+        self.goal_reached = false;
+        self.previous = None;
+        Ok(points.len())
     }
 
     /// The `point_goal` parameter as the goal, once its frame can be resolved (at start for
@@ -350,33 +411,48 @@ impl PlannerCore {
     }
 
     /// A point goal in any frame: odom, base_link (at its stamp) or one /tf_static relates to odom.
+    /// A point goal in any frame: odom, base_link (at its stamp) or one /tf_static relates to
+    /// odom. It replaces a route.
     pub fn on_goal(&mut self, goal: &PoseStamped) -> Result<[f64; 2], String> {
-        let (x, y) = (goal.pose.position.x, goal.pose.position.y);
+        let p = &goal.pose.position;
+        let in_odom = self.to_odom(&goal.header.frame_id, goal.header.stamp, p.x, p.y, p.z)?;
+        self.goal_in_odom = Some(in_odom);
+        self.route = None;
+        self.route_status = None;
+        self.goal_reached = false;
+        self.previous = None;
+        Ok(in_odom)
+    }
+
+    /// A point in `frame` (odom, base_link at `stamp`, or one /tf_static relates to odom) in odom.
+    fn to_odom(
+        &self,
+        frame: &str,
+        stamp: navid_msgs::builtin_interfaces::Time,
+        x: f64,
+        y: f64,
+        z: f64,
+    ) -> Result<[f64; 2], String> {
         if !(x.is_finite() && y.is_finite()) {
             return Err(format!("goal ({x}, {y}) is not finite"));
         }
-        let frame = goal.header.frame_id.trim_start_matches('/');
-        let in_odom = if frame == self.params.odom_frame.trim_start_matches('/') {
-            [x, y]
+        let frame = frame.trim_start_matches('/');
+        if frame == self.params.odom_frame.trim_start_matches('/') {
+            Ok([x, y])
         } else if frame == self.params.base_frame.trim_start_matches('/') {
-            let stamp = goal.header.stamp.to_secs_f64();
             if self.poses.is_empty() {
                 return Err("a goal in base_link needs odometry first".into());
             }
-            let p = self.odom_from_base(self.poses.at_clamped(stamp));
+            let p = self.odom_from_base(self.poses.at_clamped(stamp.to_secs_f64()));
             let q = p * nalgebra::Point2::new(x, y);
-            [q.x, q.y]
+            Ok([q.x, q.y])
         } else {
             let t = self.tf.transform(&self.params.odom_frame, frame).ok_or_else(|| {
                 format!("no transform {} → {frame} on /tf_static for the goal", self.params.odom_frame)
             })?;
-            let q = t * nalgebra::Point3::new(x, y, goal.pose.position.z);
-            [q.x, q.y]
-        };
-        self.goal_in_odom = Some(in_odom);
-        self.goal_reached = false;
-        self.previous = None;
-        Ok(in_odom)
+            let q = t * nalgebra::Point3::new(x, y, z);
+            Ok([q.x, q.y])
+        }
     }
 
     /// A subgoal image; returns the results of frames it releases (`goal_image_sync: exact`).
@@ -494,6 +570,13 @@ impl PlannerCore {
             };
             return self.skipped(stamp_ns, why);
         }
+        if let Some(route) = &mut self.route {
+            let here = odom_from_base.translation;
+            let status = route.update([here.x, here.y], stamp);
+            self.goal_in_odom = Some(status.subgoal);
+            self.route_status = Some(status);
+        }
+        let on_last_point = self.route.as_ref().is_none_or(RouteFollower::on_last);
         let goal_in_base = self.goal_in_odom.map(|g| {
             let q = odom_from_base.inverse() * nalgebra::Point2::new(g[0], g[1]);
             [q.x, q.y]
@@ -501,7 +584,7 @@ impl PlannerCore {
         match self.params.mode {
             GoalMode::PointGoal => match goal_in_base {
                 None => return self.skipped(stamp_ns, Skip::NoGoal),
-                Some(g) if self.goal_reached || g[0].hypot(g[1]) < self.params.goal_tolerance_m => {
+                Some(g) if self.goal_reached || (on_last_point && g[0].hypot(g[1]) < self.params.goal_tolerance_m) => {
                     let first = !self.goal_reached;
                     self.goal_reached = true;
                     let header = navid_msgs::std_msgs::Header::new(
@@ -548,10 +631,14 @@ impl PlannerCore {
         self.counters.plans += 1;
         self.last_skip = None;
         self.last_times = Some(cycle.times);
+        let mut status = cycle_status(&cycle, self.params.mode, &header);
+        if let Some(r) = &self.route_status {
+            messages::add_route_status(&mut status, r);
+        }
         FrameResult::Plan(Box::new(PlanOutput {
             path: path_msg(&cycle.selection.path, header.clone()),
             candidates: candidate_markers(&cycle, header.clone()),
-            cycle: cycle_status(&cycle, self.params.mode, &header),
+            cycle: status,
             cycle_output: cycle,
         }))
     }

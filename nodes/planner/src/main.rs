@@ -29,6 +29,7 @@ enum Other {
     Odom(Box<Odometry>),
     Grid(Box<CostGrid>),
     Goal(Box<PoseStamped>),
+    GoalPath(Box<Path>),
     GoalImage(Box<ReceivedImage>),
     TfStatic(TFMessage),
 }
@@ -95,6 +96,15 @@ impl FrameWorker for Worker {
                     Err(e) => vec![Output::Problem(format!("goal_pose ignored: {e}"))],
                 }
             }
+            Item::Other(Other::GoalPath(path)) => {
+                return match self.core.on_goal_path(&path) {
+                    Ok(n) => {
+                        tracing::info!("route of {n} points");
+                        Vec::new()
+                    }
+                    Err(e) => vec![Output::Problem(format!("goal_path ignored: {e}"))],
+                }
+            }
             Item::Other(Other::GoalImage(i)) => match self.core.on_goal_image(&i) {
                 Ok(r) => r,
                 Err(e) => return vec![Output::Problem(format!("goal image ignored: {e}"))],
@@ -132,6 +142,7 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
     let odom = node.subscription::<Odometry>("odom", &qos::reliable(100))?;
     let grid = node.subscription::<CostGrid>("costmap/grid", &qos::latched())?;
     let goal = node.subscription::<PoseStamped>("goal_pose", &qos::reliable(10))?;
+    let goal_path = node.subscription::<Path>("goal_path", &qos::reliable(10))?;
     let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
     let plan_pub = node.publisher::<Path>("plan", &qos::reliable(10))?;
     let candidates_pub = node.publisher::<MarkerArray>("plan/candidates", &qos::reliable(10))?;
@@ -191,6 +202,10 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
             got = goal.async_take() => match got {
                 Ok((g, _)) => queue.push_other(Other::Goal(Box::new(g))),
                 Err(e) => bad_input.warn(format!("goal_pose: {e}")),
+            },
+            got = goal_path.async_take() => match got {
+                Ok((g, _)) => queue.push_other(Other::GoalPath(Box::new(g))),
+                Err(e) => bad_input.warn(format!("goal_path: {e}")),
             },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
             Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },

@@ -55,10 +55,13 @@ pub fn candidate_markers(cycle: &CycleOutput, header: Header) -> MarkerArray {
     MarkerArray { markers }
 }
 
-fn describe(c: &Candidate, consistent: Option<bool>) -> String {
+fn describe(c: &Candidate, consistent: Option<bool>, blocked: Option<bool>) -> String {
     let mut s = format!("total={:.5} collision={:.4} goal={:.4}", c.costs.total, c.costs.collision, c.costs.goal);
     if let Some(ok) = consistent {
         s += &format!(" consistent={ok}");
+    }
+    if let Some(b) = blocked {
+        s += &format!(" blocked={b}");
     }
     s
 }
@@ -71,6 +74,7 @@ pub fn cycle_status(cycle: &CycleOutput, mode: GoalMode, header: &Header) -> Dia
         KeyValue::new("mode", format!("{mode:?}")),
         KeyValue::new("chosen", cycle.selection.index),
         KeyValue::new("rule", format!("{:?}", cycle.selection.rule)),
+        KeyValue::new("all_blocked", cycle.selection.all_blocked),
         KeyValue::new("preprocess_ms", format!("{:.2}", t.preprocess_ms)),
         KeyValue::new("encode_ms", format!("{:.2}", t.encode_ms)),
         KeyValue::new("sampling_ms", format!("{:.2}", t.sampling_ms)),
@@ -80,17 +84,33 @@ pub fn cycle_status(cycle: &CycleOutput, mode: GoalMode, header: &Header) -> Dia
         values.push(KeyValue::new("goal_distance", format!("{d:.2}")));
     }
     for (i, c) in cycle.candidates.iter().enumerate() {
-        values.push(KeyValue::new(format!("candidate_{i}"), describe(c, cycle.selection.consistent.get(i).copied())));
+        let (consistent, blocked) = (cycle.selection.consistent.get(i), cycle.selection.blocked.get(i));
+        values.push(KeyValue::new(format!("candidate_{i}"), describe(c, consistent.copied(), blocked.copied())));
     }
     for (i, c) in cycle.unguided.iter().flatten().enumerate() {
-        values.push(KeyValue::new(format!("unguided_{i}"), describe(c, None)));
+        values.push(KeyValue::new(format!("unguided_{i}"), describe(c, None, None)));
     }
-    DiagnosticStatus {
-        level: DiagnosticStatus::OK,
-        name: "planner: cycle".into(),
-        message: format!("chose candidate {} ({:?})", cycle.selection.index, cycle.selection.rule),
-        hardware_id: String::new(),
-        values,
+    let (level, message) = if cycle.selection.all_blocked {
+        (
+            DiagnosticStatus::WARN,
+            format!("every candidate is blocked; chose {} ({:?})", cycle.selection.index, cycle.selection.rule),
+        )
+    } else {
+        (DiagnosticStatus::OK, format!("chose candidate {} ({:?})", cycle.selection.index, cycle.selection.rule))
+    };
+    DiagnosticStatus { level, name: "planner: cycle".into(), message, hardware_id: String::new(), values }
+}
+
+/// The route's state in a cycle's status: the point being driven to, and a WARN when it is
+/// unreachable (no progress toward it for `route.stall_s`).
+pub fn add_route_status(status: &mut DiagnosticStatus, route: &navid_core::route::RouteStatus) {
+    status.values.push(KeyValue::new("route_index", route.index));
+    status.values.push(KeyValue::new("route_points", route.points));
+    status.values.push(KeyValue::new("route_subgoal", format!("{:.2}, {:.2}", route.subgoal[0], route.subgoal[1])));
+    status.values.push(KeyValue::new("route_unreachable", route.unreachable));
+    if route.unreachable {
+        status.level = status.level.max(DiagnosticStatus::WARN);
+        status.message = format!("route point {} of {} unreachable; {}", route.index + 1, route.points, status.message);
     }
 }
 

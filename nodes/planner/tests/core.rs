@@ -217,3 +217,49 @@ fn exact_goal_image_sync_waits_for_the_frames_subgoal() {
     let released = core.on_goal_image(&image(1.0)).expect("goal image");
     assert_eq!(released.len(), 1);
 }
+
+/// A route (a `nav_msgs/Path` on goal_path) is followed point by point: the cycle status names
+/// the point being driven to, it advances as the robot comes near, and only the last point is
+/// the goal that gets reached.
+#[test]
+fn a_route_advances_its_points_in_order_and_only_the_last_is_reached() {
+    use navid_msgs::nav_msgs::Path;
+    let mut core = PlannerCore::new(params(GoalMode::PointGoal)).expect("planner");
+    let points = [[2.5, 0.0], [4.0, 0.0]];
+    let route = Path {
+        header: Header::new(Time::from_secs_f64(10.0), "odom"),
+        poses: points
+            .iter()
+            .map(|p| PoseStamped { header: Header::new(Time::default(), "odom"), pose: Pose::planar(p[0], p[1], 0.0) })
+            .collect(),
+    };
+    assert_eq!(core.on_goal_path(&route), Ok(2));
+    let empty = Path { header: route.header.clone(), poses: Vec::new() };
+    assert!(core.on_goal_path(&empty).is_err(), "an empty route is refused");
+    let value = |status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str| {
+        status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
+    };
+    let mut indices = Vec::new();
+    let mut reached = 0;
+    // The robot moves 0.15 m per frame along x; plans start at frame 7 (1.05 m).
+    for i in 0..30 {
+        let t = 10.0 + i as f64 * 0.1;
+        let mut results = core.on_image(&image(t));
+        results.extend(core.on_odom(&odom(t, 0.15 * i as f64)));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        for r in results {
+            match r {
+                FrameResult::Plan(p) => {
+                    assert_eq!(value(&p.cycle, "route_points").as_deref(), Some("2"));
+                    indices.push(value(&p.cycle, "route_index").expect("route_index"));
+                }
+                FrameResult::GoalReached { first, .. } => reached += usize::from(first),
+                FrameResult::Skipped { .. } => {}
+            }
+        }
+    }
+    // Point 0 until the robot is within 1 m of (2.5, 0), then point 1; the goal once, at the end.
+    assert!(indices.first().is_some_and(|i| i == "0") && indices.last().is_some_and(|i| i == "1"), "{indices:?}");
+    assert!(indices.windows(2).all(|w| w[0] <= w[1]), "the index never goes back: {indices:?}");
+    assert_eq!(reached, 1);
+}

@@ -85,6 +85,13 @@ pub struct SimParams {
     pub wait_for_image_subscribers: i64,
     /// Stop after this much sim time (0: run until shut down).
     pub duration_s: f64,
+    /// [x, y] in the world (map) frame, or []: end the run `end_settle_s` after the robot's
+    /// true pose first comes within `end_goal_radius_m` of it (an evaluation's goal).
+    pub end_goal: Vec<f64>,
+    pub end_goal_radius_m: f64,
+    /// Also end `end_settle_s` after the stack declares the goal reached (`goal_reached` true).
+    pub end_on_goal_reached: bool,
+    pub end_settle_s: f64,
 }
 
 impl Default for SimParams {
@@ -117,6 +124,10 @@ impl Default for SimParams {
             wait_for_controller_s: 30.0,
             wait_for_image_subscribers: 1,
             duration_s: 0.0,
+            end_goal: Vec::new(),
+            end_goal_radius_m: 0.5,
+            end_on_goal_reached: false,
+            end_settle_s: 1.0,
         }
     }
 }
@@ -151,7 +162,25 @@ impl NodeParameters for SimParams {
         )?;
         require(self.cmd_timeout_s > 0.0, "cmd_timeout_s", self.cmd_timeout_s, "must be positive")?;
         require(self.lockstep_timeout_s >= 0.0, "lockstep_timeout_s", self.lockstep_timeout_s, "must be >= 0")?;
-        require(self.duration_s >= 0.0, "duration_s", self.duration_s, "must be >= 0")?;
+        require(self.duration_s >= 0.0 && self.duration_s.is_finite(), "duration_s", self.duration_s, "must be >= 0")?;
+        require(
+            self.end_goal.is_empty() || (self.end_goal.len() == 2 && self.end_goal.iter().all(|v| v.is_finite())),
+            "end_goal",
+            format!("{:?}", self.end_goal),
+            "must be [] or [x, y]",
+        )?;
+        require(
+            self.end_goal_radius_m > 0.0 && self.end_goal_radius_m.is_finite(),
+            "end_goal_radius_m",
+            self.end_goal_radius_m,
+            "must be positive",
+        )?;
+        require(
+            self.end_settle_s >= 0.0 && self.end_settle_s.is_finite(),
+            "end_settle_s",
+            self.end_settle_s,
+            "must be >= 0",
+        )?;
         require(
             self.wait_for_image_subscribers >= 0,
             "wait_for_image_subscribers",
@@ -204,6 +233,12 @@ pub struct Outputs {
 
 pub struct SimCore {
     sim: Simulator,
+    end: RunEnd,
+    started_ns: i64,
+    /// When the true pose first came within the end goal's radius.
+    goal_entered_ns: Option<i64>,
+    /// When the stack first declared the goal reached.
+    goal_declared_ns: Option<i64>,
     steps_per_period: u64,
     periods_per_frame: u64,
     periods: u64,
@@ -214,6 +249,36 @@ pub struct SimCore {
     camera: CameraConfig,
     start: Pose2,
     autopilot: Option<Autopilot>,
+}
+
+/// When a run is over (`duration_s`, `end_goal`, `end_on_goal_reached`).
+struct RunEnd {
+    duration_ns: Option<i64>,
+    goal: Option<[f64; 2]>,
+    radius_m: f64,
+    on_declared: bool,
+    settle_ns: i64,
+}
+
+/// Why a run ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Finished {
+    /// `duration_s` of sim time passed.
+    Duration,
+    /// `end_settle_s` after the true pose came within `end_goal_radius_m` of `end_goal`.
+    GoalReached,
+    /// `end_settle_s` after the stack declared the goal reached.
+    GoalDeclared,
+}
+
+impl Finished {
+    pub fn describe(&self) -> &'static str {
+        match self {
+            Finished::Duration => "reached duration_s",
+            Finished::GoalReached => "the robot reached end_goal",
+            Finished::GoalDeclared => "the stack declared the goal reached",
+        }
+    }
 }
 
 /// The expert driving to one random goal after another.
@@ -268,8 +333,20 @@ impl SimCore {
         let sim = Simulator::new(geometry, &config, start, params.seed as u64)?;
         let steps_per_period = (params.control_period_s / config.robot.step_s).round().max(1.0) as u64;
         let periods_per_frame = (1.0 / (params.camera_rate_hz * params.control_period_s)).round().max(1.0) as u64;
+        let end = RunEnd {
+            duration_ns: (params.duration_s > 0.0).then_some((params.duration_s * 1e9) as i64),
+            goal: (params.end_goal.len() == 2).then(|| [params.end_goal[0], params.end_goal[1]]),
+            radius_m: params.end_goal_radius_m,
+            on_declared: params.end_on_goal_reached,
+            settle_ns: (params.end_settle_s * 1e9) as i64,
+        };
+        let started_ns = sim.time_ns();
         Ok(SimCore {
             sim,
+            end,
+            started_ns,
+            goal_entered_ns: None,
+            goal_declared_ns: None,
             steps_per_period,
             periods_per_frame,
             periods: 0,
@@ -291,6 +368,26 @@ impl SimCore {
 
     pub fn time_ns(&self) -> i64 {
         self.sim.time_ns()
+    }
+
+    /// The stack declared the goal reached (`goal_reached` true), now.
+    pub fn goal_declared(&mut self) {
+        self.goal_declared_ns.get_or_insert(self.sim.time_ns());
+    }
+
+    /// Whether the run is over, and why; checked before each control period.
+    pub fn finished(&self) -> Option<Finished> {
+        let now = self.sim.time_ns();
+        let settled = |since: Option<i64>| since.is_some_and(|t| now - t >= self.end.settle_ns);
+        if settled(self.goal_entered_ns) {
+            Some(Finished::GoalReached)
+        } else if self.end.on_declared && settled(self.goal_declared_ns) {
+            Some(Finished::GoalDeclared)
+        } else if self.end.duration_ns.is_some_and(|d| now - self.started_ns >= d) {
+            Some(Finished::Duration)
+        } else {
+            None
+        }
     }
 
     pub fn simulator(&self) -> &Simulator {
@@ -353,6 +450,12 @@ impl SimCore {
         };
         self.sim.advance(self.steps_per_period, v, w);
         self.periods += 1;
+        if let (Some(g), None) = (self.end.goal, self.goal_entered_ns) {
+            let p = self.sim.robot.pose;
+            if (p.x - g[0]).hypot(p.y - g[1]) <= self.end.radius_m {
+                self.goal_entered_ns = Some(self.sim.time_ns());
+            }
+        }
     }
 }
 

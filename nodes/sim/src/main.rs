@@ -126,6 +126,12 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         }
     };
     let step = node.subscription::<UInt32>("sim/step", &qos::reliable(10))?;
+    // With end_on_goal_reached the stack's own claim of arrival ends the run too.
+    let reached = if p.end_on_goal_reached {
+        Some(node.subscription::<navid_msgs::std_msgs::Bool>("goal_reached", &qos::latched())?)
+    } else {
+        None
+    };
     let mut shutdown = node.shutdown();
     let start = core.simulator().robot.pose;
     tracing::info!("{} in {:?} mode, robot at ({:.2}, {:.2}, {:.2})", p.world, p.mode, start.x, start.y, start.yaw);
@@ -167,11 +173,15 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
     let period = Duration::from_secs_f64(p.control_period_s / p.rate_factor);
     let mut ticker = tokio::time::interval(period);
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let end_ns = core.time_ns() + (p.duration_s * 1e9) as i64;
     let mut free_steps = 0u64;
     loop {
-        if p.duration_s > 0.0 && core.time_ns() >= end_ns {
-            tracing::info!("reached duration_s {}", p.duration_s);
+        while let Some(Ok(Some((b, _)))) = reached.as_ref().map(|r| r.take()) {
+            if b.data {
+                core.goal_declared();
+            }
+        }
+        if let Some(why) = core.finished() {
+            tracing::info!("run over: {}", why.describe());
             break;
         }
         // Commands that arrived during the last period.
