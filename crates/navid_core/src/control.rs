@@ -569,7 +569,7 @@ impl Controller {
         let mut d = step;
         while d <= range + 1e-9 {
             let p = pose * Point2::new(d * c, d * s);
-            if cost_at(grid, [p.x, p.y]) >= self.config.monitor_cost {
+            if grid.cell_value([p.x, p.y]) >= self.config.monitor_cost {
                 return d - step;
             }
             d += step;
@@ -640,16 +640,8 @@ impl Controller {
             y += twist.linear * dt * yaw.sin();
             yaw += twist.angular * dt;
             let p = pose * Point2::new(x, y);
-            cost_at(grid, [p.x, p.y]) >= self.config.monitor_cost
+            grid.cell_value([p.x, p.y]) >= self.config.monitor_cost
         })
-    }
-}
-
-/// The cell value under a grid-frame point (no interpolation: what the monitor compares).
-fn cost_at(grid: &CostGrid, p: [f64; 2]) -> f32 {
-    match grid.cell_of(p) {
-        Some((i, j)) => grid.cells[j * grid.width + i],
-        None => grid.outside_cost,
     }
 }
 
@@ -777,7 +769,7 @@ mod tests {
             x += cmd.twist.linear * dt * yaw.cos();
             y += cmd.twist.linear * dt * yaw.sin();
             yaw += cmd.twist.angular * dt;
-            assert!(cost_at(&grid, [x, y]) < 1.0, "drove into a wall at ({x}, {y}), t = {now}");
+            assert!(grid.cell_value([x, y]) < 1.0, "drove into a wall at ({x}, {y}), t = {now}");
         }
         ([x, y, yaw], phases)
     }

@@ -85,6 +85,15 @@ impl CostGrid {
             .then_some((u as usize, v as usize))
     }
 
+    /// The value of the cell under a metric point, `outside_cost` beyond the grid (no
+    /// interpolation: what the controller's collision monitor compares).
+    pub fn cell_value(&self, p: [f64; 2]) -> f32 {
+        match self.cell_of(p) {
+            Some((i, j)) => self.cells[j * self.width + i],
+            None => self.outside_cost,
+        }
+    }
+
     fn value(&self, i: i64, j: i64) -> f64 {
         if i < 0 || j < 0 || i as usize >= self.width || j as usize >= self.height {
             self.outside_cost as f64

@@ -115,11 +115,7 @@ pub fn path_blocked(path: &[[f64; 2]], grid: &GridInBase, cost: f32, distance_m:
                 return false;
             }
             let p = grid.grid_from_base * Point2::new(from[0] + f * (w[0] - from[0]), from[1] + f * (w[1] - from[1]));
-            let c = match grid.grid.cell_of([p.x, p.y]) {
-                Some((i, j)) => grid.grid.cells[j * grid.grid.width + i],
-                None => grid.grid.outside_cost,
-            };
-            if c >= cost {
+            if grid.grid.cell_value([p.x, p.y]) >= cost {
                 return true;
             }
         }
