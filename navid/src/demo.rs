@@ -54,7 +54,8 @@ pub struct ClosedLoop<'a> {
     pub bag: &'a Path,
     /// Write the nodes' output to `<bag>.log` instead of the terminal.
     pub quiet: bool,
-    /// End the run `END_SETTLE_S` after the robot comes within `radius` of this goal (map), or
+    /// End the run once the robot has stayed within `radius` of this goal (map) for
+    /// `END_SETTLE_S`, or that long
     /// after the stack declares it reached; `None`: run to `duration_s`.
     pub end_at_goal: Option<([f64; 2], f64)>,
 }

@@ -85,8 +85,8 @@ pub struct SimParams {
     pub wait_for_image_subscribers: i64,
     /// Stop after this much sim time (0: run until shut down).
     pub duration_s: f64,
-    /// [x, y] in the world (map) frame, or []: end the run `end_settle_s` after the robot's
-    /// true pose first comes within `end_goal_radius_m` of it (an evaluation's goal).
+    /// [x, y] in the world (map) frame, or []: end the run once the robot's true pose has been
+    /// within `end_goal_radius_m` of it for `end_settle_s` (an evaluation's goal).
     pub end_goal: Vec<f64>,
     pub end_goal_radius_m: f64,
     /// Also end `end_settle_s` after the stack declares the goal reached (`goal_reached` true).
@@ -235,7 +235,7 @@ pub struct SimCore {
     sim: Simulator,
     end: RunEnd,
     started_ns: i64,
-    /// When the true pose first came within the end goal's radius.
+    /// Since when the true pose has been within the end goal's radius.
     goal_entered_ns: Option<i64>,
     /// When the stack first declared the goal reached.
     goal_declared_ns: Option<i64>,
@@ -265,7 +265,7 @@ struct RunEnd {
 pub enum Finished {
     /// `duration_s` of sim time passed.
     Duration,
-    /// `end_settle_s` after the true pose came within `end_goal_radius_m` of `end_goal`.
+    /// The true pose stayed within `end_goal_radius_m` of `end_goal` for `end_settle_s`.
     GoalReached,
     /// `end_settle_s` after the stack declared the goal reached.
     GoalDeclared,
@@ -450,9 +450,13 @@ impl SimCore {
         };
         self.sim.advance(self.steps_per_period, v, w);
         self.periods += 1;
-        if let (Some(g), None) = (self.end.goal, self.goal_entered_ns) {
+        if let Some(g) = self.end.goal {
+            // Inside the radius since when; leaving it resets, so a robot that drives through
+            // the goal runs on.
             let p = self.sim.robot.pose;
-            if (p.x - g[0]).hypot(p.y - g[1]) <= self.end.radius_m {
+            if (p.x - g[0]).hypot(p.y - g[1]) > self.end.radius_m {
+                self.goal_entered_ns = None;
+            } else if self.goal_entered_ns.is_none() {
                 self.goal_entered_ns = Some(self.sim.time_ns());
             }
         }
@@ -504,6 +508,48 @@ mod tests {
             core.advance(true);
         }
         assert_eq!(core.simulator().robot.v, 0.0, "0.5 s timeout passed: stopped");
+    }
+
+    #[test]
+    fn a_run_ends_once_the_robot_rests_at_its_goal_or_the_stack_declares_it() {
+        let start = SimCore::new(&params()).unwrap().simulator().robot.pose;
+        // A goal 0.4 m ahead with a 0.2 m radius; the run drives straight ahead at `v` for
+        // `periods` control periods, then stands still.
+        let ahead = vec![start.x + 0.4 * start.yaw.cos(), start.y + 0.4 * start.yaw.sin()];
+        let run = |v: f64, periods: usize| {
+            let p = SimParams { end_goal: ahead.clone(), end_goal_radius_m: 0.2, duration_s: 4.0, ..params() };
+            let mut core = SimCore::new(&p).unwrap();
+            for k in 0..100 {
+                core.command(if k < periods { v } else { 0.0 }, 0.0);
+                core.advance(false);
+                if let Some(why) = core.finished() {
+                    return (k, why);
+                }
+            }
+            panic!("the run never ended");
+        };
+        // Slowly into the radius: it ends 1 s after entering, with the robot inside.
+        let (k, why) = run(0.1, 100);
+        assert_eq!(why, Finished::GoalReached);
+        assert!((20..40).contains(&k), "ended at period {k}");
+        // Through it at 0.5 m/s (0.8 s inside) and on: the run goes on to its duration.
+        assert_eq!(run(0.5, 18).1, Finished::Duration);
+        // A declared arrival ends it 1 s later (with end_on_goal_reached), else it runs on.
+        let far = SimParams { duration_s: 2.0, end_on_goal_reached: true, ..params() };
+        let mut core = SimCore::new(&far).unwrap();
+        core.goal_declared();
+        for _ in 0..9 {
+            core.advance(false);
+        }
+        assert_eq!(core.finished(), None);
+        core.advance(false);
+        assert_eq!(core.finished(), Some(Finished::GoalDeclared));
+        let mut core = SimCore::new(&SimParams { end_on_goal_reached: false, ..far }).unwrap();
+        core.goal_declared();
+        for _ in 0..20 {
+            core.advance(false);
+        }
+        assert_eq!(core.finished(), Some(Finished::Duration));
     }
 
     #[test]
