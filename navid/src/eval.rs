@@ -675,11 +675,12 @@ pub fn spl(results: &[&TrialResult]) -> f64 {
     if results.is_empty() {
         return 0.0;
     }
-    let sum: f64 = results
+    // A fold from +0: `sum` of no terms is −0, which prints as "-0.00".
+    let sum = results
         .iter()
         .filter(|r| r.report.goal_reached)
         .map(|r| r.route_length_m / r.report.path_length_m.max(r.route_length_m).max(1e-9))
-        .sum();
+        .fold(0.0, |a, b| a + b);
     sum / results.len() as f64
 }
 
@@ -1016,6 +1017,15 @@ mod tests {
         assert!(t.contains("| collision events, all runs | 3 in 3 runs | 3 in 1 runs |"), "{t}");
         assert!(t.contains("| collision events, obstacle task | 1 in 2 runs | 3 in 1 runs |"), "{t}");
         assert!(!t.contains("image"), "no image-goal rows without image-goal runs: {t}");
+    }
+
+    #[test]
+    fn spl_weights_success_by_the_route_over_the_path_driven() {
+        // route_length_m is 4 m: a success over 5 m counts 0.8, a failure 0.
+        let (hit, miss) = (result(Method::Guided, true, 0, 5.0), result(Method::Guided, false, 0, 2.0));
+        assert!((spl(&[&hit, &miss]) - 0.4).abs() < 1e-12);
+        assert_eq!(format!("{:.2}", spl(&[&miss])), "0.00", "no success is 0, not -0");
+        assert_eq!(spl(&[]), 0.0);
     }
 
     #[test]

@@ -401,7 +401,11 @@ impl Controller {
             },
             reverse_allowed,
         );
-        if self.config.collision_monitor && self.arc_crosses_high_cost(twist) {
+        // The monitor checks the arc of the speed the law asks for, not only of the ramped-up
+        // command: after a stop the ramp starts slow, and a slow command's short arc would let
+        // the robot creep up to the obstacle stop by stop.
+        let checked = if phase.is_none() && wanted.linear.abs() > twist.linear.abs() { wanted } else { twist };
+        if self.config.collision_monitor && self.arc_crosses_high_cost(checked) {
             if phase == Some(RecoveryPhase::BackUp) {
                 // Something behind as well: stop reversing and wait for a plan instead.
                 self.enter_phase(RecoveryPhase::Wait, now_s);
