@@ -205,6 +205,17 @@ pub enum StopReason {
 }
 
 impl StopReason {
+    /// The snake_case name (as serde writes it), for machine-read statuses.
+    pub fn name(&self) -> &'static str {
+        match self {
+            StopReason::NoPlan => "no_plan",
+            StopReason::StalePlan => "stale_plan",
+            StopReason::EmptyPlan => "empty_plan",
+            StopReason::GoalReached => "goal_reached",
+            StopReason::CollisionAhead => "collision_ahead",
+        }
+    }
+
     pub fn describe(&self) -> &'static str {
         match self {
             StopReason::NoPlan => "no plan received yet",
@@ -826,6 +837,14 @@ mod tests {
         assert_eq!((stats.started, stats.exhausted), (3, true), "{stats:?}");
         assert!(phases.contains(&RecoveryPhase::Wait), "{phases:?}");
         assert!(pose[0].abs() < 0.1 && pose[1].abs() < 0.1, "{pose:?}");
+    }
+
+    #[test]
+    fn stop_reason_names_are_the_serialised_names() {
+        use StopReason::*;
+        for why in [NoPlan, StalePlan, EmptyPlan, GoalReached, CollisionAhead] {
+            assert_eq!(serde_json::to_string(&why).expect("json"), format!("\"{}\"", why.name()));
+        }
     }
 
     #[test]

@@ -302,7 +302,7 @@ pub fn command_diagnostics(cmd: &Command, stamp: Time, node_name: &str) -> Diagn
     match (cmd.stop, cmd.recovery) {
         (Some(why), _) => {
             values.push(KeyValue::new("state", "stopped"));
-            values.push(KeyValue::new("stop_reason", stop_reason_name(why)));
+            values.push(KeyValue::new("stop_reason", why.name()));
         }
         (None, Some((phase, n))) => {
             values.push(KeyValue::new("state", "recovery"));
@@ -314,17 +314,6 @@ pub fn command_diagnostics(cmd: &Command, stamp: Time, node_name: &str) -> Diagn
     let status =
         DiagnosticStatus { level, name: format!("{node_name}: command"), message, hardware_id: String::new(), values };
     DiagnosticArray { header: Header::new(stamp, ""), status: vec![status] }
-}
-
-/// The snake_case name of a stop reason (as serde writes it).
-pub fn stop_reason_name(why: StopReason) -> &'static str {
-    match why {
-        StopReason::NoPlan => "no_plan",
-        StopReason::StalePlan => "stale_plan",
-        StopReason::EmptyPlan => "empty_plan",
-        StopReason::GoalReached => "goal_reached",
-        StopReason::CollisionAhead => "collision_ahead",
-    }
 }
 
 /// Insert by stamp (messages may arrive out of order), keeping the newest `cap`.

@@ -368,11 +368,7 @@ impl PlannerCore {
         let in_odom =
             points.iter().map(|p| self.to_odom(frame, stamp, p[0], p[1], 0.0)).collect::<Result<Vec<_>, _>>()?;
         let follower = RouteFollower::new(in_odom, self.params.route.clone()).map_err(|e| e.to_string())?;
-        self.goal_in_odom = Some(follower.points()[0]);
-        self.route = Some(follower);
-        self.route_status = None;
-        self.goal_reached = false;
-        self.previous = None;
+        self.set_goal(follower.points()[0], Some(follower));
         Ok(points.len())
     }
 
@@ -416,12 +412,18 @@ impl PlannerCore {
     pub fn on_goal(&mut self, goal: &PoseStamped) -> Result<[f64; 2], String> {
         let p = &goal.pose.position;
         let in_odom = self.to_odom(&goal.header.frame_id, goal.header.stamp, p.x, p.y, p.z)?;
-        self.goal_in_odom = Some(in_odom);
-        self.route = None;
+        self.set_goal(in_odom, None);
+        Ok(in_odom)
+    }
+
+    /// A new goal (and the route it starts, if any): not reached, and no history to be
+    /// consistent with.
+    fn set_goal(&mut self, goal_in_odom: [f64; 2], route: Option<RouteFollower>) {
+        self.goal_in_odom = Some(goal_in_odom);
+        self.route = route;
         self.route_status = None;
         self.goal_reached = false;
         self.previous = None;
-        Ok(in_odom)
     }
 
     /// A point in `frame` (odom, base_link at `stamp`, or one /tf_static relates to odom) in odom.
