@@ -55,5 +55,5 @@ nodes:
     params:
       output: demo_output/closed_loop.mcap
       topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions, /clock,
-               /depth/image, /costmap, /costmap/grid, /plan, /plan/candidates, /plan/diagnostics, /cmd_vel, /controller/diagnostics,
+               /depth/image, /costmap, /costmap/grid, /plan, /plan/candidates, /plan/grid_path, /plan/diagnostics, /cmd_vel, /controller/diagnostics,
                /goal_reached, /diagnostics]

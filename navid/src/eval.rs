@@ -169,6 +169,45 @@ pub struct Ablation {
     pub avoid_blocked: bool,
     /// The controller's recoveries (spin, back up, wait).
     pub recovery: bool,
+    /// Point goals pull toward a carrot on the cost grid's shortest path (false: the paper's
+    /// straight-line goal cost).
+    pub grid_path: bool,
+    /// Near the goal, the plan is the free grid path to it (false: always the policy's path).
+    pub final_approach: bool,
+    /// Any other planner or controller parameter, for ablations the flags above do not name.
+    pub planner_set: Vec<ParamOverride>,
+    pub controller_set: Vec<ParamOverride>,
+}
+
+/// `KEY=VALUE` of `navid eval --planner-set` / `--controller-set`: one node parameter (a dotted
+/// key as the node's parameter file spells it, a plain YAML scalar as its value).
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+pub struct ParamOverride {
+    pub key: String,
+    pub value: String,
+}
+
+impl std::str::FromStr for ParamOverride {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (key, value) = s.split_once('=').ok_or_else(|| format!("'{s}': expected KEY=VALUE"))?;
+        let (key, value) = (key.trim(), value.trim());
+        if key.is_empty() || !key.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '.') {
+            return Err(format!("'{key}': a parameter key is letters, digits, '_' and '.'"));
+        }
+        // The value goes into a YAML flow mapping: no characters that would end or nest it.
+        if value.is_empty() || value.contains([',', '{', '}', '[', ']', ':', '#']) {
+            return Err(format!("'{value}' (for {key}): a plain scalar without , : # or brackets"));
+        }
+        Ok(ParamOverride { key: key.into(), value: value.into() })
+    }
+}
+
+fn write_overrides(s: &mut String, overrides: &[ParamOverride]) {
+    for o in overrides {
+        let sep = if s.is_empty() { "" } else { ", " };
+        let _ = write!(s, "{sep}{}: {}", o.key, o.value);
+    }
 }
 
 impl Default for Ablation {
@@ -185,6 +224,10 @@ impl Default for Ablation {
             guide_predicted_clean: false,
             avoid_blocked: true,
             recovery: true,
+            grid_path: true,
+            final_approach: true,
+            planner_set: Vec::new(),
+            controller_set: Vec::new(),
         }
     }
 }
@@ -202,11 +245,18 @@ impl Ablation {
         if self.guide_predicted_clean {
             s += ", guidance.target: predicted_clean";
         }
+        let _ = write!(s, ", grid_path.enabled: {}", self.grid_path);
+        if !self.final_approach {
+            s += ", grid_path.final_approach_m: 0";
+        }
+        write_overrides(&mut s, &self.planner_set);
         s
     }
 
     fn controller_params(&self) -> String {
-        format!("recovery.enabled: {}", self.recovery)
+        let mut s = format!("recovery.enabled: {}", self.recovery);
+        write_overrides(&mut s, &self.controller_set);
+        s
     }
 
     fn costmap_params(&self) -> String {
@@ -957,6 +1007,20 @@ mod tests {
 
     fn result(method: Method, reached: bool, collisions: u32, length: f64) -> TrialResult {
         sample_result(Task::Obstacle, method, reached, collisions, length)
+    }
+
+    #[test]
+    fn parameter_overrides_reach_the_node_params_and_bad_ones_are_refused() {
+        let ablation = Ablation {
+            planner_set: vec!["grid_path.lethal_cost=0.3".parse().unwrap()],
+            controller_set: vec!["monitor_cost = 0.3".parse().unwrap()],
+            ..Ablation::default()
+        };
+        assert!(ablation.planner_params().ends_with(", grid_path.lethal_cost: 0.3"), "{}", ablation.planner_params());
+        assert_eq!(ablation.controller_params(), "recovery.enabled: true, monitor_cost: 0.3");
+        for bad in ["no_equals", "=1", "a b=1", "k=", "k=1, x: 2", "k={}", "k=a:b"] {
+            assert!(bad.parse::<ParamOverride>().is_err(), "{bad} was accepted");
+        }
     }
 
     #[test]

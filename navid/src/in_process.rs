@@ -229,6 +229,9 @@ impl Stack {
                     let t = p.path.header.stamp.to_nanos();
                     self.log.write("/plan", t, false, &p.path)?;
                     self.log.write("/plan/candidates", t, false, &p.candidates)?;
+                    if let Some(g) = &p.grid_path {
+                        self.log.write("/plan/grid_path", t, false, g)?;
+                    }
                     let header = Header::new(p.path.header.stamp, "");
                     self.log.write(
                         "/plan/diagnostics",

@@ -433,6 +433,20 @@ struct EvalArgs {
     /// Ablation: no controller recoveries (spin, back up, wait).
     #[arg(long)]
     no_recovery: bool,
+    /// Ablation: the paper's straight-line goal cost instead of a carrot on the cost grid's
+    /// shortest path to the point goal.
+    #[arg(long)]
+    no_grid_path: bool,
+    /// Ablation: follow the policy's path up to the goal, never the grid path's final approach.
+    #[arg(long)]
+    no_final_approach: bool,
+    /// Ablation: set any planner parameter, KEY=VALUE (repeatable), e.g.
+    /// `--planner-set grid_path.lethal_cost=0.3`.
+    #[arg(long = "planner-set", value_name = "KEY=VALUE")]
+    planner_set: Vec<navid::eval::ParamOverride>,
+    /// Ablation: set any controller parameter, KEY=VALUE (repeatable).
+    #[arg(long = "controller-set", value_name = "KEY=VALUE")]
+    controller_set: Vec<navid::eval::ParamOverride>,
     /// The quick protocol for iterating: basic and obstacle tasks, point goals, guided and
     /// w/o guidance, `QUICK_TRIALS` trials per cell on the evaluation worlds (replaces --tasks,
     /// --goals, --methods and --trials).
@@ -483,6 +497,10 @@ impl From<EvalArgs> for navid::eval::EvalOptions {
                 guide_predicted_clean: a.guide_predicted_clean,
                 avoid_blocked: !a.no_avoid_blocked,
                 recovery: !a.no_recovery,
+                grid_path: !a.no_grid_path,
+                final_approach: !a.no_final_approach,
+                planner_set: a.planner_set,
+                controller_set: a.controller_set,
             },
         }
     }

@@ -41,9 +41,10 @@ pub struct ControllerConfig {
     pub collision_monitor: bool,
     /// How far ahead, in time, the commanded arc is checked.
     pub monitor_horizon_s: f64,
-    /// Cost at or above which a point of the arc blocks motion. 0.45 is the default cost map's
-    /// value 0.2 m from an obstacle (obstacle_cost 1, safety distance 0.6 m): a 0.2 m-radius
-    /// robot's centre that close touches it.
+    /// Cost at or above which a point of the arc blocks motion. 0.3 is the default cost map's
+    /// value 0.27 m from an obstacle (obstacle_cost 1, safety distance 0.6 m): 7 cm of margin
+    /// for a 0.2 m-radius robot (0.45, touching, let estimated maps' errors through: README,
+    /// Evaluation).
     pub monitor_cost: f32,
     /// What to do when the robot cannot follow its plan (see [`RecoveryConfig`]).
     pub recovery: RecoveryConfig,
@@ -108,7 +109,7 @@ impl Default for ControllerConfig {
             plan_timeout_s: 0.5,
             collision_monitor: true,
             monitor_horizon_s: 1.0,
-            monitor_cost: 0.45,
+            monitor_cost: 0.3,
             recovery: RecoveryConfig::default(),
         }
     }
@@ -257,7 +258,14 @@ pub enum RecoveryTrigger {
     Blocked,
     /// The robot moved less than `progress_m` in `no_progress_s`.
     NoProgress,
+    /// Commanded `progress_m` forward in `blocked_trigger_s` and moved less than
+    /// [`STALL_MOVED_M`]: pushing against something the cost grid does not show.
+    Stalled,
 }
+
+/// A robot that moved less than this while commanded `progress_m` over `blocked_trigger_s` has
+/// stalled (odometry is all a controller has to tell contact by).
+pub const STALL_MOVED_M: f64 = 0.05;
 
 #[derive(Clone, Copy, Debug, PartialEq, Serialize)]
 pub struct Command {
@@ -283,6 +291,9 @@ struct Recovery {
     /// Back up: where it started.
     from: [f64; 2],
     try_number: u32,
+    /// Steps done: a stalled robot backs up first and spins after.
+    spun: bool,
+    backed_up: bool,
 }
 
 /// Recovery counters for diagnostics.
@@ -318,6 +329,10 @@ pub struct Controller {
     blocked_since_s: Option<f64>,
     /// Where and when the robot last made progress (moved `progress_m` from the previous anchor).
     progress_anchor: Option<(f64, [f64; 2])>,
+    /// Where and when the robot last moved [`STALL_MOVED_M`], and the forward distance
+    /// commanded since.
+    stall_anchor: Option<(f64, [f64; 2])>,
+    commanded_since_m: f64,
     recovery: Option<Recovery>,
     recovery_stats: RecoveryStats,
 }
@@ -335,6 +350,8 @@ impl Controller {
             last_tick_s: None,
             blocked_since_s: None,
             progress_anchor: None,
+            stall_anchor: None,
+            commanded_since_m: 0.0,
             recovery: None,
             recovery_stats: RecoveryStats::default(),
         })
@@ -391,6 +408,7 @@ impl Controller {
             return self.stop(now_s, StopReason::StalePlan);
         }
         self.track_progress(now_s);
+        self.track_stall(now_s);
         let (raw, phase) = match self.recovery_twist(now_s) {
             Some((twist, phase)) => (twist, Some(phase)),
             None => match self.plan.as_ref().and_then(|p| self.law(&p.waypoints)) {
@@ -430,7 +448,10 @@ impl Controller {
         }
         if phase.is_none() {
             self.blocked_since_s = None;
-            if self.no_progress(now_s) {
+            self.commanded_since_m += twist.linear.abs() * dt;
+            if self.stalled(now_s) {
+                self.start_recovery(now_s, RecoveryTrigger::Stalled);
+            } else if self.no_progress(now_s) {
                 self.start_recovery(now_s, RecoveryTrigger::NoProgress);
             }
         }
@@ -461,6 +482,22 @@ impl Controller {
         }
     }
 
+    /// Restarts the stall window once the robot has moved [`STALL_MOVED_M`].
+    fn track_stall(&mut self, now_s: f64) {
+        let Some(here) = self.position() else { return };
+        let moved = self.stall_anchor.is_none_or(|(_, at)| (here[0] - at[0]).hypot(here[1] - at[1]) >= STALL_MOVED_M);
+        if moved {
+            self.stall_anchor = Some((now_s, here));
+            self.commanded_since_m = 0.0;
+        }
+    }
+
+    fn stalled(&self, now_s: f64) -> bool {
+        let r = &self.config.recovery;
+        self.stall_anchor.is_some_and(|(t, _)| now_s - t >= r.blocked_trigger_s)
+            && self.commanded_since_m >= r.progress_m
+    }
+
     fn no_progress(&self, now_s: f64) -> bool {
         self.progress_anchor.is_some_and(|(t, _)| now_s - t >= self.config.recovery.no_progress_s)
     }
@@ -479,16 +516,29 @@ impl Controller {
         stats.started += 1;
         stats.last_trigger = Some(trigger);
         let try_number = stats.tries_without_progress;
-        let yaw = self.grid_from_base.map_or(0.0, |p| p.rotation.angle());
-        let turn = self.freest_turn(try_number);
+        // Stalled against something unseen: back away from it before turning.
+        let phase = if trigger == RecoveryTrigger::Stalled && r.backup_m > 0.0 {
+            RecoveryPhase::BackUp
+        } else {
+            RecoveryPhase::Spin
+        };
         self.recovery = Some(Recovery {
-            phase: RecoveryPhase::Spin,
+            phase,
             phase_started_s: now_s,
-            target_yaw: yaw + turn,
+            target_yaw: self.spin_target(try_number),
             from: self.position().unwrap_or([0.0, 0.0]),
             try_number,
+            spun: false,
+            backed_up: false,
         });
         self.blocked_since_s = None;
+        self.stall_anchor = None;
+    }
+
+    /// The yaw (grid frame) a spin turns to from here.
+    fn spin_target(&self, try_number: u32) -> f64 {
+        let yaw = self.grid_from_base.map_or(0.0, |p| p.rotation.angle());
+        yaw + self.freest_turn(try_number)
     }
 
     fn enter_phase(&mut self, phase: RecoveryPhase, now_s: f64) {
@@ -518,9 +568,15 @@ impl Controller {
                 }
                 let v = self.config.max_linear_mps.min(HARD_MAX_LINEAR_MPS);
                 let ahead_blocked = self.arc_crosses_high_cost(Twist2 { linear: v, angular: 0.0 });
-                let next =
-                    if ahead_blocked && cfg.backup_m > 0.0 { RecoveryPhase::BackUp } else { RecoveryPhase::Wait };
+                let next = if ahead_blocked && cfg.backup_m > 0.0 && !r.backed_up {
+                    RecoveryPhase::BackUp
+                } else {
+                    RecoveryPhase::Wait
+                };
                 self.enter_phase(next, now_s);
+                if let Some(rec) = &mut self.recovery {
+                    rec.spun = true;
+                }
                 self.recovery_twist(now_s)
             }
             RecoveryPhase::BackUp => {
@@ -529,7 +585,13 @@ impl Controller {
                 if moved < cfg.backup_m && elapsed < cfg.backup_m / cfg.backup_mps + 2.0 {
                     return Some((Twist2 { linear: -cfg.backup_mps, angular: 0.0 }, RecoveryPhase::BackUp));
                 }
-                self.enter_phase(RecoveryPhase::Wait, now_s);
+                let target_yaw = self.spin_target(r.try_number);
+                let next = if r.spun { RecoveryPhase::Wait } else { RecoveryPhase::Spin };
+                self.enter_phase(next, now_s);
+                if let Some(rec) = &mut self.recovery {
+                    rec.backed_up = true;
+                    rec.target_yaw = target_yaw;
+                }
                 self.recovery_twist(now_s)
             }
             RecoveryPhase::Wait => {
@@ -837,6 +899,40 @@ mod tests {
         assert_eq!((stats.started, stats.exhausted), (3, true), "{stats:?}");
         assert!(phases.contains(&RecoveryPhase::Wait), "{phases:?}");
         assert!(pose[0].abs() < 0.1 && pose[1].abs() < 0.1, "{pose:?}");
+    }
+
+    /// A wall the cost grid does not show at x = 1 (the robot's centre stops 0.2 m short): the
+    /// robot pushes without moving, stalls, backs away from it first, then turns.
+    #[test]
+    fn a_robot_pushing_against_something_unseen_backs_up_then_turns() {
+        let free = CostGrid::new(0.1, [-5.0, -5.0], 100, 100, vec![0.0; 10_000], 0.0).expect("grid");
+        let mut c = Controller::new(ControllerConfig::default()).expect("config");
+        c.set_grid(free);
+        let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
+        let (mut phases, mut farthest_back) = (Vec::new(), 0.8f64);
+        let dt = 0.05;
+        for k in 0..(12.0 / dt) as usize {
+            let now = k as f64 * dt;
+            c.set_pose(Isometry2::new(Vector2::new(x, y), yaw));
+            c.set_plan(now, ahead(8, 0.125, 0.0));
+            let cmd = c.tick(now);
+            if let Some((p, _)) = cmd.recovery {
+                if phases.last() != Some(&p) {
+                    phases.push(p);
+                }
+            }
+            x = (x + cmd.twist.linear * dt * yaw.cos()).min(0.8);
+            y += cmd.twist.linear * dt * yaw.sin();
+            yaw += cmd.twist.angular * dt;
+            if !phases.is_empty() {
+                farthest_back = farthest_back.min(x);
+            }
+        }
+        let stats = c.recovery_stats();
+        assert_eq!(stats.last_trigger, Some(RecoveryTrigger::Stalled), "{stats:?}");
+        assert_eq!(phases.get(..2), Some(&[RecoveryPhase::BackUp, RecoveryPhase::Spin][..]), "{phases:?}");
+        assert!(farthest_back < 0.6, "backed away from the wall: {farthest_back}");
+        assert!(yaw.abs() > 0.3, "turned: {yaw}");
     }
 
     #[test]

@@ -10,6 +10,7 @@ pub mod costmap;
 pub mod ddpm;
 pub mod depth_filter;
 pub mod depth_scale;
+pub mod grid_path;
 pub mod guidance;
 pub mod local_map;
 pub mod pose_track;

@@ -119,6 +119,9 @@ pub struct Robot {
 /// Farther than this from every obstacle, the robot is no longer in contact.
 const CONTACT_MARGIN_M: f32 = 0.01;
 
+/// A blocked robot stops this far short of what it hit (see `Robot::stopped_at`).
+const STOP_GAP_M: f32 = 0.001;
+
 impl Robot {
     pub fn new(config: RobotConfig, start: Pose2, odom_seed: u64) -> Robot {
         let mut rng = ChaCha8Rng::seed_from_u64(odom_seed ^ 0x0D0_5EED);
@@ -148,6 +151,15 @@ impl Robot {
         scene.collides(self.shape.as_ref(), pose.x as f32, pose.y as f32, pose.yaw as f32)
     }
 
+    /// Whether motion must stop short of this pose: the footprint there hits something or comes
+    /// within [`STOP_GAP_M`] of it. The gap keeps a blocked robot's pose clear of its obstacle by
+    /// more than f32 rounding (a few µm at 50 m from the origin), so backing away is never
+    /// mistaken for pushing in.
+    fn stopped_at(&self, scene: &SceneGeometry, pose: Pose2) -> bool {
+        self.collides_at(scene, pose)
+            || scene.footprint_distance(self.shape.as_ref(), pose.x as f32, pose.y as f32, pose.yaw as f32) < STOP_GAP_M
+    }
+
     /// Advance by `duration_s` (a whole number of physics steps) under the command (v, w).
     pub fn advance(&mut self, scene: &SceneGeometry, cmd_v: f64, cmd_w: f64, duration_s: f64) {
         let steps = (duration_s / self.config.step_s).round().max(0.0) as u64;
@@ -169,7 +181,7 @@ impl Robot {
 
         let target = arc(self.pose, self.v, self.w, dt);
         let mut blocked = false;
-        let moved = if !self.collides_at(scene, target) {
+        let moved = if !self.stopped_at(scene, target) {
             target
         } else {
             blocked = true;
@@ -177,7 +189,7 @@ impl Robot {
             let (mut lo, mut hi) = (0.0f64, 1.0f64);
             for _ in 0..10 {
                 let mid = 0.5 * (lo + hi);
-                if self.collides_at(scene, arc(self.pose, self.v, self.w, dt * mid)) {
+                if self.stopped_at(scene, arc(self.pose, self.v, self.w, dt * mid)) {
                     hi = mid;
                 } else {
                     lo = mid;
@@ -185,9 +197,12 @@ impl Robot {
             }
             let partial = arc(self.pose, self.v, self.w, dt * lo);
             self.v = 0.0;
-            // Turning in place stays allowed where the footprint permits it.
+            // Turning in place stays allowed where the footprint permits it. A round one always
+            // permits it: it covers the same ground at every yaw, and testing it would let f32
+            // rounding at the bisected contact (worse far from the origin) hold it fast.
             let turned = Pose2::new(partial.x, partial.y, wrap_angle(partial.yaw + self.w * dt * (1.0 - lo)));
-            if self.collides_at(scene, turned) {
+            let round = matches!(c.footprint, FootprintConfig::Circle { .. });
+            if !round && self.collides_at(scene, turned) {
                 partial
             } else {
                 turned

@@ -81,3 +81,38 @@ fn driving_into_a_wall_stops_and_counts_one_collision_per_contact() {
     assert_eq!(robot.collisions, 2);
     assert!(robot.pose.yaw > 0.7);
 }
+
+/// Far from the origin, f32 rounding makes the contact found by the blocked step's bisection
+/// flicker between touching and not as the footprint's pose changes: a round robot pressed
+/// against a wall must still turn in place (and back away).
+#[test]
+fn a_round_robot_pressed_against_a_wall_far_from_the_origin_still_turns() {
+    let w = World::from_yaml(
+        r#"
+name: far
+kind: indoor
+bounds: {min: [0, 0], max: [80, 80]}
+materials: {m: {kind: solid, color: [0.5, 0.5, 0.5]}}
+floor: {material: m}
+ceiling: {height: 2.5, material: m}
+walls:
+  - {points: [[47.9, 30.0], [47.0, 50.0]], thickness: 0.2, height: 2.5, material: m}
+"#,
+        "far",
+    )
+    .unwrap();
+    let scene = SceneGeometry::new(&w);
+    for start_yaw in [0.0, 0.1, -0.2, 0.3] {
+        let mut robot = Robot::new(RobotConfig::default(), Pose2::new(46.0, 39.9, start_yaw), 1);
+        robot.advance(&scene, 0.5, 0.05, 8.0);
+        assert!(robot.in_contact, "pressed against the wall");
+        let yaw = robot.pose.yaw;
+        robot.advance(&scene, 0.0, 0.4, 2.0);
+        let turned = navid_sim::pose::wrap_angle(robot.pose.yaw - yaw);
+        assert!(turned > 0.6, "turned {turned} rad in 2 s at 0.4 rad/s (start yaw {start_yaw})");
+        let (x, y) = (robot.pose.x, robot.pose.y);
+        robot.advance(&scene, -0.3, 0.0, 1.0);
+        let moved = (robot.pose.x - x).hypot(robot.pose.y - y);
+        assert!(moved > 0.15, "backs {moved} m in 1 s at 0.3 m/s");
+    }
+}

@@ -13,6 +13,7 @@ pub use navid_core::context_queue::{ContextError, ContextQueue};
 
 use candle_core::Device;
 use nalgebra::{Isometry2, Vector2};
+use navid_core::grid_path::{plan_subgoal, GridPathConfig, GridSubgoal};
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
 use navid_core::pose_track::PoseTrack;
 use navid_core::route::{RouteConfig, RouteFollower, RouteStatus};
@@ -85,6 +86,9 @@ pub struct PlannerParams {
     pub route_points: Vec<f64>,
     /// How a route's points advance (`route.*`).
     pub route: RouteConfig,
+    /// Point goals: the goal cost pulls toward a carrot on a shortest path over the cost grid
+    /// (`grid_path.*`; `grid_path.enabled:=false` is the paper's straight-line goal).
+    pub grid_path: GridPathConfig,
     /// Drop a waiting camera frame when a newer one arrives.
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
@@ -117,6 +121,7 @@ impl Default for PlannerParams {
             point_goal_frame: "odom".into(),
             route_points: Vec::new(),
             route: RouteConfig::default(),
+            grid_path: GridPathConfig::default(),
             drop_frames: true,
             diagnostics_period_s: 1.0,
         }
@@ -158,6 +163,11 @@ impl NodeParameters for PlannerParams {
             format!("{:?}", self.route_points),
             "must be [] or [x0, y0, x1, y1, ...]",
         )?;
+        self.grid_path.validate().map_err(|reason| ParamError::Invalid {
+            key: "grid_path".into(),
+            value: format!("{:?}", self.grid_path),
+            reason,
+        })?;
         self.route.validate().map_err(|reason| ParamError::Invalid {
             key: "route".into(),
             value: format!("{:?}", self.route),
@@ -222,6 +232,8 @@ pub enum Skip {
 /// Everything one cycle publishes.
 pub struct PlanOutput {
     pub path: Path,
+    /// The grid path behind the point goal's subgoal (odom), when one was planned.
+    pub grid_path: Option<Path>,
     pub candidates: MarkerArray,
     pub cycle: DiagnosticStatus,
     pub cycle_output: CycleOutput,
@@ -256,6 +268,9 @@ struct Counters {
     skipped: u64,
 }
 
+/// Waypoint spacing of a final approach's path (the policy's paths are about this fine).
+const FINAL_APPROACH_SPACING_M: f64 = 0.1;
+
 /// Frames kept while waiting for odometry or the grid; beyond this the oldest is dropped.
 pub const MAX_WAITING_FRAMES: usize = 8;
 
@@ -270,6 +285,8 @@ pub struct PlannerCore {
     /// Point goals along a route; the current one is `goal_in_odom`.
     route: Option<RouteFollower>,
     route_status: Option<RouteStatus>,
+    /// The previous cycle's grid path (odom), which the next one keeps to where it can.
+    grid_path: Option<Vec<[f64; 2]>>,
     /// The subgoal image and its stamp (s).
     goal_image: Option<Vec<u8>>,
     goal_image_stamp: f64,
@@ -307,6 +324,7 @@ impl PlannerCore {
             goal_reached: false,
             route: None,
             route_status: None,
+            grid_path: None,
             goal_image: None,
             goal_image_stamp: f64::NEG_INFINITY,
             tf: TfTree::default(),
@@ -422,6 +440,7 @@ impl PlannerCore {
         self.goal_in_odom = Some(goal_in_odom);
         self.route = route;
         self.route_status = None;
+        self.grid_path = None;
         self.goal_reached = false;
         self.previous = None;
     }
@@ -604,6 +623,21 @@ impl PlannerCore {
             (Some((_, g)), true) => Some(GridInBase { grid: g, grid_from_base: odom_from_base }),
             _ => None,
         };
+        let grid_subgoal = match (self.params.mode, &grid, self.goal_in_odom) {
+            (GoalMode::PointGoal, Some(g), Some(goal)) if self.params.grid_path.enabled => {
+                let here = odom_from_base.translation;
+                plan_subgoal(g.grid, [here.x, here.y], goal, self.grid_path.as_deref(), &self.params.grid_path)
+            }
+            _ => None,
+        };
+        self.grid_path = grid_subgoal.as_ref().map(|s| s.path.clone());
+        let goal_in_base = match &grid_subgoal {
+            Some(s) => {
+                let q = odom_from_base.inverse() * nalgebra::Point2::new(s.subgoal[0], s.subgoal[1]);
+                Some([q.x, q.y])
+            }
+            None => goal_in_base,
+        };
         let previous = self
             .previous
             .as_ref()
@@ -629,7 +663,22 @@ impl PlannerCore {
             navid_msgs::builtin_interfaces::Time::from_nanos(frame.stamp_ns),
             self.params.base_frame.clone(),
         );
-        self.previous = Some(Chosen { stamp, odom_from_base, path: cycle.selection.path.clone() });
+        // Near the final goal, along a free grid path: that path, not the policy's (which
+        // overshoots a goal nearer than its own length).
+        let approach = match (&grid_subgoal, on_last_point) {
+            (Some(s), true) => s.final_approach(&self.params.grid_path, FINAL_APPROACH_SPACING_M).map(|p| {
+                let base_from_odom = odom_from_base.inverse();
+                p.iter()
+                    .map(|w| {
+                        let q = base_from_odom * nalgebra::Point2::new(w[0], w[1]);
+                        [q.x, q.y]
+                    })
+                    .collect::<Vec<_>>()
+            }),
+            _ => None,
+        };
+        let chosen = approach.clone().unwrap_or_else(|| cycle.selection.path.clone());
+        self.previous = Some(Chosen { stamp, odom_from_base, path: chosen.clone() });
         self.counters.plans += 1;
         self.last_skip = None;
         self.last_times = Some(cycle.times);
@@ -637,8 +686,13 @@ impl PlannerCore {
         if let Some(r) = &self.route_status {
             messages::add_route_status(&mut status, r);
         }
+        if let Some(s) = &grid_subgoal {
+            messages::add_grid_path_status(&mut status, s, approach.is_some());
+        }
+        let odom_header = navid_msgs::std_msgs::Header::new(header.stamp, self.params.odom_frame.clone());
         FrameResult::Plan(Box::new(PlanOutput {
-            path: path_msg(&cycle.selection.path, header.clone()),
+            path: path_msg(&chosen, header.clone()),
+            grid_path: grid_subgoal.as_ref().map(|s: &GridSubgoal| path_msg(&s.path, odom_header)),
             candidates: candidate_markers(&cycle, header.clone()),
             cycle: status,
             cycle_output: cycle,

@@ -1,5 +1,6 @@
 //! `planner_node`: camera frames + odometry + the cost grid + a goal (point or image) → /plan
-//! (nav_msgs/Path in base_link), /plan/candidates (MarkerArray) and /plan/diagnostics. Glue
+//! (nav_msgs/Path in base_link), /plan/candidates (MarkerArray), /plan/grid_path (nav_msgs/Path in
+//! odom: the point goal's grid path) and /plan/diagnostics. Glue
 //! only: navid_planner_node's `PlannerCore` runs on a worker thread fed by a frame queue that
 //! drops stale camera frames (counted in /diagnostics).
 
@@ -146,6 +147,7 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
     let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
     let plan_pub = node.publisher::<Path>("plan", &qos::reliable(10))?;
     let candidates_pub = node.publisher::<MarkerArray>("plan/candidates", &qos::reliable(10))?;
+    let grid_path_pub = node.publisher::<Path>("plan/grid_path", &qos::reliable(10))?;
     let cycle_pub = node.publisher::<DiagnosticArray>("plan/diagnostics", &qos::reliable(10))?;
     let reached_pub = node.publisher::<Bool>("goal_reached", &qos::latched())?;
     let mut diagnostics = StatusPublisher::new(&mut node)?;
@@ -156,12 +158,15 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
     let publish = |out: Publish| -> anyhow::Result<()> {
         match out {
             Publish::Plan(plan) => {
-                let PlanOutput { path, candidates, cycle, .. } = *plan;
+                let PlanOutput { path, grid_path, candidates, cycle, .. } = *plan;
                 let header = Header::new(path.header.stamp, "");
                 // The cycle's diagnostics go last: a lockstep replayer waiting on them finds the
                 // plan already sent.
                 plan_pub.publish(path).map_err(|e| anyhow!("publishing plan: {e:?}"))?;
                 candidates_pub.publish(candidates).map_err(|e| anyhow!("publishing plan/candidates: {e:?}"))?;
+                if let Some(g) = grid_path {
+                    grid_path_pub.publish(g).map_err(|e| anyhow!("publishing plan/grid_path: {e:?}"))?;
+                }
                 cycle_pub
                     .publish(DiagnosticArray { header, status: vec![cycle] })
                     .map_err(|e| anyhow!("publishing plan/diagnostics: {e:?}"))

@@ -114,6 +114,25 @@ pub fn add_route_status(status: &mut DiagnosticStatus, route: &navid_core::route
     }
 }
 
+/// The point goal's grid path in a cycle's status: the carrot the goal cost pulled toward (odom),
+/// the path's length, whether the plan is the final approach along it, and a WARN when it had to
+/// cross lethal cells (no free way known).
+pub fn add_grid_path_status(status: &mut DiagnosticStatus, s: &navid_core::grid_path::GridSubgoal, approach: bool) {
+    status.values.push(KeyValue::new("grid_subgoal", format!("{:.2}, {:.2}", s.subgoal[0], s.subgoal[1])));
+    status.values.push(KeyValue::new("grid_path_length_m", format!("{:.2}", s.path_length_m)));
+    status.values.push(KeyValue::new("grid_path_goal_in_grid", s.goal_in_grid));
+    status.values.push(KeyValue::new("grid_path_goal_moved_m", format!("{:.2}", s.goal_moved_m)));
+    status.values.push(KeyValue::new("grid_path_blocked", s.blocked));
+    status.values.push(KeyValue::new("final_approach", approach));
+    if approach {
+        status.message = format!("final approach along the grid path (policy's {})", status.message);
+    }
+    if s.blocked {
+        status.level = status.level.max(DiagnosticStatus::WARN);
+        status.message = format!("no free way to the goal in the cost grid; {}", status.message);
+    }
+}
+
 /// A frame that was not planned (skipped, or the point goal reached), as a diagnostic status
 /// stamped like the frame: every camera frame gets one answer on /plan/diagnostics.
 pub fn frame_status(level: u8, message: String, header: &Header) -> DiagnosticStatus {

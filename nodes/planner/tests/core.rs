@@ -263,3 +263,95 @@ fn a_route_advances_its_points_in_order_and_only_the_last_is_reached() {
     assert!(indices.windows(2).all(|w| w[0] <= w[1]), "the index never goes back: {indices:?}");
     assert_eq!(reached, 1);
 }
+
+/// A wall across the straight line to a point goal, open above y = 1: the goal cost pulls toward
+/// a carrot on the grid's way round (reported on the cycle, the path in odom on `grid_path`);
+/// with `grid_path.enabled:=false` it pulls straight at the goal and no grid path is made.
+#[test]
+fn a_point_goal_behind_a_wall_is_approached_along_the_grid_path() {
+    let walled = |stamp_s: f64| {
+        let (n, r, origin) = (120, 0.05, [-3.0, -3.0]);
+        let cells = (0..n * n)
+            .map(|k| {
+                let (x, y) = (origin[0] + ((k % n) as f64 + 0.5) * r, origin[1] + ((k / n) as f64 + 0.5) * r);
+                if (x - 1.0).abs() < 0.1 && y < 1.0 {
+                    1.0
+                } else {
+                    0.0
+                }
+            })
+            .collect();
+        let g = CostGrid::new(r, origin, n, n, cells, 0.3).expect("grid");
+        cost_grid_msg(&g, Header::new(Time::from_secs_f64(stamp_s), "odom"))
+    };
+    let value = |status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str| {
+        status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
+    };
+    let run = |enabled: bool| {
+        let mut p = params(GoalMode::PointGoal);
+        p.grid_path.enabled = enabled;
+        let mut core = PlannerCore::new(p).expect("planner");
+        let goal =
+            PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(2.0, 0.0, 0.0) };
+        core.on_goal(&goal).expect("goal");
+        let mut plans = Vec::new();
+        for i in 0..8 {
+            let t = 10.0 + i as f64 * 0.1;
+            let mut results = core.on_image(&image(t));
+            results.extend(core.on_odom(&odom(t, 0.0)));
+            results.extend(core.on_grid(&walled(t)).expect("grid"));
+            plans.extend(results.into_iter().filter_map(|r| match r {
+                FrameResult::Plan(p) => Some(p),
+                _ => None,
+            }));
+        }
+        plans
+    };
+    let plans = run(true);
+    assert!(!plans.is_empty());
+    for p in &plans {
+        let carrot = value(&p.cycle, "grid_subgoal").expect("grid_subgoal");
+        let y: f64 = carrot.split(", ").nth(1).and_then(|v| v.parse().ok()).expect("y");
+        assert!(y > 0.5, "the carrot leads round the wall's open end: {carrot}");
+        assert_eq!(value(&p.cycle, "grid_path_blocked").as_deref(), Some("false"));
+        let path = p.grid_path.as_ref().expect("grid path");
+        assert_eq!(path.header.frame_id, "odom");
+        assert!(path.poses.iter().all(|q| !((q.pose.position.x - 1.0).abs() < 0.1 && q.pose.position.y < 1.0)));
+    }
+    for p in run(false) {
+        assert!(p.grid_path.is_none() && value(&p.cycle, "grid_subgoal").is_none());
+    }
+}
+
+/// A point goal nearer than `grid_path.final_approach_m` along a free grid path: `/plan` is that
+/// path (ending at the goal, in base_link), not the policy's fixed-length one.
+#[test]
+fn a_near_point_goal_is_approached_along_the_grid_path() {
+    let value = |status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str| {
+        status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
+    };
+    let mut core = PlannerCore::new(params(GoalMode::PointGoal)).expect("planner");
+    let goal =
+        PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(0.8, 0.3, 0.0) };
+    core.on_goal(&goal).expect("goal");
+    let mut planned = 0;
+    for i in 0..8 {
+        let t = 10.0 + i as f64 * 0.1;
+        let mut results = core.on_image(&image(t));
+        results.extend(core.on_odom(&odom(t, 0.0)));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        for r in results {
+            if let FrameResult::Plan(p) = r {
+                planned += 1;
+                assert_eq!(value(&p.cycle, "final_approach").as_deref(), Some("true"));
+                let end = p.path.poses.last().expect("a path").pose.position;
+                assert!((end.x - 0.8).abs() < 1e-9 && (end.y - 0.3).abs() < 1e-9, "ends at the goal: {end:?}");
+                assert!(p.path.poses.windows(2).all(|w| {
+                    let (a, b) = (&w[0].pose.position, &w[1].pose.position);
+                    (a.x - b.x).hypot(a.y - b.y) < 0.2
+                }));
+            }
+        }
+    }
+    assert!(planned > 0);
+}
