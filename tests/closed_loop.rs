@@ -40,7 +40,7 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]"),
         ],
     );
-    let stack = PlanningStack::start(domain, GOAL, "raw", &[]);
+    let stack = PlanningStack::start(domain, GOAL, "raw", &[], &[]);
     let mut sim = start_node(
         "sim_node",
         domain,

@@ -98,8 +98,15 @@ pub struct PlanningStack {
 }
 
 impl PlanningStack {
-    /// `image_transport`: `raw` or `compressed`; `depth_params`: more `depth_node` parameters.
-    pub fn start(domain: u16, goal_in_map: [f64; 2], image_transport: &str, depth_params: &[&str]) -> PlanningStack {
+    /// `image_transport`: `raw` or `compressed`; `depth_params`, `controller_params`: more
+    /// `depth_node` and `controller_node` parameters.
+    pub fn start(
+        domain: u16,
+        goal_in_map: [f64; 2],
+        image_transport: &str,
+        depth_params: &[&str],
+        controller_params: &[&str],
+    ) -> PlanningStack {
         let p = |s: &str| s.to_string();
         let transport = format!("image_transport:={image_transport}");
         let mut depth: Vec<String> = vec![transport.clone(), p("image_qos:=reliable"), p("drop_frames:=false")];
@@ -114,7 +121,8 @@ impl PlanningStack {
             p("image_qos:=reliable"),
             p("drop_frames:=false"),
         ];
-        let controller = [p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")];
+        let mut controller = vec![p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")];
+        controller.extend(controller_params.iter().map(|s| s.to_string()));
         let nodes = vec![
             (start_node("depth_node", domain, &depth), "depth_node"),
             (start_node("costmap_node", domain, &costmap), "costmap_node"),
