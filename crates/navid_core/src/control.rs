@@ -828,27 +828,40 @@ mod tests {
     /// asking for 1 m straight ahead of wherever the robot faces; returns the final pose and
     /// the recovery phases seen, and checks that the robot's centre never reached a cell of
     /// cost 1.
-    fn drive_into(c: &mut Controller, seconds: f64) -> ([f64; 3], Vec<RecoveryPhase>) {
+    /// The pose after every tick, with the recovery phase that drove it.
+    type Track = Vec<([f64; 3], Option<RecoveryPhase>)>;
+
+    /// Drive the controller on unicycle kinematics toward a straight plan for `seconds`; x is
+    /// held below `wall_x` (a wall the grid need not show). The final pose, the recovery phases
+    /// in order, and the track.
+    fn drive_until_wall(c: &mut Controller, seconds: f64, wall_x: f64) -> ([f64; 3], Vec<RecoveryPhase>, Track) {
         let grid = c.grid.clone().expect("a grid");
         let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
-        let mut phases = Vec::new();
+        let (mut phases, mut track) = (Vec::new(), Vec::new());
         let dt = 0.05;
         for k in 0..(seconds / dt) as usize {
             let now = k as f64 * dt;
             c.set_pose(Isometry2::new(Vector2::new(x, y), yaw));
             c.set_plan(now, ahead(8, 0.125, 0.0));
             let cmd = c.tick(now);
-            if let Some((p, _)) = cmd.recovery {
+            let phase = cmd.recovery.map(|(p, _)| p);
+            if let Some(p) = phase {
                 if phases.last() != Some(&p) {
                     phases.push(p);
                 }
             }
-            x += cmd.twist.linear * dt * yaw.cos();
+            x = (x + cmd.twist.linear * dt * yaw.cos()).min(wall_x);
             y += cmd.twist.linear * dt * yaw.sin();
             yaw += cmd.twist.angular * dt;
             assert!(grid.cell_value([x, y]) < 1.0, "drove into a wall at ({x}, {y}), t = {now}");
+            track.push(([x, y, yaw], phase));
         }
-        ([x, y, yaw], phases)
+        ([x, y, yaw], phases, track)
+    }
+
+    fn drive_into(c: &mut Controller, seconds: f64) -> ([f64; 3], Vec<RecoveryPhase>) {
+        let (pose, phases, _) = drive_until_wall(c, seconds, f64::INFINITY);
+        (pose, phases)
     }
 
     #[test]
@@ -908,29 +921,12 @@ mod tests {
         let free = CostGrid::new(0.1, [-5.0, -5.0], 100, 100, vec![0.0; 10_000], 0.0).expect("grid");
         let mut c = Controller::new(ControllerConfig::default()).expect("config");
         c.set_grid(free);
-        let (mut x, mut y, mut yaw) = (0.0f64, 0.0f64, 0.0f64);
-        let (mut phases, mut farthest_back) = (Vec::new(), 0.8f64);
-        let dt = 0.05;
-        for k in 0..(12.0 / dt) as usize {
-            let now = k as f64 * dt;
-            c.set_pose(Isometry2::new(Vector2::new(x, y), yaw));
-            c.set_plan(now, ahead(8, 0.125, 0.0));
-            let cmd = c.tick(now);
-            if let Some((p, _)) = cmd.recovery {
-                if phases.last() != Some(&p) {
-                    phases.push(p);
-                }
-            }
-            x = (x + cmd.twist.linear * dt * yaw.cos()).min(0.8);
-            y += cmd.twist.linear * dt * yaw.sin();
-            yaw += cmd.twist.angular * dt;
-            if !phases.is_empty() {
-                farthest_back = farthest_back.min(x);
-            }
-        }
+        let ([_, _, yaw], phases, track) = drive_until_wall(&mut c, 12.0, 0.8);
         let stats = c.recovery_stats();
         assert_eq!(stats.last_trigger, Some(RecoveryTrigger::Stalled), "{stats:?}");
         assert_eq!(phases.get(..2), Some(&[RecoveryPhase::BackUp, RecoveryPhase::Spin][..]), "{phases:?}");
+        let first = track.iter().position(|(_, p)| p.is_some()).expect("a recovery");
+        let farthest_back = track[first..].iter().map(|(pose, _)| pose[0]).fold(0.8, f64::min);
         assert!(farthest_back < 0.6, "backed away from the wall: {farthest_back}");
         assert!(yaw.abs() > 0.3, "turned: {yaw}");
     }
