@@ -41,10 +41,10 @@ pub struct ControllerConfig {
     pub collision_monitor: bool,
     /// How far ahead, in time, the commanded arc is checked.
     pub monitor_horizon_s: f64,
-    /// Cost at or above which a point of the arc blocks motion. 0.35 is the default cost map's
-    /// value 0.245 m from an obstacle (obstacle_cost 1, safety distance 0.6 m): 4.5 cm of margin
-    /// for a 0.2 m-radius robot (0.45, touching, let estimated maps' errors through: README,
-    /// Evaluation), and above `unobserved_cost` (0.3), so unseen cells do not stop it.
+    /// Cost at or above which a point of the arc blocks motion. 0.45 is the default cost map's
+    /// value 0.2 m from an obstacle (obstacle_cost 1, safety distance 0.6 m): a 0.2 m-radius
+    /// robot's centre that close touches it. A margin (0.35: 4.5 cm) reached fewer goals on
+    /// the quick protocol with as many collisions (README, Evaluation).
     pub monitor_cost: f32,
     /// What to do when the robot cannot follow its plan (see [`RecoveryConfig`]).
     pub recovery: RecoveryConfig,
@@ -109,7 +109,7 @@ impl Default for ControllerConfig {
             plan_timeout_s: 0.5,
             collision_monitor: true,
             monitor_horizon_s: 1.0,
-            monitor_cost: 0.35,
+            monitor_cost: 0.45,
             recovery: RecoveryConfig::default(),
         }
     }

@@ -22,8 +22,9 @@ pub struct GridPathConfig {
     /// The carrot's distance along the grid path from the robot.
     pub lookahead_m: f64,
     /// Cells at or above this cost are too near an obstacle to drive through: the controller's
-    /// `monitor_cost` and the selection's `blocked_cost` (0.35 of the default cost grid: 0.245 m
-    /// from an obstacle cell; unobserved cells, 0.3, stay passable). A path through cells the monitor refuses would lead the policy
+    /// `monitor_cost` and the selection's `blocked_cost` (0.45 of the default cost grid: 0.2 m
+    /// from an obstacle cell, where the footprint touches it; unobserved cells, 0.3, stay
+    /// passable). A path through cells the monitor refuses would lead the policy
     /// where the robot is stopped.
     pub lethal_cost: f32,
     /// A metre through a cell of cost c counts as 1 + cost_weight·c metres.
@@ -53,7 +54,7 @@ impl Default for GridPathConfig {
         GridPathConfig {
             enabled: true,
             lookahead_m: 1.5,
-            lethal_cost: 0.35,
+            lethal_cost: 0.45,
             cost_weight: 4.0,
             lethal_penalty: 100.0,
             final_approach_m: 1.0,

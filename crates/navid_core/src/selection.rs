@@ -34,7 +34,7 @@ pub struct SelectionConfig {
     pub avoid_blocked: bool,
     /// A candidate is blocked when a cell of at least this cost lies on its first
     /// `blocked_distance_m`: the controller's `monitor_cost` over its `monitor_horizon_s` at
-    /// full speed (0.35 and 1 s × 0.5 m/s by default).
+    /// full speed (0.45 and 1 s × 0.5 m/s by default).
     pub blocked_cost: f32,
     pub blocked_distance_m: f64,
 }
@@ -46,7 +46,7 @@ impl Default for SelectionConfig {
             max_direction_change_rad: std::f64::consts::FRAC_PI_4,
             smoothing_alpha: 0.3,
             avoid_blocked: true,
-            blocked_cost: 0.35,
+            blocked_cost: 0.45,
             blocked_distance_m: 0.5,
         }
     }
