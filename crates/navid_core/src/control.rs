@@ -585,12 +585,12 @@ impl Controller {
                 if moved < cfg.backup_m && elapsed < cfg.backup_m / cfg.backup_mps + 2.0 {
                     return Some((Twist2 { linear: -cfg.backup_mps, angular: 0.0 }, RecoveryPhase::BackUp));
                 }
-                let target_yaw = self.spin_target(r.try_number);
-                let next = if r.spun { RecoveryPhase::Wait } else { RecoveryPhase::Spin };
-                self.enter_phase(next, now_s);
+                // A stalled robot spins after backing up, toward the freest heading from here.
+                let spin_to = (!r.spun).then(|| self.spin_target(r.try_number));
+                self.enter_phase(if spin_to.is_some() { RecoveryPhase::Spin } else { RecoveryPhase::Wait }, now_s);
                 if let Some(rec) = &mut self.recovery {
                     rec.backed_up = true;
-                    rec.target_yaw = target_yaw;
+                    rec.target_yaw = spin_to.unwrap_or(rec.target_yaw);
                 }
                 self.recovery_twist(now_s)
             }

@@ -150,25 +150,29 @@ const NEIGHBOURS: [(i64, i64, f64); 8] = [
     (-1, -1, std::f64::consts::SQRT_2),
 ];
 
+/// The cells whose centres lie within `radius_m` of a point inside the grid, with their
+/// distances, row by row; nothing for a point outside it.
+fn cells_within(grid: &CostGrid, p: [f64; 2], radius_m: f64) -> impl Iterator<Item = (usize, f64)> + '_ {
+    let r = (radius_m / grid.resolution_m).ceil() as i64;
+    let centre = grid.cell_of(p).map(|(i, j)| (i as i64, j as i64));
+    centre
+        .into_iter()
+        .flat_map(move |(ci, cj)| (-r..=r).flat_map(move |dj| (-r..=r).map(move |di| (ci + di, cj + dj))))
+        .filter(|&(i, j)| i >= 0 && j >= 0 && (i as usize) < grid.width && (j as usize) < grid.height)
+        .filter_map(move |(i, j)| {
+            let c = grid.cell_center(i as usize, j as usize);
+            let d = (c[0] - p[0]).hypot(c[1] - p[1]);
+            (d <= radius_m).then_some((j as usize * grid.width + i as usize, d))
+        })
+}
+
 /// Cells within `radius_m` of a polyline (grid frame).
 fn near_path(grid: &CostGrid, path: &[[f64; 2]], radius_m: f64) -> Vec<bool> {
-    let (w, h) = (grid.width, grid.height);
-    let mut mask = vec![false; w * h];
-    let r = (radius_m / grid.resolution_m).ceil() as i64;
+    let mut mask = vec![false; grid.width * grid.height];
     let step = grid.resolution_m * 0.5;
     let mut mark = |p: [f64; 2]| {
-        let Some((ci, cj)) = grid.cell_of(p) else { return };
-        for dj in -r..=r {
-            for di in -r..=r {
-                let (i, j) = (ci as i64 + di, cj as i64 + dj);
-                if i < 0 || j < 0 || i as usize >= w || j as usize >= h {
-                    continue;
-                }
-                let c = grid.cell_center(i as usize, j as usize);
-                if (c[0] - p[0]).hypot(c[1] - p[1]) <= radius_m {
-                    mask[j as usize * w + i as usize] = true;
-                }
-            }
+        for (cell, _) in cells_within(grid, p, radius_m) {
+            mask[cell] = true;
         }
     };
     for pair in path.windows(2) {
@@ -185,34 +189,20 @@ fn near_path(grid: &CostGrid, path: &[[f64; 2]], radius_m: f64) -> Vec<bool> {
     mask
 }
 
-/// The cell the path ends in for a goal inside the grid: the goal's own, or, when that one is
-/// lethal, the free cell nearest the goal within `goal_search_m` (the goal's own without one).
-fn goal_target(grid: &CostGrid, goal: [f64; 2], config: &GridPathConfig) -> Option<usize> {
+/// Where the path ends for a goal inside the grid: the goal's own cell, or, when that one is
+/// lethal, the free cell nearest the goal within `goal_search_m` (the goal's own without one);
+/// with the distance from the goal to that cell's centre (`None`: the goal's own cell).
+fn goal_target(grid: &CostGrid, goal: [f64; 2], config: &GridPathConfig) -> Option<(usize, Option<f64>)> {
     let (gi, gj) = grid.cell_of(goal)?;
-    let w = grid.width;
-    if grid.cells[gj * w + gi] < config.lethal_cost {
-        return Some(gj * w + gi);
+    let own = gj * grid.width + gi;
+    if grid.cells[own] < config.lethal_cost {
+        return Some((own, None));
     }
-    let r = (config.goal_search_m / grid.resolution_m).ceil() as i64;
-    let mut best: Option<(f64, usize)> = None;
-    for dj in -r..=r {
-        for di in -r..=r {
-            let (i, j) = (gi as i64 + di, gj as i64 + dj);
-            if i < 0 || j < 0 || i as usize >= w || j as usize >= grid.height {
-                continue;
-            }
-            let cell = j as usize * w + i as usize;
-            let c = grid.cell_center(i as usize, j as usize);
-            let d = (c[0] - goal[0]).hypot(c[1] - goal[1]);
-            if grid.cells[cell] < config.lethal_cost
-                && d <= config.goal_search_m
-                && best.is_none_or(|(bd, bc)| d < bd || (d == bd && cell < bc))
-            {
-                best = Some((d, cell));
-            }
-        }
-    }
-    Some(best.map_or(gj * w + gi, |(_, cell)| cell))
+    // Ties go to the lower index, so the choice is reproducible.
+    let nearest_free = cells_within(grid, goal, config.goal_search_m)
+        .filter(|&(cell, _)| grid.cells[cell] < config.lethal_cost)
+        .min_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    Some(nearest_free.map_or((own, None), |(cell, d)| (cell, Some(d))))
 }
 
 /// The subgoal toward `goal` for a robot at `start` (both in the grid's frame), keeping to the
@@ -240,15 +230,9 @@ pub fn plan_subgoal(
     let mut best = vec![f64::INFINITY; w * h];
     let mut parent = vec![usize::MAX; w * h];
     let start_cell = sj * w + si;
-    let goal_cell = goal_target(grid, goal, config);
-    let goal_moved_m = goal_cell.map_or(0.0, |c| {
-        let p = grid.cell_center(c % w, c / w);
-        if Some(c) == grid.cell_of(goal).map(|(i, j)| j * w + i) {
-            0.0
-        } else {
-            (p[0] - goal[0]).hypot(p[1] - goal[1])
-        }
-    });
+    let target_of_goal = goal_target(grid, goal, config);
+    let goal_cell = target_of_goal.map(|(cell, _)| cell);
+    let moved_m = target_of_goal.and_then(|(_, moved)| moved);
     best[start_cell] = 0.0;
     let mut open = BinaryHeap::from([Open { cost: 0.0, cell: start_cell }]);
     while let Some(Open { cost, cell }) = open.pop() {
@@ -303,7 +287,7 @@ pub fn plan_subgoal(
     }
     cells.reverse();
     let mut path: Vec<[f64; 2]> = cells.iter().map(|&c| grid.cell_center(c % w, c / w)).collect();
-    if goal_cell.is_some() && goal_moved_m == 0.0 {
+    if goal_cell.is_some() && moved_m.is_none() {
         if let Some(last) = path.last_mut() {
             *last = goal;
         }
@@ -343,7 +327,7 @@ pub fn plan_subgoal(
         path,
         path_length_m: travelled,
         goal_in_grid: goal_cell.is_some(),
-        goal_moved_m,
+        goal_moved_m: moved_m.unwrap_or(0.0),
         blocked,
     })
 }

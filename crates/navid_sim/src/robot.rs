@@ -151,13 +151,18 @@ impl Robot {
         scene.collides(self.shape.as_ref(), pose.x as f32, pose.y as f32, pose.yaw as f32)
     }
 
+    /// The gap between the footprint at this pose and the nearest solid; `None` when it hits one.
+    fn clearance_at(&self, scene: &SceneGeometry, pose: Pose2) -> Option<f32> {
+        (!self.collides_at(scene, pose))
+            .then(|| scene.footprint_distance(self.shape.as_ref(), pose.x as f32, pose.y as f32, pose.yaw as f32))
+    }
+
     /// Whether motion must stop short of this pose: the footprint there hits something or comes
     /// within [`STOP_GAP_M`] of it. The gap keeps a blocked robot's pose clear of its obstacle by
     /// more than f32 rounding (a few µm at 50 m from the origin), so backing away is never
     /// mistaken for pushing in.
     fn stopped_at(&self, scene: &SceneGeometry, pose: Pose2) -> bool {
-        self.collides_at(scene, pose)
-            || scene.footprint_distance(self.shape.as_ref(), pose.x as f32, pose.y as f32, pose.yaw as f32) < STOP_GAP_M
+        self.clearance_at(scene, pose).is_none_or(|d| d < STOP_GAP_M)
     }
 
     /// Advance by `duration_s` (a whole number of physics steps) under the command (v, w).
@@ -180,11 +185,11 @@ impl Robot {
         self.w += (cmd_w - self.w).clamp(-dw, dw);
 
         let target = arc(self.pose, self.v, self.w, dt);
-        let mut blocked = false;
-        let moved = if !self.stopped_at(scene, target) {
+        let target_clearance = self.clearance_at(scene, target);
+        let blocked = target_clearance.is_none_or(|d| d < STOP_GAP_M);
+        let moved = if !blocked {
             target
         } else {
-            blocked = true;
             // Largest collision-free fraction of this step's arc.
             let (mut lo, mut hi) = (0.0f64, 1.0f64);
             for _ in 0..10 {
@@ -216,16 +221,13 @@ impl Robot {
         self.odom = self.odom.compose(measured);
         self.elapsed_s += dt;
 
-        let touching = blocked || scene_distance(scene, self) < CONTACT_MARGIN_M;
+        // Unblocked, the robot is at the target, whose clearance is already known.
+        let touching = blocked || target_clearance.is_some_and(|d| d < CONTACT_MARGIN_M);
         if touching && !self.in_contact {
             self.collisions += 1;
         }
         self.in_contact = touching;
     }
-}
-
-fn scene_distance(scene: &SceneGeometry, robot: &Robot) -> f32 {
-    scene.footprint_distance(robot.shape.as_ref(), robot.pose.x as f32, robot.pose.y as f32, robot.pose.yaw as f32)
 }
 
 fn finite_or_zero(v: f64) -> f64 {

@@ -598,10 +598,12 @@ impl PlannerCore {
             self.route_status = Some(status);
         }
         let on_last_point = self.route.as_ref().is_none_or(RouteFollower::on_last);
-        let goal_in_base = self.goal_in_odom.map(|g| {
-            let q = odom_from_base.inverse() * nalgebra::Point2::new(g[0], g[1]);
+        let base_from_odom = odom_from_base.inverse();
+        let to_base = |p: [f64; 2]| {
+            let q = base_from_odom * nalgebra::Point2::new(p[0], p[1]);
             [q.x, q.y]
-        });
+        };
+        let goal_in_base = self.goal_in_odom.map(to_base);
         match self.params.mode {
             GoalMode::PointGoal => match goal_in_base {
                 None => return self.skipped(stamp_ns, Skip::NoGoal),
@@ -631,18 +633,12 @@ impl PlannerCore {
             _ => None,
         };
         self.grid_path = grid_subgoal.as_ref().map(|s| s.path.clone());
-        let goal_in_base = match &grid_subgoal {
-            Some(s) => {
-                let q = odom_from_base.inverse() * nalgebra::Point2::new(s.subgoal[0], s.subgoal[1]);
-                Some([q.x, q.y])
-            }
-            None => goal_in_base,
-        };
+        let goal_in_base = grid_subgoal.as_ref().map(|s| to_base(s.subgoal)).or(goal_in_base);
         let previous = self
             .previous
             .as_ref()
             .filter(|p| stamp - p.stamp <= self.params.history_timeout_s && stamp >= p.stamp)
-            .map(|p| transform_path(&p.path, &(odom_from_base.inverse() * p.odom_from_base)));
+            .map(|p| transform_path(&p.path, &(base_from_odom * p.odom_from_base)));
         let inputs = CycleInputs {
             observations: &observations,
             mode: self.params.mode,
@@ -666,15 +662,9 @@ impl PlannerCore {
         // Near the final goal, along a free grid path: that path, not the policy's (which
         // overshoots a goal nearer than its own length).
         let approach = match (&grid_subgoal, on_last_point) {
-            (Some(s), true) => s.final_approach(&self.params.grid_path, FINAL_APPROACH_SPACING_M).map(|p| {
-                let base_from_odom = odom_from_base.inverse();
-                p.iter()
-                    .map(|w| {
-                        let q = base_from_odom * nalgebra::Point2::new(w[0], w[1]);
-                        [q.x, q.y]
-                    })
-                    .collect::<Vec<_>>()
-            }),
+            (Some(s), true) => s
+                .final_approach(&self.params.grid_path, FINAL_APPROACH_SPACING_M)
+                .map(|p| transform_path(&p, &base_from_odom)),
             _ => None,
         };
         let chosen = approach.clone().unwrap_or_else(|| cycle.selection.path.clone());
