@@ -22,15 +22,17 @@ normalisation:
   mean: [0.485, 0.456, 0.406]
   std: [0.229, 0.224, 0.225]
 frame_rate_hz: 4.0
+point_goal: {hidden: 64, range_m: 10.0}
 training:
-  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_default_train
-    --cache /tmp/navid_cache --steps 8000 --seed 0
+  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_point_train
+    --cache /tmp/navid_cache --steps 4000 --warmup 200 --seed 0 --init ../models/navid_default
+    --name navid_default
   data: [/tmp/dataset1000]
   logs: {train: 949, validation: 51}
-  steps: 8000
+  steps: 4000
   batch: 64
   seed: 0
-  train_time_s: 4619.4
-  validation: {step: 8000, train_diffusion: 0.013661335369572043, train_distance: 16.686082231521606,
-    val_diffusion: 0.014001612464198843, val_distance: 18.210727095603943, lr: 0.0,
-    train_time_s: 4619.4}
+  train_time_s: 2619.0
+  validation: {step: 4000, train_diffusion: 0.012278222018387169, train_distance: 14.357953399181365,
+    val_diffusion: 0.011989046179223806, val_distance: 15.985638439655304, lr: 0.0,
+    train_time_s: 2619.0}

@@ -2,7 +2,9 @@
 //! `every`-th camera frame it draws unguided samples — goal hidden (exploration) and goal seen
 //! (the frame `goal_offset` steps ahead) — and compares them with what the expert did next:
 //! endpoint error to the true future position, best of N, and the share of samples whose
-//! footprint would hit the true geometry. The expert's own future is scored the same way as a
+//! footprint would hit the true geometry. A model that takes point goals is also given the
+//! expert's position `goal_offset` frames ahead, and the episode's last position (its final
+//! goal), as point goals in base_link. The expert's own future is scored the same way as a
 //! reference.
 
 use std::path::{Path, PathBuf};
@@ -14,7 +16,7 @@ use navid_bag::Bag;
 use navid_core::ddpm::DdpmScheduler;
 use navid_model::preprocess::{frames_to_tensor, resize_rgb};
 use navid_model::sampling::sample_actions;
-use navid_model::{load_policy, ModelConfig};
+use navid_model::{load_policy, GoalInput, ModelConfig, ObsTokenCache};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::image::PixelEncoding;
@@ -51,6 +53,12 @@ pub struct EvalReport {
     pub samples_per_cycle: usize,
     pub explore: Score,
     pub goal: Score,
+    /// Point goals (models that take them): the expert's position `goal_offset` frames ahead,
+    /// and the episode's last position.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point_near: Option<Score>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub point_final: Option<Score>,
     pub expert: Score,
     /// Mean |predicted - true| temporal distance (steps) to the seen goal.
     pub distance_mae_steps: f64,
@@ -186,6 +194,8 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
     let ctx = config.context_size;
     let h = config.trajectory_length;
     let (mut explore, mut goal, mut expert) = (Tally::default(), Tally::default(), Tally::default());
+    let (mut point_near, mut point_final) = (Tally::default(), Tally::default());
+    let points = policy.takes_point_goals();
     let (mut dist_err, mut net_s, mut cycles) = (0.0, 0.0, 0usize);
     let bar = crate::progress_bar(logs.len() as u64, "episodes");
     let mut geometries: std::collections::BTreeMap<String, SceneGeometry> = Default::default();
@@ -198,6 +208,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         }
         let geometry = &geometries[&ep.world];
         let n = ep.frames.len();
+        let mut tokens = ObsTokenCache::new(4 * (ctx + 1));
         for i in (ctx..n.saturating_sub(1)).step_by(opts.every.max(1)) {
             let [x, y, yaw] = ep.poses.at_clamped(ep.frames[i].0);
             let pose = Pose2::new(x, y, yaw);
@@ -231,8 +242,25 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             net_s += t0.elapsed().as_secs_f64();
             cycles += 1;
             let end = truth[h - 1];
-            for (tally, s) in [(&mut explore, &explore_s), (&mut goal, &goal_s)] {
-                let paths = paths(&config, s, opts.samples);
+            let mut scored = vec![(&mut explore, explore_s), (&mut goal, goal_s)];
+            if points {
+                let in_base = |k: usize| {
+                    let [gx, gy, _] = ep.poses.at_clamped(ep.frames[k].0);
+                    let local = pose.inverse_compose(Pose2::new(gx, gy, 0.0));
+                    [local.x, local.y]
+                };
+                let keys: Vec<u64> = (i - ctx..=i).map(|k| k as u64).collect();
+                let frame = |j: usize| Ok(obs.narrow(1, 3 * j, 3)?);
+                let t0 = Instant::now();
+                for (tally, k) in [(&mut point_near, goal_index), (&mut point_final, n - 1)] {
+                    let c = policy.encode_frames(&keys, frame, GoalInput::Point(in_base(k)), &mut tokens)?;
+                    let s = sample_actions(&policy, &scheduler, &c, opts.samples, h, &mut rng, |_| {})?;
+                    scored.push((tally, s));
+                }
+                net_s += t0.elapsed().as_secs_f64();
+            }
+            for (tally, s) in scored {
+                let paths = paths(&config, &s, opts.samples);
                 let hits = paths.iter().filter(|p| path_collides(geometry, &footprint, pose, p)).count();
                 tally.add(&paths, end, hits);
             }
@@ -250,6 +278,8 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         samples_per_cycle: opts.samples,
         explore: explore.score(),
         goal: goal.score(),
+        point_near: points.then(|| point_near.score()),
+        point_final: points.then(|| point_final.score()),
         expert: expert.score(),
         distance_mae_steps: dist_err / cycles.max(1) as f64,
         network_ms_per_cycle: 1e3 * net_s / cycles.max(1) as f64,
@@ -275,10 +305,20 @@ pub fn markdown(r: &EvalReport) -> String {
     );
     out += &row("unguided, goal hidden", &r.explore);
     out += &row("unguided, goal seen", &r.goal);
+    if let Some(s) = &r.point_near {
+        out += &row("unguided, point goal (the goal frame's position)", s);
+    }
+    if let Some(s) = &r.point_final {
+        out += &row("unguided, point goal (the episode's end)", s);
+    }
     out += &row("expert's own future", &r.expert);
     out += &format!(
-        "\ndistance head: mean absolute error {:.2} steps; network {:.1} ms per cycle (2 x {} samples); {:.0} s in all\n",
-        r.distance_mae_steps, r.network_ms_per_cycle, r.samples_per_cycle, r.wall_s
+        "\ndistance head: mean absolute error {:.2} steps; network {:.1} ms per cycle ({} x {} samples); {:.0} s in all\n",
+        r.distance_mae_steps,
+        r.network_ms_per_cycle,
+        if r.point_near.is_some() { 4 } else { 2 },
+        r.samples_per_cycle,
+        r.wall_s
     );
     out
 }

@@ -38,6 +38,10 @@ pub fn info(path: &Path) -> Result<String> {
         config.unet.down_dims,
         config.unet.kernel_size,
     );
+    out.push_str(&match &config.point_goal {
+        Some(pg) => format!("point goal: MLP of width {} into the goal token, range {} m\n", pg.hidden, pg.range_m),
+        None => "point goal: none (point goals are masked; guidance alone pulls)\n".to_string(),
+    });
     for (module, count) in &per_module {
         out.push_str(&format!("  {module:<16} {count} parameters\n"));
     }

@@ -41,4 +41,9 @@ fn bundled_model_follows_the_expert_on_the_bundled_episode() {
     assert!(r.explore.endpoint_error_m < 0.6, "explore endpoint error {}", r.explore.endpoint_error_m);
     assert!(r.goal.collision_share < 0.1, "goal-seen collision share {}", r.goal.collision_share);
     assert!(r.distance_mae_steps < 5.0, "distance head error {}", r.distance_mae_steps);
+    // The bundled model takes point goals: given the expert's position 8 frames ahead it follows
+    // the expert at least as closely as with the goal hidden.
+    let near = r.point_near.as_ref().expect("the bundled model takes point goals");
+    assert!(near.endpoint_error_m < r.explore.endpoint_error_m, "point goal {near:?} against {:?}", r.explore);
+    assert!(near.collision_share < 0.1, "point-goal collision share {}", near.collision_share);
 }

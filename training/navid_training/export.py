@@ -29,6 +29,10 @@ def model_yaml(name, arch, sampling, size, training=None, rate_hz=4.0) -> dict:
         "normalisation": {"mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)},
         "frame_rate_hz": float(rate_hz),
     }
+    if arch.get("point_goal_hidden"):
+        from .model import POINT_GOAL_RANGE_M
+
+        doc["point_goal"] = {"hidden": arch["point_goal_hidden"], "range_m": POINT_GOAL_RANGE_M}
     if training is not None:
         doc["training"] = training
     return doc
@@ -49,6 +53,8 @@ def arch_from_yaml(doc: dict) -> dict:
                 ff_factor=doc["ff_dim"] // doc["d_model"], step_embed=doc["unet"]["step_embed_dim"],
                 down_dims=tuple(doc["unet"]["down_dims"]), kernel_size=doc["unet"]["kernel_size"],
                 groups=doc["groups"], context_size=doc["context_size"])
+    if doc.get("point_goal"):
+        arch.update(point_goal_hidden=doc["point_goal"]["hidden"])
     if enc["kind"] == "small_cnn":
         arch.update(widths=tuple(enc["widths"]), encoder="small_cnn")
     else:

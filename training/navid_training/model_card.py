@@ -18,7 +18,9 @@ from PIL import Image, ImageDraw
 
 def dataset_command(dataset: dict) -> str:
     """The `navid dataset generate ...` command of a dataset.json, without the binary's path."""
-    return dataset["command"].split("/release/")[-1]
+    command = dataset["command"]
+    at = command.find(" dataset generate")
+    return "navid" + command[at:] if at >= 0 else command
 
 
 def repo_relative(text: str) -> str:
@@ -66,6 +68,14 @@ def loss_plot(rows, path: Path, width=640, height=300):
     img.save(path)
 
 
+def point_goal_text(doc: dict) -> str:
+    pg = doc.get("point_goal")
+    if not pg:
+        return ""
+    return (f" or a point goal (its base_link position as bearing and distance, capped at {pg['range_m']:g} m, "
+            f"through an MLP of width {pg['hidden']} into the goal token)")
+
+
 def main(argv=None):
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("model", type=Path)
@@ -74,6 +84,8 @@ def main(argv=None):
     p.add_argument("--eval", type=Path, help="JSON written by `navid model eval --json`")
     p.add_argument("--eval-command", default="")
     p.add_argument("--eval-dataset", type=Path, help="dataset.json of the evaluation logs")
+    p.add_argument("--earlier-stage", action="append", default=[], metavar="TEXT",
+                   help="a line on how the weights this run started from (--init) were trained (repeatable)")
     args = p.parse_args(argv)
 
     doc = yaml.safe_load((args.model / "model.yaml").read_text())
@@ -87,7 +99,8 @@ def main(argv=None):
     enc = doc["encoder"]
     out += ["## Architecture", "",
             f"- Inputs: {doc['image_size'][0]}x{doc['image_size'][1]} RGB, context {doc['context_size']} (+ the current frame), "
-            f"goal image; output {doc['trajectory_length']} waypoints x {doc['metric_waypoint_spacing_m']} m per unit.",
+            f"goal image{point_goal_text(doc)}; output {doc['trajectory_length']} waypoints x "
+            f"{doc['metric_waypoint_spacing_m']} m per unit.",
             f"- Encoders: {enc['kind']} {enc.get('widths', '')}; transformer d {doc['d_model']}, {doc['heads']} heads, "
             f"{doc['layers']} layers, feed-forward {doc['ff_dim']}; UNet down dims {doc['unet']['down_dims']}, "
             f"step embedding {doc['unet']['step_embed_dim']}.",
@@ -99,6 +112,7 @@ def main(argv=None):
                 f"{len(ds['worlds'])} training worlds ({', '.join(ds['worlds'])}), {ds['images']} frames, "
                 f"{ds['sim_hours']:.1f} h of robot time; {tr.get('logs', {}).get('validation', '?')} episodes held out "
                 "for validation (by name hash)."]
+    out += [f"- Started from: {line}" for line in args.earlier_stage]
     out += [f"- Command: `{tr.get('command', '?')}`",
             f"- {tr.get('steps', '?')} steps at batch {tr.get('batch', '?')}, seed {tr.get('seed', '?')}, "
             f"{float(tr.get('train_time_s', 0)) / 60:.0f} min of training on a 2-core CPU machine (no GPU).",
@@ -120,17 +134,24 @@ def main(argv=None):
                     f"{', '.join(eds['worlds'])}, never seen in training)."]
         out += [f"Command: `{args.eval_command}`", "",
                 f"At every 4th frame ({ev['cycles']} cycles) {ev['samples_per_cycle']} unguided samples with the goal "
-                "hidden and 8 with the goal (the frame 8 steps ahead) seen, against the expert's next 8 positions:", "",
+                "hidden and 8 with the goal (the frame 8 steps ahead) seen"
+                + (" (as an image, and as a point: that frame's position; and the episode's last position as a point)"
+                   if "point_near" in ev else "")
+                + ", against the expert's next 8 positions:", "",
                 "| samples | count | endpoint error (m) | best of N (m) | collide with the true geometry |",
                 "|---|---|---|---|---|"]
-        for name, key in (("unguided, goal hidden", "explore"), ("unguided, goal seen", "goal"),
+        for name, key in (("unguided, goal hidden", "explore"), ("unguided, goal image seen", "goal"),
+                          ("unguided, point goal (the goal frame's position)", "point_near"),
+                          ("unguided, point goal (the episode's end)", "point_final"),
                           ("expert's own future", "expert")):
+            if key not in ev:
+                continue
             s = ev[key]
             out.append(f"| {name} | {s['samples']} | {s['endpoint_error_m']:.3f} | {s['best_of_n_endpoint_error_m']:.3f} "
                        f"| {100 * s['collision_share']:.1f} % |")
         out += ["", f"Distance head: mean absolute error {ev['distance_mae_steps']:.2f} steps on the seen goals. "
-                f"Network work {ev['network_ms_per_cycle']:.1f} ms per cycle in candle (both goal modes: two encodes "
-                f"and 2 x 10 UNet steps at batch {ev['samples_per_cycle']}, on 2 cores).", ""]
+                f"Network work {ev['network_ms_per_cycle']:.1f} ms per cycle in candle (every goal mode above: one "
+                f"encode and 10 UNet steps at batch {ev['samples_per_cycle']} each, on 2 cores).", ""]
     out += ["## Limits", "",
             "- Trained on simulated worlds only (procedural textures, ray-cast rendering); expect a domain gap on "
             "real cameras. Train on your own logs with the same command.",

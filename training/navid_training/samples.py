@@ -6,6 +6,11 @@ steps ahead on the same episode (the label is that step count) or, with `negativ
 of another episode (label `max_goal`), and a goal mask drawn with `goal_mask_prob`. Positions past
 the end of an episode repeat the last one: the robot stopped there.
 
+With `point_goal_prob`, that share of the samples whose goal is seen get a point goal instead of
+the image: the robot's position at a later frame of the same episode, in the robot frame at i
+(metres), up to `max_goal` steps ahead or, with `point_goal_far_prob`, anywhere up to the
+episode's end (the expert's final goal), so near and far goals are both seen.
+
 Batches are gathered with numpy fancy indexing from one array of all frames, so no worker
 processes compete with the two training threads.
 """
@@ -28,6 +33,8 @@ class SamplingConfig:
     max_goal: int = 20
     negative_prob: float = 0.1
     goal_mask_prob: float = 0.5
+    point_goal_prob: float = 0.0
+    point_goal_far_prob: float = 0.5
     metric_spacing_m: float = 0.1
     action_min: tuple = (-2.5, -4.0)
     action_max: tuple = (5.0, 4.0)
@@ -106,16 +113,29 @@ class Sampler:
             goal[k] = rng.integers(ep.starts[other], ep.ends[other])
             distance[k] = cfg.max_goal
         goal_mask = rng.random(size) < cfg.goal_mask_prob
-        # A hidden goal cannot be wrong, so negatives still teach exploration.
-        action_valid = ~negative | goal_mask
-        return {
+        batch = {
             "obs": ep.frames[ctx],  # (B, C+1, H, W, 3) uint8
             "goal": ep.frames[goal],  # (B, H, W, 3)
             "actions": actions.astype(np.float32),
             "distance": distance,
             "goal_mask": goal_mask,
-            "action_valid": action_valid,
         }
+        if cfg.point_goal_prob > 0:
+            is_point = ~goal_mask & (rng.random(size) < cfg.point_goal_prob)
+            # A point goal is never a negative: it is where this robot went.
+            negative &= ~is_point
+            to_end = end - 1 - cur
+            reach = np.where(rng.random(size) < cfg.point_goal_far_prob, to_end, np.minimum(cfg.max_goal, to_end))
+            ahead_steps = 1 + np.floor(rng.random(size) * np.maximum(reach, 1)).astype(np.int64)
+            target = np.minimum(cur + ahead_steps, end - 1)
+            dg = ep.poses[target, :2] - p0[:, :2]
+            c0, s0 = np.cos(p0[:, 2]), np.sin(p0[:, 2])
+            point = np.stack([c0 * dg[:, 0] + s0 * dg[:, 1], -s0 * dg[:, 0] + c0 * dg[:, 1]], axis=-1)
+            batch["point_goal"] = point.astype(np.float32)
+            batch["goal_is_point"] = is_point
+        # A hidden goal cannot be wrong, so negatives still teach exploration.
+        batch["action_valid"] = ~negative | goal_mask
+        return batch
 
 
 def images_to_tensor(frames: np.ndarray, mean=IMAGENET_MEAN, std=IMAGENET_STD) -> torch.Tensor:

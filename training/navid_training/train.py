@@ -31,11 +31,12 @@ from .samples import EpisodeSet, Sampler, SamplingConfig, images_to_tensor
 
 PRESETS = {
     # navid's bundled default: compact CNN encoders, a narrower transformer and UNet (≤ 10 MB).
+    # The point-goal encoder (width 64) adds 12.7 k parameters.
     "default": dict(d_model=128, heads=4, layers=3, ff_factor=4, widths=(16, 32, 64, 128), step_embed=128,
-                    down_dims=(32, 64, 128), kernel_size=3, groups=8),
+                    down_dims=(32, 64, 128), kernel_size=3, groups=8, point_goal_hidden=64),
     # A few thousand parameters, for tests of the training loop itself.
     "tiny": dict(d_model=32, heads=4, layers=1, ff_factor=4, widths=(8, 16, 16, 32), step_embed=32,
-                 down_dims=(16, 32, 64), kernel_size=3, groups=8),
+                 down_dims=(16, 32, 64), kernel_size=3, groups=8, point_goal_hidden=16),
 }
 
 
@@ -57,6 +58,11 @@ def parse_args(argv=None):
     p.add_argument("--rate-hz", type=float, default=4.0, help="training frame rate")
     p.add_argument("--metric-spacing", type=float, default=0.1, help="metres per waypoint unit")
     p.add_argument("--odom-topic", default="/odom")
+    p.add_argument("--point-goal-prob", type=float, default=0.5,
+                   help="share of the seen goals given as a point (base_link position) instead of an image")
+    p.add_argument("--init", type=Path, metavar="MODEL_DIR",
+                   help="start from a model directory's weights (same architecture; parts it lacks, such as "
+                        "a point-goal encoder, start fresh); ignored when resuming a checkpoint")
     p.add_argument("--val-fraction", type=float, default=0.05)
     p.add_argument("--val-every", type=int, default=500)
     p.add_argument("--val-batches", type=int, default=16)
@@ -102,12 +108,18 @@ def losses(model, schedule, batch, generator, alpha, device=torch.device("cpu"))
     goal_mask = dev(torch.from_numpy(batch["goal_mask"]))
     actions = torch.from_numpy(batch["actions"])
     valid = dev(torch.from_numpy(batch["action_valid"]).float())
+    point_goal = goal_is_point = None
+    # The distance head learns from seen image goals only.
     seen = 1.0 - goal_mask.float()
+    if "point_goal" in batch:
+        point_goal = dev(torch.from_numpy(batch["point_goal"]))
+        goal_is_point = dev(torch.from_numpy(batch["goal_is_point"]))
+        seen = seen * (1.0 - goal_is_point.float())
     # Noise and timesteps come from the CPU generator, so a seed fixes them on any device.
     noise = torch.randn(actions.shape, generator=generator)
     t = torch.randint(0, schedule.steps, (actions.shape[0],), generator=generator)
     noisy = dev(schedule.add_noise(actions, noise, t))
-    dist, pred = model(obs, goal, goal_mask, noisy, dev(t))
+    dist, pred = model(obs, goal, goal_mask, noisy, dev(t), point_goal, goal_is_point)
     dist_loss = ((dist - dev(torch.from_numpy(batch["distance"]))) ** 2 * seen).sum() / seen.sum().clamp(min=1.0)
     per_sample = F.mse_loss(pred, dev(noise), reduction="none").mean(dim=(1, 2))
     diffusion_loss = (per_sample * valid).sum() / valid.sum().clamp(min=1.0)
@@ -152,15 +164,18 @@ def main(argv=None):
     val_paths = [p for p in cached if is_validation(p.name.rsplit("-", 1)[0], args.val_fraction)]
     if not train_paths or not val_paths:
         raise SystemExit(f"need logs for both splits: {len(train_paths)} train, {len(val_paths)} validation")
-    sampling = SamplingConfig(metric_spacing_m=args.metric_spacing)
+    arch = PRESETS[args.preset]
+    point_goal_prob = args.point_goal_prob if arch.get("point_goal_hidden") else 0.0
+    sampling = SamplingConfig(metric_spacing_m=args.metric_spacing, point_goal_prob=point_goal_prob)
     train = Sampler(EpisodeSet(train_paths), sampling)
     val = Sampler(EpisodeSet(val_paths), sampling)
     print(f"{len(train_paths)} training logs ({len(train)} samples), {len(val_paths)} validation logs "
           f"({len(val)} samples)", file=sys.stderr)
 
     torch.manual_seed(args.seed)
-    arch = PRESETS[args.preset]
     model = Policy(**arch).to(device)
+    if args.init:
+        init_from_model_dir(model, args.init)
     schedule = NoiseSchedule()
     opt = torch.optim.AdamW(model.parameters(), lr=args.lr, weight_decay=args.weight_decay)
     sched = torch.optim.lr_scheduler.LambdaLR(opt, lambda s: lr_factor(s, args.warmup, args.steps))
@@ -245,6 +260,20 @@ def main(argv=None):
         torch.distributed.destroy_process_group()
     if main_rank:
         print(f"model written to {args.out} (step {step} of {args.steps})", file=sys.stderr)
+
+
+def init_from_model_dir(model: Policy, path: Path):
+    """Copy a model directory's weights into `model`; every tensor of the directory must fit."""
+    from safetensors.torch import load_file
+
+    state = {k.removeprefix("module."): v for k, v in load_file(str(path / "model.safetensors")).items()}
+    own = model.state_dict()
+    wrong = [k for k, v in state.items() if k not in own or own[k].shape != v.shape]
+    if wrong:
+        raise SystemExit(f"{path} does not fit this architecture: {wrong[:5]}")
+    model.load_state_dict(state, strict=False)
+    fresh = sorted({k.rsplit(".", 2)[0] for k in own if k not in state and not k.endswith("pos_enc")})
+    print(f"initialised from {path}; starting fresh: {fresh or 'nothing'}", file=sys.stderr)
 
 
 def write_log(path: Path, rows):

@@ -69,6 +69,26 @@ class Sampling(unittest.TestCase):
             self.assertTrue(np.all(b["distance"] == 20))
             self.assertFalse(b["action_valid"].any(), "a wrong goal seen teaches no actions")
 
+    def test_point_goals_are_later_positions_in_the_robot_frame(self):
+        with tempfile.TemporaryDirectory() as d:
+            cfg = SamplingConfig(negative_prob=1.0, goal_mask_prob=0.0, point_goal_prob=1.0)
+            b = Sampler(self.episode_set(Path(d)), cfg).batch(np.random.default_rng(3), 256)
+            self.assertTrue(b["goal_is_point"].all())
+            self.assertTrue(b["action_valid"].all(), "a point goal is never a negative")
+            cur = b["obs"][:, -1, 0, 0, 0].astype(int)
+            ahead = b["point_goal"][:, 0] / 0.1
+            # Straight ahead (+x in the robot frame), 1 step or more, never past the episode's end.
+            self.assertTrue(np.allclose(b["point_goal"][:, 1], 0.0, atol=1e-5))
+            self.assertTrue(np.all(ahead > 0.99) and np.all(cur + np.round(ahead) <= 39))
+            self.assertTrue(np.any(ahead > cfg.max_goal + 0.5), "far goals reach past max_goal")
+
+    def test_without_point_goals_the_batch_draws_as_before(self):
+        with tempfile.TemporaryDirectory() as d:
+            s = Sampler(self.episode_set(Path(d)), SamplingConfig())
+            a, b = s.batch(np.random.default_rng(4), 16), s.batch(np.random.default_rng(4), 16)
+            self.assertNotIn("point_goal", a)
+            self.assertTrue(all(np.array_equal(a[k], b[k]) for k in a))
+
     def test_normalisation_inverts(self):
         wp = np.cumsum(np.random.default_rng(2).uniform(-1, 1, (5, 8, 2)), axis=1)
         n = normalised_deltas(wp, (-2.5, -4), (5, 4))
@@ -108,6 +128,41 @@ class Training(unittest.TestCase):
             log = (d / "resumed" / "train_log.csv").read_text().splitlines()
             self.assertEqual(len(log), 3, "header + validations at steps 3 and 6")
 
+
+    def test_a_warm_start_keeps_the_weights_it_is_given_and_starts_the_point_encoder_fresh(self):
+        import torch
+
+        from navid_training.export import export_model, load_model_dir
+        from navid_training.model import Policy
+        from navid_training.samples import SamplingConfig as Cfg
+        from navid_training.train import PRESETS, init_from_model_dir
+
+        arch = dict(PRESETS["tiny"])
+        without = {k: v for k, v in arch.items() if k != "point_goal_hidden"}
+        torch.manual_seed(5)
+        old = Policy(**without)
+        with tempfile.TemporaryDirectory() as d:
+            export_model(Path(d), "old", old.state_dict(), without, Cfg(), (32, 32))
+            torch.manual_seed(6)
+            new = Policy(**arch)
+            init_from_model_dir(new, Path(d))
+            for k, v in old.state_dict().items():
+                self.assertTrue(torch.equal(new.state_dict()[k], v), k)
+            obs, goal = torch.randn(2, 12, 32, 32), torch.randn(2, 3, 32, 32)
+            point = torch.tensor([[3.0, 1.0], [3.0, 1.0]])
+            unmasked = torch.zeros(2, dtype=torch.long)
+            image = new.vision_encoder(obs, goal, unmasked)
+            mixed = new.vision_encoder(obs, goal, unmasked, point, torch.tensor([False, True]))
+            self.assertTrue(torch.allclose(mixed[0], image[0]), "an image goal is untouched")
+            self.assertFalse(torch.allclose(mixed[1], image[1]), "a point goal gives its own condition")
+            export_model(Path(d), "new", new.state_dict(), arch, Cfg(), (32, 32))
+            doc, loaded = load_model_dir(Path(d))
+            self.assertEqual(doc["point_goal"]["hidden"], 16)
+            again = loaded.vision_encoder(obs, goal, unmasked, point, torch.tensor([False, True]))
+            self.assertTrue(torch.allclose(again, mixed, atol=1e-6))
+            # A model of another shape is refused with the tensors that do not fit.
+            with self.assertRaises(SystemExit):
+                init_from_model_dir(Policy(**dict(arch, d_model=64)), Path(d))
 
 
 class DepthModel(unittest.TestCase):

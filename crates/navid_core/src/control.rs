@@ -55,7 +55,8 @@ pub struct ControllerConfig {
 /// `no_progress_s` while following fresh plans, it turns in place toward the freest heading of
 /// the cost grid, backs up a little if the way ahead is still blocked, then stands still for
 /// `wait_s` so the planner can plan from the new view. At most `max_tries` recoveries run
-/// without progress in between; then the controller only follows plans (and says so).
+/// without progress in between; then the controller only follows plans (and says so) until it
+/// has been held `rearm_s`, when one more try runs (so no robot stands for good).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RecoveryConfig {
@@ -73,6 +74,8 @@ pub struct RecoveryConfig {
     pub backup_mps: f64,
     pub wait_s: f64,
     pub max_tries: u32,
+    /// After `max_tries`, one more try once a trigger has held this long (0: never).
+    pub rearm_s: f64,
 }
 
 impl Default for RecoveryConfig {
@@ -89,6 +92,7 @@ impl Default for RecoveryConfig {
             backup_mps: 0.15,
             wait_s: 1.0,
             max_tries: 6,
+            rearm_s: 6.0,
         }
     }
 }
@@ -145,6 +149,7 @@ impl ControllerConfig {
             ("lookahead_m", self.lookahead_m),
             ("pd_period_s", self.pd_period_s),
             ("monitor_horizon_s", self.monitor_horizon_s),
+            ("monitor_cost", f64::from(self.monitor_cost)),
         ] {
             if !(value > 0.0 && value.is_finite()) {
                 return Err(ControlError::NotPositive { key, value });
@@ -167,6 +172,7 @@ impl ControllerConfig {
             ("recovery.min_spin_rad", r.min_spin_rad),
             ("recovery.backup_m", r.backup_m),
             ("recovery.wait_s", r.wait_s),
+            ("recovery.rearm_s", r.rearm_s),
         ] {
             if !(value >= 0.0 && value.is_finite()) {
                 return Err(ControlError::Negative { key, value });
@@ -304,7 +310,8 @@ pub struct RecoveryStats {
     /// Recoveries since the robot last made progress.
     pub tries_without_progress: u32,
     pub last_trigger: Option<RecoveryTrigger>,
-    /// `max_tries` recoveries ran without progress: no more until the robot makes some.
+    /// `max_tries` recoveries ran without progress: no more until the robot makes some, or
+    /// until a trigger has held `rearm_s`.
     pub exhausted: bool,
 }
 
@@ -335,6 +342,8 @@ pub struct Controller {
     commanded_since_m: f64,
     recovery: Option<Recovery>,
     recovery_stats: RecoveryStats,
+    /// When the tries ran out (for `rearm_s`).
+    exhausted_since_s: Option<f64>,
 }
 
 impl Controller {
@@ -354,6 +363,7 @@ impl Controller {
             commanded_since_m: 0.0,
             recovery: None,
             recovery_stats: RecoveryStats::default(),
+            exhausted_since_s: None,
         })
     }
 
@@ -505,11 +515,21 @@ impl Controller {
     fn start_recovery(&mut self, now_s: f64, trigger: RecoveryTrigger) {
         let r = &self.config.recovery;
         let stats = &mut self.recovery_stats;
-        if !r.enabled || stats.exhausted || self.grid_from_base.is_none() {
+        if !r.enabled || self.grid_from_base.is_none() {
             return;
+        }
+        if stats.exhausted {
+            let rearmed = r.rearm_s > 0.0 && self.exhausted_since_s.is_some_and(|t| now_s - t >= r.rearm_s);
+            if !rearmed {
+                return;
+            }
+            // One more try; it counts as the last, so the next wait starts when it ends.
+            stats.exhausted = false;
+            stats.tries_without_progress = r.max_tries.saturating_sub(1);
         }
         if stats.tries_without_progress >= r.max_tries {
             stats.exhausted = true;
+            self.exhausted_since_s = Some(now_s);
             return;
         }
         stats.tries_without_progress += 1;
@@ -903,15 +923,25 @@ mod tests {
             })
             .collect();
         let boxed = CostGrid::new(0.1, [-3.0, -3.0], 60, 60, cells, 1.0).expect("grid");
-        let config =
-            ControllerConfig { recovery: RecoveryConfig { max_tries: 3, ..Default::default() }, ..Default::default() };
-        let mut c = Controller::new(config).expect("config");
-        c.set_grid(boxed);
+        let config = |rearm_s| ControllerConfig {
+            recovery: RecoveryConfig { max_tries: 3, rearm_s, ..Default::default() },
+            ..Default::default()
+        };
+        let mut c = Controller::new(config(0.0)).expect("config");
+        c.set_grid(boxed.clone());
         let (pose, phases) = drive_into(&mut c, 90.0);
         let stats = c.recovery_stats();
         assert_eq!((stats.started, stats.exhausted), (3, true), "{stats:?}");
         assert!(phases.contains(&RecoveryPhase::Wait), "{phases:?}");
         assert!(pose[0].abs() < 0.1 && pose[1].abs() < 0.1, "{pose:?}");
+
+        // Re-armed: once the tries are out, one more every 10 s held, each the last again.
+        let mut c = Controller::new(config(10.0)).expect("config");
+        c.set_grid(boxed);
+        drive_into(&mut c, 90.0);
+        let stats = c.recovery_stats();
+        assert!((5..=9).contains(&stats.started), "{stats:?}");
+        assert_eq!(stats.tries_without_progress, 3, "{stats:?}");
     }
 
     /// A wall the cost grid does not show at x = 1 (the robot's centre stops 0.2 m short): the

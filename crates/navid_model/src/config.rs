@@ -34,6 +34,29 @@ pub struct ImageNormalisation {
     pub std: [f32; 3],
 }
 
+/// A point-goal input: the goal's position in base_link through a small MLP into the goal token
+/// (`vision_encoder.point_goal_encoder`), as NoMaD-P / ViNT-P take point goals.
+#[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PointGoalConfig {
+    /// Width of the MLP's two hidden layers.
+    pub hidden: usize,
+    /// Goals farther than this read as this far (only the direction matters beyond it).
+    pub range_m: f64,
+}
+
+impl PointGoalConfig {
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=4096).contains(&self.hidden) {
+            return Err(format!("point_goal.hidden {} must be within 1..=4096", self.hidden));
+        }
+        if !(self.range_m > 0.0 && self.range_m.is_finite()) {
+            return Err(format!("point_goal.range_m {} must be positive", self.range_m));
+        }
+        Ok(())
+    }
+}
+
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct ModelConfig {
@@ -57,6 +80,9 @@ pub struct ModelConfig {
     /// NoMaD and navid's training both use 4 Hz.
     #[serde(default = "default_frame_rate_hz")]
     pub frame_rate_hz: f64,
+    /// Present when the model also takes point goals (trained with them).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub point_goal: Option<PointGoalConfig>,
     /// Free-form provenance (data, command), carried along.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub training: Option<serde_yaml::Value>,
@@ -92,6 +118,9 @@ impl ModelConfig {
         if self.normalisation.std.iter().any(|s| *s <= 0.0) {
             return Err("normalisation std must be positive".into());
         }
+        if let Some(point_goal) = &self.point_goal {
+            point_goal.validate()?;
+        }
         Ok(())
     }
 
@@ -115,6 +144,7 @@ impl ModelConfig {
             },
             encoder: self.encoder.clone(),
             groups: self.groups,
+            point_goal: self.point_goal.clone(),
         })
     }
 }

@@ -16,11 +16,11 @@ pub mod preprocess;
 pub mod sampling;
 pub mod unet1d;
 
-pub use config::{EncoderConfig, ModelConfig};
+pub use config::{EncoderConfig, ModelConfig, PointGoalConfig};
 pub use context::{ContextConfig, ContextTransformer, DistanceHead};
 pub use efficientnet::EfficientNetB0;
 pub use load::{load_policy, load_tensors, parameter_count, policy_from_tensors};
-pub use policy::{ImageEncoder, ObsTokenCache, Policy, PolicyConfig, SmallCnnEncoder};
+pub use policy::{GoalInput, ImageEncoder, ObsTokenCache, PointGoalEncoder, Policy, PolicyConfig, SmallCnnEncoder};
 pub use unet1d::{ConditionalUnet1D, UnetConfig};
 
 #[derive(Debug, thiserror::Error)]

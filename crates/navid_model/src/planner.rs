@@ -17,7 +17,7 @@ use rand::SeedableRng;
 use serde::{Deserialize, Serialize};
 
 use crate::config::ModelConfig;
-use crate::policy::{ObsTokenCache, Policy};
+use crate::policy::{GoalInput, ObsTokenCache, Policy};
 use crate::preprocess::frames_to_tensor;
 use crate::sampling::{sample_actions, sample_actions_with_unguided_twin, StepView};
 use crate::ModelError;
@@ -34,10 +34,44 @@ pub enum GoalMode {
     Explore,
 }
 
+/// How point goals reach the network.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PointGoalInput {
+    /// The goal's position in base_link when the model takes point goals (model.yaml
+    /// `point_goal`), else masked.
+    #[default]
+    Auto,
+    /// Always masked: the policy explores and guidance alone pulls toward the goal (the paper's
+    /// point-goal setting for a policy without point-goal input).
+    Masked,
+}
+
+/// What the network was given as the goal in one cycle.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum GoalInputKind {
+    Image,
+    Point,
+    Masked,
+}
+
+impl GoalInputKind {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            GoalInputKind::Image => "image",
+            GoalInputKind::Point => "point",
+            GoalInputKind::Masked => "masked",
+        }
+    }
+}
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PlannerConfig {
     pub samples: usize,
+    /// How point goals reach the network.
+    pub point_goal_input: PointGoalInput,
     pub seed: u64,
     pub guidance: GuidanceConfig,
     pub costs: CostWeights,
@@ -50,6 +84,7 @@ impl Default for PlannerConfig {
     fn default() -> Self {
         PlannerConfig {
             samples: 8,
+            point_goal_input: PointGoalInput::Auto,
             seed: 0,
             guidance: GuidanceConfig::default(),
             costs: CostWeights::default(),
@@ -111,6 +146,8 @@ pub struct CycleOutput {
     pub selection: Selection,
     /// The distance head's temporal distance to the goal image (image-goal mode).
     pub goal_distance: Option<f32>,
+    /// What the network was given as the goal.
+    pub goal_input: GoalInputKind,
     pub times: StageTimes,
 }
 
@@ -206,38 +243,37 @@ impl Planner {
         if inputs.observations.len() != need {
             return Err(PlanError::Context { got: inputs.observations.len(), need });
         }
-        let (goal_frame, masked) = match inputs.mode {
-            GoalMode::ImageGoal => {
-                let g = inputs.goal_image.ok_or(PlanError::MissingInput { mode: inputs.mode, what: "a goal image" })?;
-                (g, false)
-            }
-            GoalMode::PointGoal => {
-                if inputs.goal_in_base.is_none() {
-                    return Err(PlanError::MissingInput { mode: inputs.mode, what: "a point goal" });
-                }
-                (inputs.observations[need - 1], true)
-            }
-            GoalMode::Explore => (inputs.observations[need - 1], true),
-        };
+        let goal_input = self.goal_input(inputs)?;
         let t = Instant::now();
         let size = self.model.image_size;
         let keys: Vec<u64> = inputs.observations.iter().map(|f| frame_key(f)).collect();
         // Only frames without a cached token are preprocessed, inside the encoder stage.
         let frame =
             |i: usize| frames_to_tensor(&[inputs.observations[i]], size, &self.model.normalisation, &self.device);
-        let goal = frames_to_tensor(&[goal_frame], size, &self.model.normalisation, &self.device)?;
+        let goal_image = match (goal_input, inputs.goal_image) {
+            (GoalInputKind::Image, Some(image)) => {
+                Some(frames_to_tensor(&[image], size, &self.model.normalisation, &self.device)?)
+            }
+            _ => None,
+        };
+        let goal = match (goal_input, &goal_image, inputs.goal_in_base) {
+            (GoalInputKind::Image, Some(image), _) => GoalInput::Image(image),
+            (GoalInputKind::Point, _, Some(g)) => GoalInput::Point(g),
+            _ => GoalInput::Masked,
+        };
         times.preprocess_ms = ms(t);
         let t = Instant::now();
         let condition = {
             // A poisoned lock only means another cycle panicked; the tokens are still valid.
             let mut cache = self.obs_tokens.lock().unwrap_or_else(|e| e.into_inner());
-            self.policy.encode_frames(&keys, frame, &goal, masked, &mut cache)?
+            self.policy.encode_frames(&keys, frame, goal, &mut cache)?
         };
-        let goal_distance = if masked {
-            None
-        } else {
+        // The distance head was trained on image goals only.
+        let goal_distance = if goal_input == GoalInputKind::Image {
             let d: Vec<f32> = self.policy.dist_pred_net.forward(&condition)?.flatten_all()?.to_vec1()?;
             d.first().copied()
+        } else {
+            None
         };
         times.encode_ms = ms(t);
 
@@ -284,7 +320,26 @@ impl Planner {
         };
         let selection = select(&paths, &totals, &blocked, inputs.previous, rule).ok_or(PlanError::NoSelection)?;
         times.selection_ms = ms(t);
-        Ok(CycleOutput { candidates, unguided, selection, goal_distance, times })
+        Ok(CycleOutput { candidates, unguided, selection, goal_distance, goal_input, times })
+    }
+
+    /// What the network is given as the goal this cycle: the goal image, the point goal (when
+    /// the model takes them and `point_goal_input` allows it) or nothing.
+    pub fn goal_input(&self, inputs: &CycleInputs) -> Result<GoalInputKind, PlanError> {
+        Ok(match inputs.mode {
+            GoalMode::ImageGoal => {
+                inputs.goal_image.ok_or(PlanError::MissingInput { mode: inputs.mode, what: "a goal image" })?;
+                GoalInputKind::Image
+            }
+            GoalMode::PointGoal => {
+                inputs.goal_in_base.ok_or(PlanError::MissingInput { mode: inputs.mode, what: "a point goal" })?;
+                match self.config.point_goal_input {
+                    PointGoalInput::Auto if self.policy.takes_point_goals() => GoalInputKind::Point,
+                    _ => GoalInputKind::Masked,
+                }
+            }
+            GoalMode::Explore => GoalInputKind::Masked,
+        })
     }
 
     /// The distance head's temporal distance from the current observation context to each goal

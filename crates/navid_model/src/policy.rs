@@ -7,7 +7,7 @@ use candle_core::{Module, Tensor};
 use candle_nn::{conv2d, linear, Conv2d, Conv2dConfig, Linear, VarBuilder};
 use rayon::prelude::*;
 
-use crate::config::EncoderConfig;
+use crate::config::{EncoderConfig, PointGoalConfig};
 use crate::context::{ContextConfig, ContextTransformer, DistanceHead};
 use crate::efficientnet::{EfficientNetB0, EFFICIENTNET_B0_FEATURES};
 use crate::fused::{Activation, GroupNormAct};
@@ -89,6 +89,56 @@ impl ImageEncoder {
     }
 }
 
+/// The point-goal features: cos and sin of the bearing and the distance over `range_m`, capped
+/// at 1 (`point_goal_features` of training/navid_training/model.py).
+pub fn point_goal_features(goal_in_base: [f64; 2], range_m: f64) -> [f32; 3] {
+    let [x, y] = goal_in_base;
+    let bearing = y.atan2(x);
+    [bearing.cos() as f32, bearing.sin() as f32, (x.hypot(y).min(range_m) / range_m) as f32]
+}
+
+/// Point-goal features (B, 3) → goal tokens (B, D): Linear, SiLU, Linear, SiLU, Linear
+/// (`network.{0,2,4}`).
+pub struct PointGoalEncoder {
+    layers: [Linear; 3],
+    range_m: f64,
+}
+
+impl PointGoalEncoder {
+    pub fn new(config: &PointGoalConfig, d_model: usize, vb: VarBuilder) -> Result<PointGoalEncoder, ModelError> {
+        let h = config.hidden;
+        let vb = vb.pp("network");
+        Ok(PointGoalEncoder {
+            layers: [linear(3, h, vb.pp("0"))?, linear(h, h, vb.pp("2"))?, linear(h, d_model, vb.pp("4"))?],
+            range_m: config.range_m,
+        })
+    }
+
+    /// Goal tokens (B, 1, D) of goals in base_link (metres).
+    pub fn tokens(&self, goals_in_base: &[[f64; 2]], device: &candle_core::Device) -> Result<Tensor, ModelError> {
+        let features: Vec<f32> = goals_in_base.iter().flat_map(|g| point_goal_features(*g, self.range_m)).collect();
+        let mut x = Tensor::from_vec(features, (goals_in_base.len(), 3), device)?;
+        for (i, layer) in self.layers.iter().enumerate() {
+            x = layer.forward(&x)?;
+            if i < 2 {
+                x = candle_nn::ops::silu(&x)?;
+            }
+        }
+        Ok(x.unsqueeze(1)?)
+    }
+}
+
+/// The goal of one encoding.
+#[derive(Clone, Copy, Debug)]
+pub enum GoalInput<'a> {
+    /// A goal image (1, 3, H, W).
+    Image(&'a Tensor),
+    /// No goal: the goal token is masked (exploration, or point goals steered by guidance alone).
+    Masked,
+    /// A point goal in base_link (metres); needs a model with a point-goal encoder.
+    Point([f64; 2]),
+}
+
 #[derive(Clone, Debug, PartialEq)]
 pub struct PolicyConfig {
     pub context: ContextConfig,
@@ -96,6 +146,8 @@ pub struct PolicyConfig {
     pub encoder: EncoderConfig,
     /// GroupNorm groups of the compact CNN and the UNet.
     pub groups: usize,
+    /// The point-goal encoder, for models trained with point goals.
+    pub point_goal: Option<PointGoalConfig>,
 }
 
 /// Observation tokens (1, D) of the most recent frames, by frame key (see
@@ -136,6 +188,7 @@ pub struct Policy {
     goal_encoder: ImageEncoder,
     compress_obs: Linear,
     compress_goal: Linear,
+    point_goal_encoder: Option<PointGoalEncoder>,
     context: ContextTransformer,
     pub noise_pred_net: ConditionalUnet1D,
     pub dist_pred_net: DistanceHead,
@@ -151,11 +204,28 @@ impl Policy {
             goal_encoder: ImageEncoder::new(&config.encoder, 6, config.groups, ve.pp("goal_encoder"))?,
             compress_obs: linear(features, d, ve.pp("compress_obs_enc"))?,
             compress_goal: linear(features, d, ve.pp("compress_goal_enc"))?,
+            point_goal_encoder: match &config.point_goal {
+                Some(pg) => Some(PointGoalEncoder::new(pg, d, ve.pp("point_goal_encoder"))?),
+                None => None,
+            },
             context: ContextTransformer::new(config.context.clone(), ve.clone())?,
             noise_pred_net: ConditionalUnet1D::new(config.unet.clone(), vb.pp("noise_pred_net"))?,
             dist_pred_net: DistanceHead::new(d, vb.pp("dist_pred_net"))?,
             config,
         })
+    }
+
+    /// Whether the model takes point goals ([`GoalInput::Point`]).
+    pub fn takes_point_goals(&self) -> bool {
+        self.point_goal_encoder.is_some()
+    }
+
+    /// Point-goal tokens (B, 1, D) of goals in base_link.
+    pub fn point_goal_tokens(&self, goals_in_base: &[[f64; 2]]) -> Result<Tensor, ModelError> {
+        let encoder = self.point_goal_encoder.as_ref().ok_or_else(|| {
+            ModelError::Config("this model takes no point goals (model.yaml has no point_goal)".into())
+        })?;
+        encoder.tokens(goals_in_base, &candle_core::Device::Cpu)
     }
 
     /// Features of the observation encoder (`goal` false; (B, 3, H, W)) or of the goal encoder
@@ -179,8 +249,8 @@ impl Policy {
     }
 
     /// The condition (1, D) of one sample whose context frames come separately: `keys` identify
-    /// each frame's content (oldest first) and `frame(i)` gives frame i as (1, 3, H, W); `goal`
-    /// (1, 3, H, W). Consecutive planning cycles share all but their newest frame, so a frame's
+    /// each frame's content (oldest first) and `frame(i)` gives frame i as (1, 3, H, W). A masked
+    /// goal is encoded as the newest frame (its token is hidden, so its value never matters). Consecutive planning cycles share all but their newest frame, so a frame's
     /// observation token comes from `cache` when an earlier cycle made it, and `frame` is only
     /// asked for the frames that are not cached and for the newest (the goal encoder's input).
     /// Every frame is encoded alone, so a cached token equals a fresh one bit for bit and the
@@ -189,8 +259,7 @@ impl Policy {
         &self,
         keys: &[u64],
         frame: impl Fn(usize) -> Result<Tensor, ModelError>,
-        goal: &Tensor,
-        goal_masked: bool,
+        goal: GoalInput,
         cache: &mut ObsTokenCache,
     ) -> Result<Tensor, ModelError> {
         let ctx = self.config.context.context_size;
@@ -208,8 +277,15 @@ impl Policy {
         }
         // The goal encoder and the uncached observation frames are independent: they run side
         // by side on rayon's pool (see crate::cpu for why not inside each product).
+        let goal_masked = matches!(goal, GoalInput::Masked);
         let (goal_tok, fresh) = rayon::join(
-            || -> Result<Tensor, ModelError> { self.goal_tokens(&Tensor::cat(&[&newest, goal], 1)?) },
+            || -> Result<Tensor, ModelError> {
+                match goal {
+                    GoalInput::Image(image) => self.goal_tokens(&Tensor::cat(&[&newest, image], 1)?),
+                    GoalInput::Masked => self.goal_tokens(&Tensor::cat(&[&newest, &newest], 1)?),
+                    GoalInput::Point(g) => self.point_goal_tokens(&[g]),
+                }
+            },
             || -> Result<Vec<Tensor>, ModelError> {
                 missing.par_iter().map(|(_, image)| self.obs_tokens(image)).collect()
             },

@@ -54,6 +54,7 @@ fn bundled_architecture_matches_pytorch_at_full_size() {
             },
             encoder: EncoderConfig::SmallCnn { widths: vec![16, 32, 64, 128] },
             groups: 8,
+            point_goal: None,
         },
     );
 }
@@ -67,6 +68,7 @@ fn nomad_with_efficientnet_b0_matches_pytorch() {
             unet: UnetConfig::nomad(),
             encoder: EncoderConfig::EfficientnetB0,
             groups: 8,
+            point_goal: None,
         },
     );
 }

@@ -121,3 +121,32 @@ fn a_stamp_and_a_seed_fix_the_plan() {
     };
     assert!(planner.plan(&inputs).is_err());
 }
+
+/// The bundled model takes point goals: without any guidance, the same noise bends toward a goal
+/// on the left or on the right; `point_goal_input: masked` hides the goal and the side no longer
+/// matters.
+#[test]
+fn the_point_goal_input_alone_steers_the_samples_toward_the_goal_side() {
+    use navid_model::planner::{GoalInputKind, PointGoalInput};
+    let unguided = |input| {
+        let mut config = PlannerConfig { point_goal_input: input, ..Default::default() };
+        config.guidance.enabled = false;
+        bundled_planner(config)
+    };
+    let planner = unguided(PointGoalInput::Auto);
+    let end_y = |out: &CycleOutput| mean(&out.candidates, |c| c.waypoints[7][1]);
+    let left = run(&planner, GoalMode::PointGoal, None, Some([2.0, 2.0]), 3_000);
+    let right = run(&planner, GoalMode::PointGoal, None, Some([2.0, -2.0]), 3_000);
+    assert_eq!(left.goal_input, GoalInputKind::Point);
+    assert!(end_y(&left) > end_y(&right) + 0.2, "left {} right {}", end_y(&left), end_y(&right));
+    assert!(end_y(&left) > 0.0 && end_y(&right) < 0.0, "left {} right {}", end_y(&left), end_y(&right));
+
+    let masked = unguided(PointGoalInput::Masked);
+    let left = run(&masked, GoalMode::PointGoal, None, Some([2.0, 2.0]), 3_000);
+    let right = run(&masked, GoalMode::PointGoal, None, Some([2.0, -2.0]), 3_000);
+    assert_eq!(left.goal_input, GoalInputKind::Masked);
+    assert_eq!(
+        left.candidates.iter().map(|c| &c.waypoints).collect::<Vec<_>>(),
+        right.candidates.iter().map(|c| &c.waypoints).collect::<Vec<_>>()
+    );
+}

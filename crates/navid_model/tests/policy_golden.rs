@@ -7,7 +7,7 @@ mod common;
 use candle_core::{DType, Device};
 use candle_nn::VarBuilder;
 use common::{fixture, max_diff};
-use navid_model::{ObsTokenCache, Policy};
+use navid_model::{GoalInput, ObsTokenCache, Policy};
 
 #[test]
 fn policy_matches_pytorch() {
@@ -48,7 +48,8 @@ fn per_frame_encoding_matches_pytorch_and_its_cache_changes_nothing() {
     };
     let goal0 = goal.narrow(0, 0, 1).unwrap();
     let mut cache = ObsTokenCache::new(8);
-    let condition = policy.encode_frames(&keys(&frames), images(&frames), &goal0, false, &mut cache).unwrap();
+    let condition =
+        policy.encode_frames(&keys(&frames), images(&frames), GoalInput::Image(&goal0), &mut cache).unwrap();
     let want = get("output.condition").narrow(0, 0, 1).unwrap();
     let d = max_diff(&condition, &want);
     assert!(d < 1e-4, "per-frame condition differs from PyTorch by {d}");
@@ -56,11 +57,13 @@ fn per_frame_encoding_matches_pytorch_and_its_cache_changes_nothing() {
 
     // The next cycle: three frames from the cache, one new. The same as with an empty cache.
     let next: Vec<(u64, candle_core::Tensor)> = frames[1..].iter().cloned().chain([(99, frame(1, 3))]).collect();
-    let warm = policy.encode_frames(&keys(&next), images(&next), &goal0, false, &mut cache).unwrap();
-    let cold = policy.encode_frames(&keys(&next), images(&next), &goal0, false, &mut ObsTokenCache::new(8)).unwrap();
+    let warm = policy.encode_frames(&keys(&next), images(&next), GoalInput::Image(&goal0), &mut cache).unwrap();
+    let cold = policy
+        .encode_frames(&keys(&next), images(&next), GoalInput::Image(&goal0), &mut ObsTokenCache::new(8))
+        .unwrap();
     let bits = |t: &candle_core::Tensor| t.flatten_all().unwrap().to_vec1::<f32>().unwrap();
     assert_eq!(bits(&warm), bits(&cold), "a cached token changed the condition");
     assert_eq!(cache.len(), 5);
     // A wrong number of frames is an error, not a panic.
-    assert!(policy.encode_frames(&keys(&next[..3]), images(&next[..3]), &goal0, false, &mut cache).is_err());
+    assert!(policy.encode_frames(&keys(&next[..3]), images(&next[..3]), GoalInput::Image(&goal0), &mut cache).is_err());
 }

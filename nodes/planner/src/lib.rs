@@ -19,7 +19,7 @@ use navid_core::pose_track::PoseTrack;
 use navid_core::route::{RouteConfig, RouteFollower, RouteStatus};
 use navid_core::selection::{transform_path, SelectionConfig};
 use navid_core::CostGrid;
-use navid_model::planner::{CycleInputs, CycleOutput, GoalMode, PlanError, Planner, PlannerConfig};
+use navid_model::planner::{CycleInputs, CycleOutput, GoalMode, PlanError, Planner, PlannerConfig, PointGoalInput};
 use navid_model::preprocess::resize_rgb;
 use navid_model::{load_policy, ModelConfig};
 use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
@@ -51,6 +51,9 @@ pub struct PlannerParams {
     /// working directory, then from $NAVID_HOME.
     pub model: String,
     pub mode: GoalMode,
+    /// Point goals: `auto` gives the goal's base_link position to a model that takes point goals
+    /// (model.yaml `point_goal`), `masked` hides it (guidance alone pulls toward the goal).
+    pub point_goal_input: PointGoalInput,
     pub samples: usize,
     pub seed: u64,
     pub guidance: GuidanceConfig,
@@ -100,6 +103,7 @@ impl Default for PlannerParams {
         PlannerParams {
             model: "models/navid_default".into(),
             mode: GoalMode::ImageGoal,
+            point_goal_input: planner.point_goal_input,
             samples: planner.samples,
             seed: planner.seed,
             guidance: planner.guidance,
@@ -187,6 +191,7 @@ impl PlannerParams {
     pub fn planner_config(&self) -> PlannerConfig {
         PlannerConfig {
             samples: self.samples,
+            point_goal_input: self.point_goal_input,
             seed: self.seed,
             guidance: self.guidance.clone(),
             costs: self.costs.clone(),

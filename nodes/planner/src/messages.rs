@@ -72,6 +72,7 @@ pub fn cycle_status(cycle: &CycleOutput, mode: GoalMode, header: &Header) -> Dia
     let mut values = vec![
         KeyValue::new("stamp", format!("{:.3}", header.stamp.to_secs_f64())),
         KeyValue::new("mode", format!("{mode:?}")),
+        KeyValue::new("goal_input", cycle.goal_input.as_str()),
         KeyValue::new("chosen", cycle.selection.index),
         KeyValue::new("rule", format!("{:?}", cycle.selection.rule)),
         KeyValue::new("all_blocked", cycle.selection.all_blocked),

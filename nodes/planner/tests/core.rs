@@ -267,45 +267,62 @@ fn a_route_advances_its_points_in_order_and_only_the_last_is_reached() {
 /// A wall across the straight line to a point goal, open above y = 1: the goal cost pulls toward
 /// a carrot on the grid's way round (reported on the cycle, the path in odom on `grid_path`);
 /// with `grid_path.enabled:=false` it pulls straight at the goal and no grid path is made.
+/// The 6 m grid of `grid` with cost 1 wherever `obstacle(x, y)` (odom, cell centres).
+fn grid_with(stamp_s: f64, obstacle: impl Fn(f64, f64) -> bool) -> navid_msgs::navid::CostGrid {
+    let (n, r, origin) = (120, 0.05, [-3.0, -3.0]);
+    let cells = (0..n * n)
+        .map(|k| {
+            let (x, y) = (origin[0] + ((k % n) as f64 + 0.5) * r, origin[1] + ((k / n) as f64 + 0.5) * r);
+            if obstacle(x, y) {
+                1.0
+            } else {
+                0.0
+            }
+        })
+        .collect();
+    let g = CostGrid::new(r, origin, n, n, cells, 0.3).expect("grid");
+    cost_grid_msg(&g, Header::new(Time::from_secs_f64(stamp_s), "odom"))
+}
+
+fn status_value(status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str) -> Option<String> {
+    status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
+}
+
+/// `frames` cycles of a robot standing at the origin with a point goal at `goal` (odom) and the
+/// grid `grid_with(obstacle)`: the plans made.
+fn plans_toward(
+    p: PlannerParams,
+    goal: [f64; 2],
+    frames: usize,
+    obstacle: impl Fn(f64, f64) -> bool + Copy,
+) -> Vec<navid_planner_node::PlanOutput> {
+    let mut core = PlannerCore::new(p).expect("planner");
+    let goal = PoseStamped {
+        header: Header::new(Time::from_secs_f64(10.0), "odom"),
+        pose: Pose::planar(goal[0], goal[1], 0.0),
+    };
+    core.on_goal(&goal).expect("goal");
+    let mut plans = Vec::new();
+    for i in 0..frames {
+        let t = 10.0 + i as f64 * 0.1;
+        let mut results = core.on_image(&image(t));
+        results.extend(core.on_odom(&odom(t, 0.0)));
+        results.extend(core.on_grid(&grid_with(t, obstacle)).expect("grid"));
+        plans.extend(results.into_iter().filter_map(|r| match r {
+            FrameResult::Plan(p) => Some(*p),
+            _ => None,
+        }));
+    }
+    plans
+}
+
 #[test]
 fn a_point_goal_behind_a_wall_is_approached_along_the_grid_path() {
-    let walled = |stamp_s: f64| {
-        let (n, r, origin) = (120, 0.05, [-3.0, -3.0]);
-        let cells = (0..n * n)
-            .map(|k| {
-                let (x, y) = (origin[0] + ((k % n) as f64 + 0.5) * r, origin[1] + ((k / n) as f64 + 0.5) * r);
-                if (x - 1.0).abs() < 0.1 && y < 1.0 {
-                    1.0
-                } else {
-                    0.0
-                }
-            })
-            .collect();
-        let g = CostGrid::new(r, origin, n, n, cells, 0.3).expect("grid");
-        cost_grid_msg(&g, Header::new(Time::from_secs_f64(stamp_s), "odom"))
-    };
-    let value = |status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str| {
-        status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
-    };
+    let value = status_value;
     let run = |enabled: bool| {
         let mut p = params(GoalMode::PointGoal);
         p.grid_path.enabled = enabled;
-        let mut core = PlannerCore::new(p).expect("planner");
-        let goal =
-            PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(2.0, 0.0, 0.0) };
-        core.on_goal(&goal).expect("goal");
-        let mut plans = Vec::new();
-        for i in 0..8 {
-            let t = 10.0 + i as f64 * 0.1;
-            let mut results = core.on_image(&image(t));
-            results.extend(core.on_odom(&odom(t, 0.0)));
-            results.extend(core.on_grid(&walled(t)).expect("grid"));
-            plans.extend(results.into_iter().filter_map(|r| match r {
-                FrameResult::Plan(p) => Some(p),
-                _ => None,
-            }));
-        }
-        plans
+        plans_toward(p, [2.0, 0.0], 8, |x, y| (x - 1.0).abs() < 0.1 && y < 1.0)
     };
     let plans = run(true);
     assert!(!plans.is_empty());
@@ -327,9 +344,7 @@ fn a_point_goal_behind_a_wall_is_approached_along_the_grid_path() {
 /// path (ending at the goal, in base_link), not the policy's fixed-length one.
 #[test]
 fn a_near_point_goal_is_approached_along_the_grid_path() {
-    let value = |status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str| {
-        status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
-    };
+    let value = status_value;
     let mut core = PlannerCore::new(params(GoalMode::PointGoal)).expect("planner");
     let goal =
         PoseStamped { header: Header::new(Time::from_secs_f64(10.0), "odom"), pose: Pose::planar(0.8, 0.3, 0.0) };

@@ -82,6 +82,7 @@ pub fn small_policy_config() -> navid_model::PolicyConfig {
         },
         encoder: navid_model::EncoderConfig::SmallCnn { widths: vec![8, 16, 16, 32] },
         groups: 8,
+        point_goal: None,
     }
 }
 
