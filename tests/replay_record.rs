@@ -107,7 +107,8 @@ fn recorder_killed_hard_leaves_every_flushed_message_readable() {
     );
     let recovered = dir.path().join("recovered.mcap");
     let out = Command::new(bin("navid")).args(["bag", "recover"]).arg(&output).arg(&recovered).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    // 3: a complete log written, the unfinished end skipped.
+    assert_eq!(out.status.code(), Some(3), "{}", String::from_utf8_lossy(&out.stderr));
     let (report, again) = Bag::open(&recovered).unwrap().read_messages();
     assert!(report.damage.is_empty() && report.has_summary);
     assert_eq!(again.len(), messages.len());

@@ -176,7 +176,8 @@ enum BagCmd {
     },
     /// Check CRCs, indexes and statistics; print what is damaged.
     Verify { file: PathBuf },
-    /// Rewrite every intact message of a damaged or unfinished log into a complete one.
+    /// Rewrite every intact message of a damaged or unfinished log into a complete one. Exit
+    /// status: 0 nothing was damaged, 3 damaged places were skipped, 1 nothing could be recovered.
     Recover {
         input: PathBuf,
         output: PathBuf,
@@ -701,6 +702,9 @@ fn dataset(which: DatasetCmd, command: String) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// `navid bag recover`'s exit status when it wrote a log but skipped damaged places.
+const RECOVER_SKIPPED: u8 = 3;
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(code) => code,
@@ -1096,7 +1100,12 @@ fn bag(cmd: BagCmd) -> anyhow::Result<ExitCode> {
                 output.display(),
                 outcome.input.damage.len()
             );
-            Ok(ExitCode::SUCCESS)
+            // Scripts tell the cases apart: 0 copied whole, RECOVER_SKIPPED written with damage
+            // skipped, 1 nothing recovered.
+            if outcome.written == 0 {
+                anyhow::bail!("{}: no intact message to recover", input.display());
+            }
+            Ok(if outcome.input.damage.is_empty() { ExitCode::SUCCESS } else { ExitCode::from(RECOVER_SKIPPED) })
         }
     }
 }
