@@ -212,13 +212,13 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         for i in (ctx..n.saturating_sub(1)).step_by(opts.every.max(1)) {
             let [x, y, yaw] = ep.poses.at_clamped(ep.frames[i].0);
             let pose = Pose2::new(x, y, yaw);
-            let truth: Vec<[f64; 2]> = (1..=h)
-                .map(|j| {
-                    let [fx, fy, _] = ep.poses.at_clamped(ep.frames[(i + j).min(n - 1)].0);
-                    let local = pose.inverse_compose(Pose2::new(fx, fy, 0.0));
-                    [local.x, local.y]
-                })
-                .collect();
+            // Where the robot is at frame k, in base_link at frame i.
+            let in_base = |k: usize| {
+                let [fx, fy, _] = ep.poses.at_clamped(ep.frames[k].0);
+                let local = pose.inverse_compose(Pose2::new(fx, fy, 0.0));
+                [local.x, local.y]
+            };
+            let truth: Vec<[f64; 2]> = (1..=h).map(|j| in_base((i + j).min(n - 1))).collect();
             let goal_index = (i + opts.goal_offset).min(n - 1);
             let obs_frames: Vec<&[u8]> = (i - ctx..=i).map(|k| ep.frames[k].1.as_slice()).collect();
             let obs = frames_to_tensor(&obs_frames, config.image_size, &config.normalisation, &device)?;
@@ -244,11 +244,6 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             let end = truth[h - 1];
             let mut scored = vec![(&mut explore, explore_s), (&mut goal, goal_s)];
             if points {
-                let in_base = |k: usize| {
-                    let [gx, gy, _] = ep.poses.at_clamped(ep.frames[k].0);
-                    let local = pose.inverse_compose(Pose2::new(gx, gy, 0.0));
-                    [local.x, local.y]
-                };
                 let keys: Vec<u64> = (i - ctx..=i).map(|k| k as u64).collect();
                 let frame = |j: usize| Ok(obs.narrow(1, 3 * j, 3)?);
                 let t0 = Instant::now();

@@ -48,6 +48,13 @@ def normalised_deltas(waypoints: np.ndarray, amin, amax) -> np.ndarray:
     return (deltas - amin) / (amax - amin) * 2.0 - 1.0
 
 
+def in_robot_frame(pose: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """Positions `xy` (..., 2) in the frame of robot poses `pose` (..., 3: x, y, yaw), broadcast."""
+    d = xy - pose[..., :2]
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+    return np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+
+
 class EpisodeSet:
     """All frames of a list of cached episodes, concatenated."""
 
@@ -97,9 +104,7 @@ class Sampler:
         ctx = cur[:, None] + np.arange(-cfg.context_size, 1)[None, :]
         fut = np.minimum(cur[:, None] + np.arange(1, cfg.horizon + 1)[None, :], (end - 1)[:, None])
         p0 = ep.poses[cur]
-        d = ep.poses[fut][..., :2] - p0[:, None, :2]
-        c, s = np.cos(p0[:, 2])[:, None], np.sin(p0[:, 2])[:, None]
-        local = np.stack([c * d[..., 0] + s * d[..., 1], -s * d[..., 0] + c * d[..., 1]], axis=-1)
+        local = in_robot_frame(p0[:, None], ep.poses[fut][..., :2])
         actions = normalised_deltas(local / cfg.metric_spacing_m, cfg.action_min, cfg.action_max)
 
         ahead = np.minimum(cfg.max_goal, end - 1 - cur)
@@ -128,9 +133,7 @@ class Sampler:
             reach = np.where(rng.random(size) < cfg.point_goal_far_prob, to_end, np.minimum(cfg.max_goal, to_end))
             ahead_steps = 1 + np.floor(rng.random(size) * np.maximum(reach, 1)).astype(np.int64)
             target = np.minimum(cur + ahead_steps, end - 1)
-            dg = ep.poses[target, :2] - p0[:, :2]
-            c0, s0 = np.cos(p0[:, 2]), np.sin(p0[:, 2])
-            point = np.stack([c0 * dg[:, 0] + s0 * dg[:, 1], -s0 * dg[:, 0] + c0 * dg[:, 1]], axis=-1)
+            point = in_robot_frame(p0, ep.poses[target, :2])
             batch["point_goal"] = point.astype(np.float32)
             batch["goal_is_point"] = is_point
         # A hidden goal cannot be wrong, so negatives still teach exploration.

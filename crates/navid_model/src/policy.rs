@@ -114,10 +114,10 @@ impl PointGoalEncoder {
         })
     }
 
-    /// Goal tokens (B, 1, D) of goals in base_link (metres).
-    pub fn tokens(&self, goals_in_base: &[[f64; 2]], device: &candle_core::Device) -> Result<Tensor, ModelError> {
+    /// Goal tokens (B, 1, D) of goals in base_link (metres), on the weights' device.
+    pub fn tokens(&self, goals_in_base: &[[f64; 2]]) -> Result<Tensor, ModelError> {
         let features: Vec<f32> = goals_in_base.iter().flat_map(|g| point_goal_features(*g, self.range_m)).collect();
-        let mut x = Tensor::from_vec(features, (goals_in_base.len(), 3), device)?;
+        let mut x = Tensor::from_vec(features, (goals_in_base.len(), 3), self.layers[0].weight().device())?;
         for (i, layer) in self.layers.iter().enumerate() {
             x = layer.forward(&x)?;
             if i < 2 {
@@ -225,7 +225,7 @@ impl Policy {
         let encoder = self.point_goal_encoder.as_ref().ok_or_else(|| {
             ModelError::Config("this model takes no point goals (model.yaml has no point_goal)".into())
         })?;
-        encoder.tokens(goals_in_base, &candle_core::Device::Cpu)
+        encoder.tokens(goals_in_base)
     }
 
     /// Features of the observation encoder (`goal` false; (B, 3, H, W)) or of the goal encoder
@@ -250,7 +250,8 @@ impl Policy {
 
     /// The condition (1, D) of one sample whose context frames come separately: `keys` identify
     /// each frame's content (oldest first) and `frame(i)` gives frame i as (1, 3, H, W). A masked
-    /// goal is encoded as the newest frame (its token is hidden, so its value never matters). Consecutive planning cycles share all but their newest frame, so a frame's
+    /// goal is encoded as the newest frame (its token is hidden, so its value never matters).
+    /// Consecutive planning cycles share all but their newest frame, so a frame's
     /// observation token comes from `cache` when an earlier cycle made it, and `frame` is only
     /// asked for the frames that are not cached and for the newest (the goal encoder's input).
     /// Every frame is encoded alone, so a cached token equals a fresh one bit for bit and the
