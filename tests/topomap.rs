@@ -40,6 +40,7 @@ fn the_bundled_episode_localises_along_its_own_map() {
     let frames = navid::topomap_tools::camera_frames(&Bag::open(&bag).unwrap(), "/camera/image_raw").unwrap();
     let last_node = map.nodes.len() - 1;
     let mut trace = Vec::new();
+    let mut declared_at = None;
     for (stamp, img) in &frames {
         let image = ReceivedImage {
             header: Header::new(navid_msgs::builtin_interfaces::Time::from_secs_f64(*stamp), "camera_optical_frame"),
@@ -48,13 +49,95 @@ fn the_bundled_episode_localises_along_its_own_map() {
         if let Ok(out) = core.on_image(&image) {
             let l = out.localisation;
             assert!(l.subgoal >= l.closest && l.subgoal <= l.closest + 1, "{l:?}");
+            if out.goal_just_reached {
+                declared_at = Some(trace.len());
+            }
             trace.push(l.closest);
         }
     }
+    // Arrival (the goal node closest for `arrival_frames` frames under `arrival_threshold`) is
+    // declared at the end of the drive, not before.
+    let declared_at = declared_at.expect("arrival declared at the end of the route");
+    assert!(declared_at + 12 >= trace.len(), "declared at frame {declared_at} of {}", trace.len());
     eprintln!("closest node per frame: {trace:?}");
     assert!(trace.len() + 10 >= frames.len(), "most frames localise");
     let backward_steps = trace.windows(2).filter(|w| w[1] < w[0]).count();
     assert!(backward_steps <= 3, "the localisation flickers back {backward_steps} times: {trace:?}");
     let end = *trace.last().unwrap();
     assert!(end + 2 >= last_node, "ended at node {end} of {last_node}: {trace:?}");
+}
+
+/// The episode's camera frames with the true pose at each (the last /sim/pose at or before it).
+fn frames_with_poses(bag: &Path) -> Vec<(ReceivedImage, navid_msgs::geometry_msgs::PoseStamped)> {
+    use navid_msgs::geometry_msgs::PoseStamped;
+    let opened = Bag::open(bag).unwrap();
+    let mut poses: Vec<PoseStamped> = Vec::new();
+    opened.scan(|channel, msg| {
+        if channel.topic == "/sim/pose" {
+            poses.push(navid_msgs::cdr::from_cdr(msg.data).unwrap());
+        }
+    });
+    poses.sort_by(|a, b| a.header.stamp.to_secs_f64().total_cmp(&b.header.stamp.to_secs_f64()));
+    let frames = navid::topomap_tools::camera_frames(&opened, "/camera/image_raw").unwrap();
+    frames
+        .into_iter()
+        .map(|(stamp, img)| {
+            let i = poses.partition_point(|p| p.header.stamp.to_secs_f64() <= stamp).saturating_sub(1);
+            let image = ReceivedImage {
+                header: Header::new(navid_msgs::builtin_interfaces::Time::from_secs_f64(stamp), "camera_optical_frame"),
+                pixels: PixelBuffer::new(img.width, img.height, PixelEncoding::Rgb8, img.rgb).unwrap(),
+            };
+            (image, poses[i].clone())
+        })
+        .collect()
+}
+
+#[test]
+fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises() {
+    let root = repo();
+    let bag = root.join("bags/sim_indoor_episode.mcap");
+    let dir = tempfile::tempdir().unwrap();
+    let opts = navid::topomap_tools::BuildOptions { camera_topic: "/camera/image_raw", odom_topic: "/odom", dt_s: 1.0 };
+    let map = navid::topomap_tools::build_from_bag(&bag, dir.path(), &opts).unwrap();
+    let last_node = map.nodes.len() - 1;
+    let frames = frames_with_poses(&bag);
+    let base = TopomapParams {
+        topomap: dir.path().display().to_string(),
+        model: root.join("models/navid_default").display().to_string(),
+        ..Default::default()
+    };
+
+    // The oracle: the node nearest the true pose, the next as subgoal; no frame before a pose.
+    let mut oracle =
+        TopomapCore::new(TopomapParams { subgoal_source: navid_topomap_node::SubgoalSource::TruePose, ..base.clone() })
+            .unwrap();
+    assert!(matches!(oracle.on_image(&frames[0].0), Err(navid_topomap_node::Skip::NoTruePose)));
+    let mut trace = Vec::new();
+    for (image, pose) in &frames {
+        oracle.on_true_pose(pose);
+        let l = oracle.on_image(image).unwrap().localisation;
+        assert_eq!(l.subgoal, (l.closest + 1).min(last_node), "{l:?}");
+        trace.push(l.closest);
+    }
+    assert!(trace.windows(2).all(|w| w[1] + 1 >= w[0]), "the expert's drive does not go back: {trace:?}");
+    assert_eq!(*trace.last().unwrap(), last_node, "{trace:?}");
+
+    // Started at node 30 while the robot is at the route's start: with lost_distance the
+    // localiser gives up on the window and finds the start; without, it stays far off.
+    let kidnapped = |lost_distance: f64| {
+        let params = TopomapParams { start_node: 30, lost_distance, lost_frames: 3, ..base.clone() };
+        let mut core = TopomapCore::new(params).unwrap();
+        let closest: Vec<usize> = frames[..12]
+            .iter()
+            .filter_map(|(image, _)| core.on_image(image).ok())
+            .map(|o| o.localisation.closest)
+            .collect();
+        (closest, core.status("test").values.iter().find(|v| v.key == "relocalisations").map(|v| v.value.clone()))
+    };
+    let (relocalised, count) = kidnapped(8.0);
+    assert!(*relocalised.last().unwrap() <= 5, "relocalised near the start: {relocalised:?}");
+    assert_eq!(count.as_deref(), Some("1"), "{relocalised:?}");
+    let (lost, count) = kidnapped(0.0);
+    assert!(*lost.last().unwrap() >= 20, "without relocalisation it stays lost: {lost:?}");
+    assert_eq!(count.as_deref(), Some("0"));
 }

@@ -180,10 +180,11 @@ pub fn time_limit_s(route_length_m: f64) -> f64 {
 #[error("stopped by {0}")]
 pub struct Interrupted(pub &'static str);
 
-/// The topomap_node entry of an image-goal run.
-pub fn topomap_node_entry(topomap_dir: &Path) -> String {
+/// The topomap_node entry of an image-goal run; `extra_params` (", key: value" pairs) are
+/// appended to its parameters.
+pub fn topomap_node_entry(topomap_dir: &Path, extra_params: &str) -> String {
     format!(
-        "  - kind: topomap\n    name: topomap\n    params: {{topomap: {}, image_qos: reliable, drop_frames: false, publish_every_frame: true}}\n",
+        "  - kind: topomap\n    name: topomap\n    params: {{topomap: {}, image_qos: reliable, drop_frames: false, publish_every_frame: true{extra_params}}}\n",
         topomap_dir.display()
     )
 }
@@ -233,7 +234,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
         }
         .run()
     };
-    run("mode: image_goal, goal_image_sync: exact".into(), topomap_node_entry(&topomap_dir), &image_bag)?;
+    run("mode: image_goal, goal_image_sync: exact".into(), topomap_node_entry(&topomap_dir, ""), &image_bag)?;
     let point_bag = opts.out.join("demo_point_goal.mcap");
     let planner = format!("mode: point_goal, point_goal: [{}, {}], point_goal_frame: map", opts.goal[0], opts.goal[1]);
     eprintln!("[demo] point goal ...");

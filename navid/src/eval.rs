@@ -177,6 +177,10 @@ pub struct Ablation {
     /// Any other planner or controller parameter, for ablations the flags above do not name.
     pub planner_set: Vec<ParamOverride>,
     pub controller_set: Vec<ParamOverride>,
+    /// Image goals: the subgoal picked from the simulator's true pose instead of the distance
+    /// head (topomap_node's `subgoal_source: true_pose`), to measure goal following alone.
+    pub oracle_localisation: bool,
+    pub topomap_set: Vec<ParamOverride>,
 }
 
 /// `KEY=VALUE` of `navid eval --planner-set` / `--controller-set`: one node parameter (a dotted
@@ -228,6 +232,8 @@ impl Default for Ablation {
             final_approach: true,
             planner_set: Vec::new(),
             controller_set: Vec::new(),
+            oracle_localisation: false,
+            topomap_set: Vec::new(),
         }
     }
 }
@@ -256,6 +262,18 @@ impl Ablation {
     fn controller_params(&self) -> String {
         let mut s = format!("recovery.enabled: {}", self.recovery);
         write_overrides(&mut s, &self.controller_set);
+        s
+    }
+
+    /// ", key: value" pairs for topomap_node's entry.
+    fn topomap_params(&self) -> String {
+        let mut s = String::new();
+        if self.oracle_localisation {
+            s += ", subgoal_source: true_pose";
+        }
+        for o in &self.topomap_set {
+            let _ = write!(s, ", {}: {}", o.key, o.value);
+        }
         s
     }
 
@@ -454,7 +472,11 @@ fn run_trial(
         planner_params: format!("{goal}{}{}", method.planner_params(), opts.ablation.planner_params()),
         costmap_params: opts.ablation.costmap_params(),
         controller_params: opts.ablation.controller_params(),
-        extra_nodes: prepared.topomap.as_deref().map(topomap_node_entry).unwrap_or_default(),
+        extra_nodes: prepared
+            .topomap
+            .as_deref()
+            .map(|dir| topomap_node_entry(dir, &opts.ablation.topomap_params()))
+            .unwrap_or_default(),
         domain_id: Some(domain),
         bag: &bag,
         quiet: true,
@@ -469,7 +491,10 @@ fn run_trial(
             std::fs::write(&log, format!("{summary:?}\n")).with_context(|| format!("writing {}", log.display()))?;
         }
     }
-    let report = report(&bag, Some(spec.goal), opts.radius_m)?;
+    let mut report = report(&bag, Some(spec.goal), opts.radius_m)?;
+    if let Some(dir) = &prepared.topomap {
+        report.localisation = Some(crate::localisation_score::score(&bag, dir)?);
+    }
     Ok(TrialResult {
         trial: spec.clone(),
         method,
@@ -792,6 +817,48 @@ pub fn outcome_table(results: &[TrialResult], methods: &[Method]) -> String {
     s
 }
 
+/// A declaration of arrival farther than this from the goal counts as a false arrival.
+pub const FALSE_ARRIVAL_M: f64 = 1.0;
+
+/// Image goals' localisation per cell and method ([`crate::localisation_score`]): frames within
+/// one node of the truth over all the runs' frames, the mean node error, the mean of each run's
+/// farthest distance from the route, how far along the route the runs truly got, and the runs
+/// that declared arrival more than `FALSE_ARRIVAL_M` from the goal. Empty without image goals.
+pub fn localisation_table(results: &[TrialResult], methods: &[Method]) -> String {
+    let mut s = String::new();
+    for ((goal, scene, task), cell) in cells(results) {
+        for &method in methods {
+            let runs = of_method(Some(&cell), method);
+            let scores: Vec<_> = runs.iter().filter_map(|r| r.report.localisation.as_ref()).collect();
+            if goal != GoalType::Image || scores.is_empty() {
+                continue;
+            }
+            if s.is_empty() {
+                s += "| method | cell | runs | frames within 1 node | mean node error | max off route (m, mean) | route progress (mean) | declared > 1 m away |\n|---|---|---|---|---|---|---|---|\n";
+            }
+            let frames: usize = scores.iter().map(|l| l.frames).sum();
+            let within: usize = scores.iter().map(|l| l.within_one_node).sum();
+            let n = scores.len() as f64;
+            let error = scores.iter().map(|l| l.mean_node_error * l.frames as f64).sum::<f64>() / frames.max(1) as f64;
+            let off = scores.iter().map(|l| l.max_route_distance_m).sum::<f64>() / n;
+            let progress =
+                scores.iter().map(|l| l.furthest_true_node as f64 / l.goal_node.max(1) as f64).sum::<f64>() / n;
+            let false_arrivals =
+                runs.iter().filter(|r| r.report.declared_goal_distance_m.is_some_and(|d| d > FALSE_ARRIVAL_M)).count();
+            let _ = writeln!(
+                s,
+                "| {} | {scene} {} | {} | {within} of {frames} ({:.0} %) | {error:.2} | {off:.2} | {:.0} % | {false_arrivals} |",
+                method.label(),
+                task.name(),
+                runs.len(),
+                100.0 * within as f64 / frames.max(1) as f64,
+                100.0 * progress
+            );
+        }
+    }
+    s
+}
+
 /// The Markdown table laid out like the paper's Table 1: a row per (goal type, method), a
 /// column group per (scene, task) with Success, Collision and Length.
 pub fn table(results: &[TrialResult], methods: &[Method]) -> String {
@@ -894,14 +961,14 @@ pub fn totals(results: &[TrialResult], methods: &[Method]) -> String {
 
 fn csv(results: &[TrialResult]) -> String {
     let mut s = String::from(
-        "trial,task,goal_type,scene,world,index,seed,method,start_x,start_y,start_yaw,goal_x,goal_y,route_length_m,time_limit_s,obstacles_added,reached,declared_reached,final_goal_distance_m,collisions,path_length_m,sim_time_s,plans,wall_s,time_to_goal_s,outcome,still_reason,longest_still_s\n",
+        "trial,task,goal_type,scene,world,index,seed,method,start_x,start_y,start_yaw,goal_x,goal_y,route_length_m,time_limit_s,obstacles_added,reached,declared_reached,final_goal_distance_m,collisions,path_length_m,sim_time_s,plans,wall_s,time_to_goal_s,outcome,still_reason,longest_still_s,declared_goal_distance_m,localised_share\n",
     );
     for r in results {
         let t = &r.trial;
         let p = &r.report;
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{},{:.3},{:.2},{},{:.1},{},{},{},{:.1}",
+            "{},{},{},{},{},{},{},{},{:.3},{:.3},{:.3},{:.3},{:.3},{:.3},{:.1},{},{},{},{},{},{:.3},{:.2},{},{:.1},{},{},{},{:.1},{},{}",
             t.id,
             t.task.name(),
             t.goal_type.name(),
@@ -929,7 +996,9 @@ fn csv(results: &[TrialResult]) -> String {
             p.time_to_goal_s.map(|t| format!("{t:.2}")).unwrap_or_default(),
             p.classification.map(|c| format!("{:?}", c.outcome)).unwrap_or_default(),
             p.classification.and_then(|c| c.still_reason).map(|w| format!("{w:?}")).unwrap_or_default(),
-            p.longest_still_s
+            p.longest_still_s,
+            p.declared_goal_distance_m.map(|d| format!("{d:.3}")).unwrap_or_default(),
+            p.localisation.as_ref().map(|l| format!("{:.3}", l.within_one_node_share())).unwrap_or_default()
         );
     }
     s
@@ -938,8 +1007,14 @@ fn csv(results: &[TrialResult]) -> String {
 /// results.md, trials.csv, trials.json and the pictures, from every result so far.
 pub fn write_summary(out: &Path, results: &[TrialResult], methods: &[Method]) -> Result<()> {
     let wall: f64 = results.iter().map(|r| r.wall_s).sum();
+    let localisation = localisation_table(results, methods);
+    let localisation = if localisation.is_empty() {
+        String::new()
+    } else {
+        format!("## Localisation (image goals)\n\n{localisation}\n")
+    };
     let md = format!(
-        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n{}\n## How the runs ended\n\n{}\n![success and collisions](success_collisions.svg)\n",
+        "# navid eval\n\n{} runs ({:.0} s of runs in all).\n\n{}\n{}\n## How the runs ended\n\n{}\n{localisation}![success and collisions](success_collisions.svg)\n",
         results.len(),
         wall,
         table(results, methods),
@@ -1010,6 +1085,34 @@ mod tests {
     }
 
     #[test]
+    fn the_localisation_table_pools_image_runs_and_counts_false_arrivals() {
+        use crate::localisation_score::LocalisationScore;
+        let image = |within: usize, declared_m: Option<f64>| {
+            let mut r = result(Method::Guided, false, 0, 1.0);
+            r.trial.goal_type = GoalType::Image;
+            r.report.declared_goal_distance_m = declared_m;
+            r.report.localisation = Some(LocalisationScore {
+                frames: 10,
+                within_one_node: within,
+                mean_node_error: 1.0,
+                max_route_distance_m: 2.0,
+                goal_node: 10,
+                furthest_true_node: 5,
+                timeline: Vec::new(),
+            });
+            r
+        };
+        let results = vec![image(9, Some(0.3)), image(3, Some(2.5)), result(Method::Guided, true, 0, 1.0)];
+        let t = localisation_table(&results, &[Method::Guided]);
+        assert!(
+            t.contains("| navid (guided) | indoor obstacle | 2 | 12 of 20 (60 %) | 1.00 | 2.00 | 50 % | 1 |"),
+            "{t}"
+        );
+        assert_eq!(t.lines().count(), 3, "a header, its rule and one row (the point run has no row): {t}");
+        assert!(localisation_table(&results[2..], &[Method::Guided]).is_empty());
+    }
+
+    #[test]
     fn parameter_overrides_reach_the_node_params_and_bad_ones_are_refused() {
         let ablation = Ablation {
             planner_set: vec!["grid_path.lethal_cost=0.3".parse().unwrap()],
@@ -1018,6 +1121,13 @@ mod tests {
         };
         assert!(ablation.planner_params().ends_with(", grid_path.lethal_cost: 0.3"), "{}", ablation.planner_params());
         assert_eq!(ablation.controller_params(), "recovery.enabled: true, monitor_cost: 0.3");
+        let oracle = Ablation {
+            oracle_localisation: true,
+            topomap_set: vec!["radius=6".parse().unwrap()],
+            ..Ablation::default()
+        };
+        assert_eq!(oracle.topomap_params(), ", subgoal_source: true_pose, radius: 6");
+        assert_eq!(Ablation::default().topomap_params(), "");
         for bad in ["no_equals", "=1", "a b=1", "k=", "k=1, x: 2", "k={}", "k=a:b"] {
             assert!(bad.parse::<ParamOverride>().is_err(), "{bad} was accepted");
         }

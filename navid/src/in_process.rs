@@ -377,6 +377,9 @@ impl Stack {
             self.log.write("/odom", t, false, &out.odom)?;
             self.log.write("/tf", t, false, &out.tf)?;
             self.log.write("/sim/pose", t, false, &out.pose)?;
+            if let Some(topomap) = &mut self.topomap {
+                topomap.on_true_pose(&out.pose);
+            }
             self.log.write("/sim/collisions", t, true, &out.collisions)?;
             let mut plans = Vec::new();
             for r in self.costmap.on_odom(&out.odom).into_iter().chain(self.costmap.on_tf(&out.tf)) {

@@ -12,6 +12,7 @@ pub mod eval_plots;
 pub mod executables;
 pub mod in_process;
 pub mod launch;
+pub mod localisation_score;
 pub mod model_bench;
 pub mod model_eval;
 pub mod model_tools;

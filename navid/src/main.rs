@@ -105,6 +105,10 @@ enum Cmd {
         /// With --goal: "reached" means the run ends within this many metres of it.
         #[arg(long, default_value_t = navid::run_report::DEFAULT_GOAL_RADIUS_M)]
         radius: f64,
+        /// An image-goal run's topological map (with map poses, from a simulator log): score
+        /// /topomap/closest_node against the node nearest the true pose.
+        #[arg(long)]
+        topomap: Option<PathBuf>,
         #[arg(long)]
         json: Option<PathBuf>,
     },
@@ -328,6 +332,9 @@ enum ModelCmd {
         robot_radius: f32,
         #[arg(long)]
         max_episodes: Option<usize>,
+        /// Seconds of log between the nodes of the localisation score's maps (as `navid eval --dt`).
+        #[arg(long, default_value_t = 1.0)]
+        node_spacing: f64,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -448,6 +455,13 @@ struct EvalArgs {
     /// Ablation: set any controller parameter, KEY=VALUE (repeatable).
     #[arg(long = "controller-set", value_name = "KEY=VALUE")]
     controller_set: Vec<navid::eval::ParamOverride>,
+    /// Ablation: set any topomap_node parameter (image goals), KEY=VALUE (repeatable).
+    #[arg(long = "topomap-set", value_name = "KEY=VALUE")]
+    topomap_set: Vec<navid::eval::ParamOverride>,
+    /// Ablation (image goals): the subgoal from the simulator's true pose (the node nearest it,
+    /// then the next), not the distance head: the policy's goal following measured alone.
+    #[arg(long)]
+    oracle_localisation: bool,
     /// The quick protocol for iterating: basic and obstacle tasks, point goals, guided and
     /// w/o guidance, `QUICK_TRIALS` trials per cell on the evaluation worlds (replaces --tasks,
     /// --goals, --methods and --trials).
@@ -502,6 +516,8 @@ impl From<EvalArgs> for navid::eval::EvalOptions {
                 final_approach: !a.no_final_approach,
                 planner_set: a.planner_set,
                 controller_set: a.controller_set,
+                oracle_localisation: a.oracle_localisation,
+                topomap_set: a.topomap_set,
             },
         }
     }
@@ -744,8 +760,23 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
         Cmd::Model {
             which:
-                ModelCmd::Eval { model, data, worlds, every, samples, goal_offset, seed, robot_radius, max_episodes, json },
+                ModelCmd::Eval {
+                    model,
+                    data,
+                    worlds,
+                    every,
+                    samples,
+                    goal_offset,
+                    seed,
+                    robot_radius,
+                    max_episodes,
+                    node_spacing,
+                    json,
+                },
         } => {
+            if !(node_spacing.is_finite() && node_spacing > 0.0) {
+                anyhow::bail!("--node-spacing must be a positive number of seconds, got {node_spacing}");
+            }
             let opts = navid::model_eval::EvalOptions {
                 every,
                 samples,
@@ -753,6 +784,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 seed,
                 robot_radius_m: robot_radius,
                 max_episodes,
+                node_spacing_s: node_spacing,
             };
             let report = navid::model_eval::evaluate(&model, &data, &worlds, &opts)?;
             print!("{}", navid::model_eval::markdown(&report));
@@ -927,9 +959,12 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             );
             Ok(ExitCode::SUCCESS)
         }
-        Cmd::Report { bag, goal, radius, json } => {
+        Cmd::Report { bag, goal, radius, topomap, json } => {
             let goal = goal.map(|g| [g[0], g[1]]);
-            let r = navid::run_report::report(&bag, goal, radius)?;
+            let mut r = navid::run_report::report(&bag, goal, radius)?;
+            if let Some(dir) = topomap {
+                r.localisation = Some(navid::localisation_score::score(&bag, &dir)?);
+            }
             print!("{}", navid::run_report::text(&r));
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&r)?)

@@ -5,7 +5,9 @@
 //! footprint would hit the true geometry. A model that takes point goals is also given the
 //! expert's position `goal_offset` frames ahead, and the episode's last position (its final
 //! goal), as point goals in base_link. The expert's own future is scored the same way as a
-//! reference.
+//! reference. Localisation is scored as topomap_node localises: each episode becomes a map of
+//! nodes every `node_spacing_s`, and at each cycle the distance head ranks the nodes within
+//! topomap_node's default radius of the node truly nearest the robot.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -34,6 +36,22 @@ pub struct EvalOptions {
     pub seed: u64,
     pub robot_radius_m: f32,
     pub max_episodes: Option<usize>,
+    /// Log time between the nodes of the localisation score's maps (`navid eval --dt`).
+    pub node_spacing_s: f64,
+}
+
+/// How the distance head localises: at each cycle, the node it ranks nearest among the window
+/// around the node truly nearest the robot.
+#[derive(Serialize, Default, Clone, Debug, PartialEq)]
+pub struct LocalisationOffline {
+    pub cycles: usize,
+    /// The top-ranked node is the true nearest one.
+    pub first_share: f64,
+    /// The top-ranked node is within one node of it.
+    pub within_one_share: f64,
+    /// Nodes on each side of the true one that are ranked.
+    pub window_radius: usize,
+    pub node_spacing_s: f64,
 }
 
 /// Scores of one kind of sample (explore, goal, or the expert's own future).
@@ -62,6 +80,7 @@ pub struct EvalReport {
     pub expert: Score,
     /// Mean |predicted - true| temporal distance (steps) to the seen goal.
     pub distance_mae_steps: f64,
+    pub localisation: LocalisationOffline,
     pub network_ms_per_cycle: f64,
     pub wall_s: f64,
 }
@@ -167,6 +186,44 @@ impl Tally {
     }
 }
 
+/// The frames that become map nodes: the first, then the first at or after every `spacing_s`
+/// of log time since the last node (as `navid topomap build` picks them).
+fn map_nodes(ep: &Episode, spacing_s: f64) -> Vec<usize> {
+    let mut nodes = vec![0];
+    for (k, (t, _)) in ep.frames.iter().enumerate().skip(1) {
+        if *t >= ep.frames[nodes[nodes.len() - 1]].0 + spacing_s - 1e-6 {
+            nodes.push(k);
+        }
+    }
+    nodes
+}
+
+#[derive(Default)]
+struct RankTally {
+    cycles: usize,
+    first: usize,
+    within_one: usize,
+}
+
+impl RankTally {
+    fn add(&mut self, ranked_first: usize, truth: usize) {
+        self.cycles += 1;
+        self.first += usize::from(ranked_first == truth);
+        self.within_one += usize::from(ranked_first.abs_diff(truth) <= 1);
+    }
+
+    fn score(&self, window_radius: usize, node_spacing_s: f64) -> LocalisationOffline {
+        let n = self.cycles.max(1) as f64;
+        LocalisationOffline {
+            cycles: self.cycles,
+            first_share: self.first as f64 / n,
+            within_one_share: self.within_one as f64 / n,
+            window_radius,
+            node_spacing_s,
+        }
+    }
+}
+
 /// Normalised samples (flat (n, horizon, 2)) → paths in metres in base_link.
 fn paths(config: &ModelConfig, normalised: &[f32], n: usize) -> Vec<Vec<[f64; 2]>> {
     let h = config.trajectory_length;
@@ -197,6 +254,8 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
     let (mut point_near, mut point_final) = (Tally::default(), Tally::default());
     let points = policy.takes_point_goals();
     let (mut dist_err, mut net_s, mut cycles) = (0.0, 0.0, 0usize);
+    let radius = navid_core::topomap::LocaliserConfig::default().radius;
+    let mut ranked = RankTally::default();
     let bar = crate::progress_bar(logs.len() as u64, "episodes");
     let mut geometries: std::collections::BTreeMap<String, SceneGeometry> = Default::default();
     for (e, log) in logs.iter().enumerate() {
@@ -209,6 +268,9 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         let geometry = &geometries[&ep.world];
         let n = ep.frames.len();
         let mut tokens = ObsTokenCache::new(4 * (ctx + 1));
+        let nodes = map_nodes(&ep, opts.node_spacing_s);
+        let node_poses: Vec<[f64; 3]> = nodes.iter().map(|&k| ep.poses.at_clamped(ep.frames[k].0)).collect();
+        let node_images: Vec<&[u8]> = nodes.iter().map(|&k| ep.frames[k].1.as_slice()).collect();
         for i in (ctx..n.saturating_sub(1)).step_by(opts.every.max(1)) {
             let [x, y, yaw] = ep.poses.at_clamped(ep.frames[i].0);
             let pose = Pose2::new(x, y, yaw);
@@ -262,6 +324,18 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             let hit = usize::from(path_collides(geometry, &footprint, pose, &truth));
             expert.add(std::slice::from_ref(&truth), end, hit);
             dist_err += (distance[0] as f64 - (goal_index - i) as f64).abs();
+            let truth_node = navid_core::topomap::nearest_node(&node_poses, nodes.len(), [x, y, yaw]).unwrap_or(0);
+            let window = truth_node.saturating_sub(radius)..=(truth_node + radius).min(nodes.len() - 1);
+            // One goal per batch row (frames_to_tensor stacks its frames along the channels).
+            let goals: Vec<Tensor> = node_images[window.clone()]
+                .iter()
+                .map(|g| frames_to_tensor(&[*g], config.image_size, &config.normalisation, &device))
+                .collect::<Result<_, _>>()?;
+            let goals = Tensor::cat(&goals, 0)?;
+            let d: Vec<f32> =
+                policy.dist_pred_net.forward(&policy.encode_against_goals(&obs, &goals)?)?.flatten_all()?.to_vec1()?;
+            let best = d.iter().enumerate().min_by(|a, b| a.1.total_cmp(b.1)).map(|(k, _)| window.start() + k);
+            ranked.add(best.unwrap_or(usize::MAX), truth_node);
         }
         bar.inc(1);
     }
@@ -277,6 +351,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         point_final: points.then(|| point_final.score()),
         expert: expert.score(),
         distance_mae_steps: dist_err / cycles.max(1) as f64,
+        localisation: ranked.score(radius, opts.node_spacing_s),
         network_ms_per_cycle: 1e3 * net_s / cycles.max(1) as f64,
         wall_s: started.elapsed().as_secs_f64(),
     })
@@ -308,6 +383,14 @@ pub fn markdown(r: &EvalReport) -> String {
     }
     out += &row("expert's own future", &r.expert);
     out += &format!(
+        "\nlocalisation ({} cycles; nodes every {:.1} s, ranked within {} nodes of the true one): the true node first {:.0} %, within one node {:.0} %\n",
+        r.localisation.cycles,
+        r.localisation.node_spacing_s,
+        r.localisation.window_radius,
+        100.0 * r.localisation.first_share,
+        100.0 * r.localisation.within_one_share
+    );
+    out += &format!(
         "\ndistance head: mean absolute error {:.2} steps; network {:.1} ms per cycle ({} x {} samples); {:.0} s in all\n",
         r.distance_mae_steps,
         r.network_ms_per_cycle,
@@ -332,5 +415,16 @@ mod tests {
         assert!((s.endpoint_error_m - (0.0 + 2.0 + 1.0 + 1.0) / 4.0).abs() < 1e-12);
         assert!((s.best_of_n_endpoint_error_m - (0.0 + 1.0) / 2.0).abs() < 1e-12);
         assert_eq!(s.collision_share, 0.25);
+    }
+
+    #[test]
+    fn ranking_counts_exact_and_one_off_hits() {
+        let mut r = RankTally::default();
+        r.add(3, 3);
+        r.add(4, 3);
+        r.add(7, 3);
+        r.add(usize::MAX, 0);
+        let s = r.score(4, 1.0);
+        assert_eq!((s.cycles, s.first_share, s.within_one_share), (4, 0.25, 0.5));
     }
 }

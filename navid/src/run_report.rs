@@ -43,6 +43,12 @@ pub struct RunReport {
     /// Commands sent by a recovery (spin, back up, wait).
     #[serde(default)]
     pub recovery_commands: usize,
+    /// Distance from the true pose to the goal when the stack first declared it reached.
+    #[serde(default)]
+    pub declared_goal_distance_m: Option<f64>,
+    /// Image goals: how well the localisation held ([`crate::localisation_score`]).
+    #[serde(default)]
+    pub localisation: Option<crate::localisation_score::LocalisationScore>,
 }
 
 /// The radius of "reached" when none is given (`navid report --radius`).
@@ -55,6 +61,7 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunRe
     let mut collisions: Vec<(f64, u32)> = Vec::new();
     let mut commands: Vec<CommandState> = Vec::new();
     let mut errors = 0usize;
+    let mut declared_at_s: Option<f64> = None;
     bag_file.scan(|channel, msg| match channel.topic.as_str() {
         "/sim/pose" => match from_cdr::<PoseStamped>(msg.data) {
             Ok(p) => poses.push((p.header.stamp.to_secs_f64(), [p.pose.position.x, p.pose.position.y])),
@@ -72,7 +79,11 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunRe
                 commands.extend(array.status.iter().map(|s| command_state(array.header.stamp.to_secs_f64(), s)));
             }
         }
-        "/goal_reached" => r.declared_reached |= from_cdr::<Bool>(msg.data).is_ok_and(|b| b.data),
+        "/goal_reached" if from_cdr::<Bool>(msg.data).is_ok_and(|b| b.data) => {
+            r.declared_reached = true;
+            let t = msg.log_time as f64 * 1e-9;
+            declared_at_s = Some(declared_at_s.map_or(t, |d: f64| d.min(t)));
+        }
         "/plan" => r.plans += 1,
         "/cmd_vel" => {
             r.commands += 1;
@@ -103,6 +114,10 @@ pub fn report(bag: &Path, goal: Option<[f64; 2]>, radius_m: f64) -> Result<RunRe
         None => r.declared_reached,
     };
     let t0 = poses[0].0;
+    if let (Some(g), Some(t)) = (goal, declared_at_s) {
+        let i = poses.partition_point(|p| p.0 <= t).saturating_sub(1);
+        r.declared_goal_distance_m = Some((poses[i].1[0] - g[0]).hypot(poses[i].1[1] - g[1]));
+    }
     if let Some(g) = goal {
         r.time_to_goal_s =
             poses.iter().find(|(_, p)| (p[0] - g[0]).hypot(p[1] - g[1]) <= radius_m).map(|(t, _)| t - t0);
@@ -159,6 +174,12 @@ pub fn text(r: &RunReport) -> String {
     if let Some(t) = r.time_to_goal_s {
         s += &format!("time to goal: {t:.1} s\n");
     }
+    if let Some(d) = r.declared_goal_distance_m {
+        s += &format!("declared reached {d:.2} m from the goal\n");
+    }
+    if let Some(l) = &r.localisation {
+        s += &crate::localisation_score::text(l);
+    }
     if let Some(c) = &r.classification {
         let why = c.still_reason.map(|w| format!(" ({})", w.label())).unwrap_or_default();
         s += &format!("outcome: {}{why}\n", c.outcome.label());
@@ -202,6 +223,8 @@ mod tests {
         run(&bag);
         let near = report(&bag, Some([3.2, 0.0]), 0.5).expect("report");
         assert!(near.goal_reached && near.declared_reached, "{near:?}");
+        let declared = near.declared_goal_distance_m.expect("declared at 3 s, at x = 3 m");
+        assert!((declared - 0.2).abs() < 1e-9, "{declared}");
         assert!((near.path_length_m - 3.0).abs() < 1e-9);
         let far = report(&bag, Some([9.0, 0.0]), 0.5).expect("report");
         assert!(!far.goal_reached && far.declared_reached, "{far:?}");

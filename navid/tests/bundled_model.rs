@@ -26,7 +26,15 @@ fn bundled_model_is_small_and_documented() {
 #[test]
 fn bundled_model_follows_the_expert_on_the_bundled_episode() {
     let root = repo();
-    let opts = EvalOptions { every: 8, samples: 4, goal_offset: 8, seed: 0, robot_radius_m: 0.2, max_episodes: None };
+    let opts = EvalOptions {
+        every: 8,
+        samples: 4,
+        goal_offset: 8,
+        seed: 0,
+        robot_radius_m: 0.2,
+        max_episodes: None,
+        node_spacing_s: 1.0,
+    };
     let r = evaluate(
         &root.join("models/navid_default"),
         &[root.join("bags/sim_indoor_episode.mcap")],
@@ -46,4 +54,8 @@ fn bundled_model_follows_the_expert_on_the_bundled_episode() {
     let near = r.point_near.as_ref().expect("the bundled model takes point goals");
     assert!(near.endpoint_error_m < r.explore.endpoint_error_m, "point goal {near:?} against {:?}", r.explore);
     assert!(near.collision_share < 0.1, "point-goal collision share {}", near.collision_share);
+    // Along its own drive the distance head ranks the node nearest the robot first or next to it.
+    let loc = &r.localisation;
+    assert_eq!(loc.cycles, r.cycles);
+    assert!(loc.within_one_share >= 0.8, "localisation ranking {loc:?}");
 }

@@ -149,6 +149,13 @@ def main(argv=None):
             s = ev[key]
             out.append(f"| {name} | {s['samples']} | {s['endpoint_error_m']:.3f} | {s['best_of_n_endpoint_error_m']:.3f} "
                        f"| {100 * s['collision_share']:.1f} % |")
+        loc = ev.get("localisation")
+        if loc:
+            out += ["", f"Localisation as topomap_node does it (each log a map with a node every "
+                    f"{loc['node_spacing_s']:.1f} s; at each cycle the distance head ranks the nodes within "
+                    f"{loc['window_radius']} of the node truly nearest the robot): the true node ranked first in "
+                    f"{100 * loc['first_share']:.0f} % of {loc['cycles']} cycles, within one node in "
+                    f"{100 * loc['within_one_share']:.0f} %."]
         out += ["", f"Distance head: mean absolute error {ev['distance_mae_steps']:.2f} steps on the seen goals. "
                 f"Network work {ev['network_ms_per_cycle']:.1f} ms per cycle in candle (every goal mode above: one "
                 f"encode and 10 UNet steps at batch {ev['samples_per_cycle']} each, on 2 cores).", ""]

@@ -3,7 +3,10 @@
 //! distance, and aim at the next node once it is closer than `close_threshold` — with two
 //! additions against the flicker NoMaD is known for: each node's distance is smoothed over
 //! cycles (an exponential average), and a step back along the route is only taken after it wins
-//! `backward_confirm` cycles in a row.
+//! `backward_confirm` cycles in a row. Arrival can be required to hold for `arrival_frames`
+//! cycles under `arrival_threshold`, and when every node of the window looks farther than
+//! `lost_distance` for `lost_frames` cycles the robot is taken as lost: the next cycle ranks the
+//! whole route and starts again from its best node.
 
 use std::collections::BTreeMap;
 
@@ -20,11 +23,29 @@ pub struct LocaliserConfig {
     pub smoothing: f64,
     /// Cycles a node behind the current one must win before the localisation steps back.
     pub backward_confirm: usize,
+    /// Consecutive cycles the goal node must be the closest, with its smoothed distance under
+    /// `arrival_threshold`, before arrival is declared.
+    pub arrival_frames: usize,
+    /// Steps; infinite: any distance.
+    pub arrival_threshold: f64,
+    /// Steps; when the window's best smoothed distance stays above it for `lost_frames` cycles,
+    /// the next cycle relocalises over the whole route (0: never).
+    pub lost_distance: f64,
+    pub lost_frames: usize,
 }
 
 impl Default for LocaliserConfig {
     fn default() -> Self {
-        LocaliserConfig { radius: 4, close_threshold: 3.0, smoothing: 0.5, backward_confirm: 2 }
+        LocaliserConfig {
+            radius: 4,
+            close_threshold: 3.0,
+            smoothing: 0.5,
+            backward_confirm: 2,
+            arrival_frames: 3,
+            arrival_threshold: 2.0,
+            lost_distance: 10.0,
+            lost_frames: 4,
+        }
     }
 }
 
@@ -36,6 +57,21 @@ impl LocaliserConfig {
         if !(self.close_threshold.is_finite() && self.close_threshold >= 0.0) {
             return Err(format!("close_threshold must be non-negative, got {}", self.close_threshold));
         }
+        if self.arrival_frames == 0 {
+            return Err("arrival_frames must be at least 1".into());
+        }
+        if self.arrival_threshold.is_nan() || self.arrival_threshold < 0.0 {
+            return Err(format!("arrival_threshold must be non-negative, got {}", self.arrival_threshold));
+        }
+        if !(self.lost_distance.is_finite() && self.lost_distance >= 0.0) {
+            return Err(format!(
+                "lost_distance must be non-negative (0: never relocalise), got {}",
+                self.lost_distance
+            ));
+        }
+        if self.lost_frames == 0 {
+            return Err("lost_frames must be at least 1".into());
+        }
         Ok(())
     }
 }
@@ -46,6 +82,8 @@ pub struct Localisation {
     pub subgoal: usize,
     /// The goal node is the closest one (and stays reached once it was).
     pub reached: bool,
+    /// This cycle ranked the whole route because the robot was lost.
+    pub relocalised: bool,
 }
 
 #[derive(Clone, Debug)]
@@ -56,17 +94,42 @@ pub struct Localiser {
     smoothed: BTreeMap<usize, f64>,
     backward: Option<(usize, usize)>,
     reached: bool,
+    /// Consecutive cycles the arrival rule held.
+    arrival_run: usize,
+    /// Consecutive cycles the window looked far off.
+    lost_run: usize,
+    relocalising: bool,
+    relocalisations: usize,
 }
 
 impl Localiser {
     /// Start at `start` on a route whose last node to reach is `goal`.
     pub fn new(config: LocaliserConfig, start: usize, goal: usize) -> Localiser {
-        Localiser { config, goal, closest: start.min(goal), smoothed: BTreeMap::new(), backward: None, reached: false }
+        Localiser {
+            config,
+            goal,
+            closest: start.min(goal),
+            smoothed: BTreeMap::new(),
+            backward: None,
+            reached: false,
+            arrival_run: 0,
+            lost_run: 0,
+            relocalising: false,
+            relocalisations: 0,
+        }
     }
 
-    /// The nodes to evaluate this cycle (inclusive range).
+    /// The nodes to evaluate this cycle (inclusive range): the whole route when relocalising.
     pub fn window(&self) -> std::ops::RangeInclusive<usize> {
+        if self.relocalising {
+            return 0..=self.goal;
+        }
         self.closest.saturating_sub(self.config.radius)..=(self.closest + self.config.radius).min(self.goal)
+    }
+
+    /// How often the robot was taken as lost and relocalised over the whole route.
+    pub fn relocalisations(&self) -> usize {
+        self.relocalisations
     }
 
     pub fn closest(&self) -> usize {
@@ -76,6 +139,13 @@ impl Localiser {
     /// One cycle: the predicted distance to each node of the window (non-finite ones ignored).
     pub fn update(&mut self, distances: &[(usize, f64)]) -> Localisation {
         let window = self.window();
+        let relocalised = std::mem::take(&mut self.relocalising);
+        if relocalised {
+            // Lost: start again from the route's best node, with nothing carried over.
+            self.smoothed.clear();
+            self.backward = None;
+            self.relocalisations += 1;
+        }
         self.smoothed.retain(|k, _| window.contains(k));
         let a = self.config.smoothing;
         for &(node, d) in distances.iter().filter(|(n, d)| window.contains(n) && d.is_finite()) {
@@ -84,7 +154,7 @@ impl Localiser {
         }
         let best = self.smoothed.iter().min_by(|a, b| a.1.total_cmp(b.1).then(a.0.cmp(b.0))).map(|(k, d)| (*k, *d));
         if let Some((node, _)) = best {
-            if node >= self.closest {
+            if node >= self.closest || relocalised {
                 self.closest = node;
                 self.backward = None;
             } else {
@@ -100,10 +170,63 @@ impl Localiser {
                 }
             }
         }
-        let near = self.smoothed.get(&self.closest).is_some_and(|d| *d < self.config.close_threshold);
+        let lost = self.config.lost_distance > 0.0 && best.is_some_and(|(_, d)| d > self.config.lost_distance);
+        self.lost_run = if lost { self.lost_run + 1 } else { 0 };
+        if self.lost_run >= self.config.lost_frames {
+            self.lost_run = 0;
+            self.relocalising = true;
+        }
+        let closest_d = self.smoothed.get(&self.closest).copied();
+        let near = closest_d.is_some_and(|d| d < self.config.close_threshold);
         let subgoal = (self.closest + usize::from(near)).min(self.goal);
-        self.reached |= self.closest == self.goal;
-        Localisation { closest: self.closest, subgoal, reached: self.reached }
+        let arriving = self.closest == self.goal && closest_d.is_some_and(|d| d < self.config.arrival_threshold);
+        self.arrival_run = if arriving { self.arrival_run + 1 } else { 0 };
+        self.reached |= self.arrival_run >= self.config.arrival_frames;
+        Localisation { closest: self.closest, subgoal, reached: self.reached, relocalised }
+    }
+}
+
+/// How a heading difference counts against a distance when matching a pose to a node (m per
+/// rad): a route that starts by turning in place has several nodes at one position, told apart
+/// by their headings only.
+pub const HEADING_WEIGHT_M_PER_RAD: f64 = 0.5;
+
+/// The node whose map pose [x, y, yaw] is nearest `pose` among the first `count` of `nodes`
+/// (distance plus `HEADING_WEIGHT_M_PER_RAD` times the heading difference; the earlier node on
+/// a tie), None when there are none.
+pub fn nearest_node(nodes: &[[f64; 3]], count: usize, pose: [f64; 3]) -> Option<usize> {
+    let d = |n: &[f64; 3]| {
+        let turn = (n[2] - pose[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        (n[0] - pose[0]).hypot(n[1] - pose[1]) + HEADING_WEIGHT_M_PER_RAD * turn.abs()
+    };
+    nodes.iter().take(count).enumerate().min_by(|a, b| d(a.1).total_cmp(&d(b.1)).then(a.0.cmp(&b.0))).map(|(i, _)| i)
+}
+
+/// The oracle declares arrival within this distance of the goal node.
+pub const ORACLE_ARRIVAL_M: f64 = 0.3;
+
+/// An evaluation oracle in place of the distance head: the closest node is the one whose map
+/// pose is nearest the robot's true pose, the subgoal the node after it, and arrival is declared
+/// within `ORACLE_ARRIVAL_M` of the goal node. It measures the policy's goal following apart
+/// from localisation (`navid eval --oracle-localisation`).
+#[derive(Clone, Debug)]
+pub struct OracleLocaliser {
+    nodes: Vec<[f64; 3]>,
+    goal: usize,
+    reached: bool,
+}
+
+impl OracleLocaliser {
+    /// `nodes`: every node's map pose [x, y, yaw], in route order; `goal` indexes it.
+    pub fn new(nodes: Vec<[f64; 3]>, goal: usize) -> OracleLocaliser {
+        OracleLocaliser { goal: goal.min(nodes.len().saturating_sub(1)), nodes, reached: false }
+    }
+
+    pub fn update(&mut self, true_pose: [f64; 3]) -> Localisation {
+        let closest = nearest_node(&self.nodes, self.goal + 1, true_pose).unwrap_or(0);
+        let to_goal = self.nodes.get(self.goal).map(|g| (g[0] - true_pose[0]).hypot(g[1] - true_pose[1]));
+        self.reached |= to_goal.is_some_and(|d| d <= ORACLE_ARRIVAL_M);
+        Localisation { closest, subgoal: (closest + 1).min(self.goal), reached: self.reached, relocalised: false }
     }
 }
 
@@ -153,5 +276,82 @@ mod tests {
         let r = l.update(&[(0, f64::NAN), (1, 5.0), (2, f64::INFINITY), (7, 0.0)]);
         assert_eq!(r.closest, 1);
         assert!(LocaliserConfig { smoothing: 0.0, ..Default::default() }.validate().is_err());
+    }
+
+    #[test]
+    fn the_oracle_takes_the_node_nearest_the_true_pose_and_aims_at_the_next() {
+        let nodes: Vec<[f64; 3]> = (0..5).map(|i| [i as f64, 0.0, 0.0]).collect();
+        assert_eq!(nearest_node(&nodes, 5, [2.4, 0.3, 0.0]), Some(2));
+        assert_eq!(nearest_node(&nodes, 2, [2.4, 0.3, 0.0]), Some(1), "only the first two nodes count");
+        assert_eq!(nearest_node(&[], 3, [0.0, 0.0, 0.0]), None);
+        // A turn in place: three nodes at one position, told apart by heading (across ±π too).
+        let turn: Vec<[f64; 3]> = [0.0, 1.5, 3.1].iter().map(|&yaw| [0.0, 0.0, yaw]).collect();
+        assert_eq!(nearest_node(&turn, 3, [0.0, 0.0, 1.4]), Some(1));
+        assert_eq!(nearest_node(&turn, 3, [0.0, 0.0, -3.1]), Some(2));
+        let mut oracle = OracleLocaliser::new(nodes, 3);
+        let l = oracle.update([1.2, 0.5, 0.0]);
+        assert_eq!((l.closest, l.subgoal, l.reached), (1, 2, false));
+        // Nearest the goal node but 1 m off it: not yet arrived; then at it: reached, and it stays so.
+        let l = oracle.update([3.2, 1.0, 0.0]);
+        assert_eq!((l.closest, l.subgoal, l.reached), (3, 3, false));
+        assert!(oracle.update([3.1, 0.1, 0.0]).reached);
+        assert!(oracle.update([0.0, 0.0, 0.0]).reached);
+    }
+
+    #[test]
+    fn arrival_needs_the_goal_node_for_several_cycles_under_the_threshold() {
+        // No smoothing, so that each frame's distances decide alone.
+        let config =
+            LocaliserConfig { arrival_frames: 3, arrival_threshold: 2.0, smoothing: 1.0, ..Default::default() };
+        let mut l = Localiser::new(config, 8, 9);
+        // One frame that makes the robot look at the goal, then it is seen at node 8 again.
+        let flash = seen(l.window(), 9.0);
+        let first = l.update(&flash);
+        assert_eq!(first.closest, 9, "the goal node won this frame");
+        assert!(!first.reached, "one frame does not declare arrival");
+        assert!(!l.update(&seen(l.window(), 8.0)).reached);
+        // At the goal for three frames: reached on the third.
+        let arrivals: Vec<bool> = (0..3).map(|_| l.update(&seen(l.window(), 9.0)).reached).collect();
+        assert_eq!(arrivals, [false, false, true]);
+        // NoMaD's rule: the goal node closest once is arrival.
+        let nomad_rule = LocaliserConfig {
+            arrival_frames: 1,
+            arrival_threshold: f64::INFINITY,
+            smoothing: 1.0,
+            ..Default::default()
+        };
+        let mut nomad = Localiser::new(nomad_rule, 8, 9);
+        assert!(nomad.update(&flash).reached);
+    }
+
+    #[test]
+    fn a_kidnapped_robot_relocalises_over_the_whole_route() {
+        let config = LocaliserConfig { lost_distance: 10.0, lost_frames: 3, ..Default::default() };
+        let run = |config: LocaliserConfig| {
+            let mut l = Localiser::new(config, 20, 30);
+            for _ in 0..3 {
+                l.update(&seen(l.window(), 20.0));
+            }
+            assert_eq!(l.closest(), 20);
+            // Carried back to node 5: the window (16..=24) looks 44 steps or more away.
+            let mut cycles = Vec::new();
+            for _ in 0..4 {
+                let window = l.window();
+                let whole = (*window.start(), *window.end()) == (0, 30);
+                let r = l.update(&seen(window, 5.0));
+                cycles.push((r.relocalised, whole, r.closest));
+            }
+            (l, cycles)
+        };
+        let (l, cycles) = run(config);
+        assert_eq!(cycles[3], (true, true, 5), "lost for 3 cycles, the 4th ranks the whole route: {cycles:?}");
+        assert!(cycles[..3].iter().all(|c| !c.0 && !c.1), "{cycles:?}");
+        assert_eq!(l.relocalisations(), 1);
+        assert_eq!(l.window(), 1..=9, "back to the window around the new node");
+        // Without lost_distance the window only creeps back, confirming each step.
+        let (stuck, cycles) = run(LocaliserConfig { lost_distance: 0.0, ..Default::default() });
+        assert!(stuck.closest() > 8 && stuck.relocalisations() == 0, "{cycles:?}");
+        assert!(LocaliserConfig { lost_distance: -1.0, ..Default::default() }.validate().is_err());
+        assert!(LocaliserConfig { arrival_frames: 0, ..Default::default() }.validate().is_err());
     }
 }

@@ -9,11 +9,12 @@ use std::path::PathBuf;
 
 use candle_core::Device;
 use navid_core::context_queue::{ContextError, ContextQueue};
-use navid_core::topomap::{Localisation, Localiser, LocaliserConfig};
+use navid_core::topomap::{Localisation, Localiser, LocaliserConfig, OracleLocaliser};
 use navid_model::load_policy;
 use navid_model::planner::{Planner, PlannerConfig};
 use navid_model::preprocess::resize_rgb;
 use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
+use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::sensor_msgs::Image;
 use navid_msgs::std_msgs::Header;
 use navid_ros::qos::SubscriptionQos;
@@ -36,6 +37,10 @@ pub struct TopomapParams {
     pub close_threshold: f64,
     pub smoothing: f64,
     pub backward_confirm: usize,
+    pub arrival_frames: usize,
+    pub arrival_threshold: f64,
+    pub lost_distance: f64,
+    pub lost_frames: usize,
     pub context_rate_hz: f64,
     pub image_transport: ImageTransport,
     pub image_qos: SubscriptionQos,
@@ -46,6 +51,19 @@ pub struct TopomapParams {
     /// lockstep run needs).
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
+    /// What picks the closest node: the policy's distance head, or (an evaluation oracle) the
+    /// simulator's true pose on sim/pose against the map poses of topomap.yaml.
+    pub subgoal_source: SubgoalSource,
+}
+
+/// See [`TopomapParams::subgoal_source`].
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum SubgoalSource {
+    #[default]
+    DistanceHead,
+    /// The node nearest the true pose, the subgoal the next one (`navid eval --oracle-localisation`).
+    TruePose,
 }
 
 impl Default for TopomapParams {
@@ -60,12 +78,17 @@ impl Default for TopomapParams {
             close_threshold: l.close_threshold,
             smoothing: l.smoothing,
             backward_confirm: l.backward_confirm,
+            arrival_frames: l.arrival_frames,
+            arrival_threshold: l.arrival_threshold,
+            lost_distance: l.lost_distance,
+            lost_frames: l.lost_frames,
             context_rate_hz: 0.0,
             image_transport: ImageTransport::Raw,
             image_qos: SubscriptionQos::SensorData,
             publish_every_frame: false,
             drop_frames: true,
             diagnostics_period_s: 1.0,
+            subgoal_source: SubgoalSource::DistanceHead,
         }
     }
 }
@@ -77,6 +100,10 @@ impl TopomapParams {
             close_threshold: self.close_threshold,
             smoothing: self.smoothing,
             backward_confirm: self.backward_confirm,
+            arrival_frames: self.arrival_frames,
+            arrival_threshold: self.arrival_threshold,
+            lost_distance: self.lost_distance,
+            lost_frames: self.lost_frames,
         }
     }
 }
@@ -92,7 +119,7 @@ impl NodeParameters for TopomapParams {
         require(self.start_node >= 0, "start_node", self.start_node, "must be a node index")?;
         require(self.goal_node >= -1, "goal_node", self.goal_node, "must be a node index or -1 (the last)")?;
         self.localiser().validate().map_err(|reason| ParamError::Invalid {
-            key: "smoothing/close_threshold".into(),
+            key: "localiser".into(),
             value: format!("{:?}", self.localiser()),
             reason,
         })?;
@@ -122,6 +149,8 @@ pub enum TopomapNodeError {
     Node { key: &'static str, value: i64, nodes: usize },
     #[error("node image {index}: {reason}")]
     Image { index: usize, reason: String },
+    #[error("subgoal_source true_pose needs every node's map pose; node {0} has none (a map built from a simulator log has them)")]
+    NoMapPose(usize),
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -132,6 +161,8 @@ pub enum Skip {
     Context(#[from] ContextError),
     #[error("distance head: {0}")]
     Model(String),
+    #[error("no true pose on sim/pose yet (subgoal_source: true_pose)")]
+    NoTruePose,
 }
 
 /// One frame's localisation, with what to publish.
@@ -149,6 +180,9 @@ pub struct TopomapCore {
     planner: Planner,
     context: ContextQueue,
     localiser: Localiser,
+    /// With `subgoal_source: true_pose`, the oracle in place of `localiser`, and the last true pose.
+    oracle: Option<OracleLocaliser>,
+    true_pose: Option<[f64; 3]>,
     /// Node images at the model's input size, and at full size (published).
     small: Vec<Vec<u8>>,
     full: Vec<NodeImage>,
@@ -188,11 +222,25 @@ impl TopomapCore {
         let planner = Planner::new(model, policy, PlannerConfig::default())
             .map_err(|e| TopomapNodeError::Model { path: path.display().to_string(), reason: e.to_string() })?;
         let localiser = Localiser::new(params.localiser(), params.start_node as usize, goal);
+        let oracle = match params.subgoal_source {
+            SubgoalSource::DistanceHead => None,
+            SubgoalSource::TruePose => {
+                let positions = map
+                    .nodes
+                    .iter()
+                    .enumerate()
+                    .map(|(i, n)| n.map.ok_or(TopomapNodeError::NoMapPose(i)))
+                    .collect::<Result<Vec<_>, _>>()?;
+                Some(OracleLocaliser::new(positions, goal))
+            }
+        };
         Ok(TopomapCore {
             params,
             planner,
             context,
             localiser,
+            oracle,
+            true_pose: None,
             small,
             full: images,
             last_subgoal: None,
@@ -211,6 +259,18 @@ impl TopomapCore {
         self.small.len()
     }
 
+    /// The simulator's true pose (map frame); only `subgoal_source: true_pose` reads it.
+    pub fn on_true_pose(&mut self, pose: &PoseStamped) {
+        let (p, yaw) = (&pose.pose.position, pose.pose.orientation.yaw());
+        if p.x.is_finite() && p.y.is_finite() && yaw.is_finite() {
+            self.true_pose = Some([p.x, p.y, yaw]);
+        }
+    }
+
+    pub fn needs_true_pose(&self) -> bool {
+        self.oracle.is_some()
+    }
+
     pub fn on_image(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
         self.frames += 1;
         let result = self.localise(image);
@@ -219,17 +279,10 @@ impl TopomapCore {
     }
 
     fn localise(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
-        let rgb = image.pixels.to_rgb8().map_err(|e| Skip::Image(e.to_string()))?;
-        let [w, h] = self.planner.model.image_size;
-        let small = resize_rgb(&rgb, image.pixels.width as usize, image.pixels.height as usize, w, h)
-            .map_err(|e| Skip::Image(e.to_string()))?;
-        self.context.push(image.header.stamp.to_secs_f64(), small);
-        let observations = self.context.frames()?;
-        let window: Vec<usize> = self.localiser.window().collect();
-        let goals: Vec<&[u8]> = window.iter().map(|&i| self.small[i].as_slice()).collect();
-        let d = self.planner.goal_distances(&observations, &goals).map_err(|e| Skip::Model(e.to_string()))?;
-        let distances: Vec<(usize, f64)> = window.iter().zip(d).map(|(&i, d)| (i, d as f64)).collect();
-        let localisation = self.localiser.update(&distances);
+        let (localisation, distances) = match &mut self.oracle {
+            Some(oracle) => (oracle.update(self.true_pose.ok_or(Skip::NoTruePose)?), Vec::new()),
+            None => self.localise_by_distance_head(image)?,
+        };
         let changed = self.last_subgoal != Some(localisation.subgoal);
         self.last_subgoal = Some(localisation.subgoal);
         let subgoal_image = (changed || self.params.publish_every_frame).then(|| {
@@ -253,12 +306,36 @@ impl TopomapCore {
         })
     }
 
+    /// NoMaD's localisation: the distance head on the window's nodes.
+    fn localise_by_distance_head(&mut self, image: &ReceivedImage) -> Result<(Localisation, Vec<(usize, f64)>), Skip> {
+        let rgb = image.pixels.to_rgb8().map_err(|e| Skip::Image(e.to_string()))?;
+        let [w, h] = self.planner.model.image_size;
+        let small = resize_rgb(&rgb, image.pixels.width as usize, image.pixels.height as usize, w, h)
+            .map_err(|e| Skip::Image(e.to_string()))?;
+        self.context.push(image.header.stamp.to_secs_f64(), small);
+        let observations = self.context.frames()?;
+        let window: Vec<usize> = self.localiser.window().collect();
+        let goals: Vec<&[u8]> = window.iter().map(|&i| self.small[i].as_slice()).collect();
+        let d = self.planner.goal_distances(&observations, &goals).map_err(|e| Skip::Model(e.to_string()))?;
+        let distances: Vec<(usize, f64)> = window.iter().zip(d).map(|(&i, d)| (i, d as f64)).collect();
+        Ok((self.localiser.update(&distances), distances))
+    }
+
     pub fn status(&self, node_name: &str) -> DiagnosticStatus {
-        let mut values = vec![KeyValue::new("nodes", self.small.len()), KeyValue::new("frames", self.frames)];
+        let source = match self.params.subgoal_source {
+            SubgoalSource::DistanceHead => "distance_head",
+            SubgoalSource::TruePose => "true_pose",
+        };
+        let mut values = vec![
+            KeyValue::new("nodes", self.small.len()),
+            KeyValue::new("frames", self.frames),
+            KeyValue::new("subgoal_source", source),
+        ];
         if let Some(l) = &self.last {
             values.push(KeyValue::new("closest_node", l.closest));
             values.push(KeyValue::new("subgoal_node", l.subgoal));
             values.push(KeyValue::new("goal_reached", l.reached));
+            values.push(KeyValue::new("relocalisations", self.localiser.relocalisations()));
         }
         let (level, message) = match (&self.last_skip, &self.last) {
             (Some(why), _) => (DiagnosticStatus::WARN, why.clone()),

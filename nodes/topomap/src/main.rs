@@ -8,6 +8,7 @@ use std::time::Duration;
 
 use anyhow::{anyhow, Context};
 use navid_msgs::diagnostic_msgs::DiagnosticStatus;
+use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::sensor_msgs::Image;
 use navid_msgs::std_msgs::{Bool, UInt32};
 use navid_ros::diagnostics::{FrameWorker, StatusPublisher, WorkerOutput, WorkerThread};
@@ -27,21 +28,33 @@ struct Worker {
 
 impl FrameWorker for Worker {
     type Frame = ReceivedImage;
-    type Other = ();
+    /// The true pose, for `subgoal_source: true_pose`.
+    type Other = PoseStamped;
     type Output = TopomapOutput;
 
-    fn handle(&mut self, item: Item<ReceivedImage, ()>) -> Vec<WorkerOutput<TopomapOutput>> {
+    fn handle(&mut self, item: Item<ReceivedImage, PoseStamped>) -> Vec<WorkerOutput<TopomapOutput>> {
         match item {
             Item::Frame(image) => match self.core.on_image(&image) {
                 Ok(out) => vec![WorkerOutput::Result(Box::new(out))],
                 Err(e) => vec![WorkerOutput::Problem(format!("not localised: {e}"))],
             },
-            Item::Other(()) => Vec::new(),
+            Item::Other(pose) => {
+                self.core.on_true_pose(&pose);
+                Vec::new()
+            }
         }
     }
 
     fn status(&self, _dropped: u64) -> DiagnosticStatus {
         self.core.status(&self.name)
+    }
+}
+
+/// The next true pose, or never without the subscription.
+async fn next_true_pose(sub: Option<&navid_ros::Subscription<PoseStamped>>) -> Option<Result<PoseStamped, String>> {
+    match sub {
+        Some(sub) => Some(sub.async_take().await.map(|(pose, _)| pose).map_err(|e| format!("{e:?}"))),
+        None => std::future::pending().await,
     }
 }
 
@@ -54,6 +67,12 @@ async fn run(mut node: RosNode<TopomapParams>) -> anyhow::Result<()> {
     let subgoal_pub = node.publisher::<Image>("topomap/subgoal_image", &qos::latched())?;
     let closest_pub = node.publisher::<UInt32>("topomap/closest_node", &qos::reliable(10))?;
     let reached_pub = node.publisher::<Bool>("goal_reached", &qos::latched())?;
+    // Only the evaluation oracle reads the simulator's true pose.
+    let true_pose = if core.needs_true_pose() {
+        Some(node.subscription::<PoseStamped>("sim/pose", &qos::reliable(100))?)
+    } else {
+        None
+    };
     let mut diagnostics = StatusPublisher::new(&mut node)?;
     let mut worker = WorkerThread::spawn("topomap", Worker { core, name: node.fully_qualified_name() }, p.drop_frames)?;
     let queue = worker.queue();
@@ -78,6 +97,10 @@ async fn run(mut node: RosNode<TopomapParams>) -> anyhow::Result<()> {
             got = images.next() => match got {
                 Ok(image) => queue.push_frame(image),
                 Err(e) => bad_input.warn(e),
+            },
+            Some(got) = next_true_pose(true_pose.as_ref()) => match got {
+                Ok(pose) => queue.push_other(pose),
+                Err(e) => bad_input.warn(format!("sim/pose: {e}")),
             },
             Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
