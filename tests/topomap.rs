@@ -14,13 +14,25 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap().to_path_buf()
 }
 
-#[test]
-fn the_bundled_episode_localises_along_its_own_map() {
+/// The bundled episode, its map (one node a second) in a temporary folder, and the params of a
+/// topomap_node on that map with the bundled model.
+fn bundled_map() -> (PathBuf, tempfile::TempDir, TopoMap, TopomapParams) {
     let root = repo();
     let bag = root.join("bags/sim_indoor_episode.mcap");
     let dir = tempfile::tempdir().unwrap();
     let opts = navid::topomap_tools::BuildOptions { camera_topic: "/camera/image_raw", odom_topic: "/odom", dt_s: 1.0 };
     let map = navid::topomap_tools::build_from_bag(&bag, dir.path(), &opts).unwrap();
+    let params = TopomapParams {
+        topomap: dir.path().display().to_string(),
+        model: root.join("models/navid_default").display().to_string(),
+        ..Default::default()
+    };
+    (bag, dir, map, params)
+}
+
+#[test]
+fn the_bundled_episode_localises_along_its_own_map() {
+    let (bag, dir, map, params) = bundled_map();
     let (loaded, images) = TopoMap::load(dir.path()).unwrap();
     assert_eq!(loaded, map);
     assert!(map.nodes.len() >= 30, "{} nodes", map.nodes.len());
@@ -31,11 +43,6 @@ fn the_bundled_episode_localises_along_its_own_map() {
         assert!((w[1].stamp_s - w[0].stamp_s - 1.0).abs() < 0.26, "{} -> {}", w[0].stamp_s, w[1].stamp_s);
     }
 
-    let params = TopomapParams {
-        topomap: dir.path().display().to_string(),
-        model: root.join("models/navid_default").display().to_string(),
-        ..Default::default()
-    };
     let mut core = TopomapCore::new(params).unwrap();
     let frames = navid::topomap_tools::camera_frames(&Bag::open(&bag).unwrap(), "/camera/image_raw").unwrap();
     let last_node = map.nodes.len() - 1;
@@ -94,18 +101,9 @@ fn frames_with_poses(bag: &Path) -> Vec<(ReceivedImage, navid_msgs::geometry_msg
 
 #[test]
 fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises() {
-    let root = repo();
-    let bag = root.join("bags/sim_indoor_episode.mcap");
-    let dir = tempfile::tempdir().unwrap();
-    let opts = navid::topomap_tools::BuildOptions { camera_topic: "/camera/image_raw", odom_topic: "/odom", dt_s: 1.0 };
-    let map = navid::topomap_tools::build_from_bag(&bag, dir.path(), &opts).unwrap();
+    let (bag, _dir, map, base) = bundled_map();
     let last_node = map.nodes.len() - 1;
     let frames = frames_with_poses(&bag);
-    let base = TopomapParams {
-        topomap: dir.path().display().to_string(),
-        model: root.join("models/navid_default").display().to_string(),
-        ..Default::default()
-    };
 
     // The oracle: the node nearest the true pose, the next as subgoal; no frame before a pose.
     let mut oracle =

@@ -269,12 +269,14 @@ impl Ablation {
     fn topomap_params(&self) -> String {
         let mut s = String::new();
         if self.oracle_localisation {
-            s += ", subgoal_source: true_pose";
+            s += "subgoal_source: true_pose";
         }
-        for o in &self.topomap_set {
-            let _ = write!(s, ", {}: {}", o.key, o.value);
+        write_overrides(&mut s, &self.topomap_set);
+        if s.is_empty() {
+            s
+        } else {
+            format!(", {s}")
         }
-        s
     }
 
     fn costmap_params(&self) -> String {

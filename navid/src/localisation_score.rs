@@ -61,18 +61,13 @@ impl LocalisationScore {
 
 /// The map poses [x, y, yaw] of a map folder's topomap.yaml, in node order.
 pub fn map_poses(topomap_dir: &Path) -> Result<Vec<[f64; 3]>> {
-    let index = topomap_dir.join(INDEX_FILE);
-    let text = std::fs::read_to_string(&index).with_context(|| format!("reading {}", index.display()))?;
-    let map: TopoMap = serde_yaml::from_str(&text).with_context(|| format!("parsing {}", index.display()))?;
-    map.nodes
-        .iter()
-        .enumerate()
-        .map(|(i, n)| {
-            n.map.with_context(|| {
-                format!("{}: node {i} has no map pose (a map built from a simulator log has them)", index.display())
-            })
-        })
-        .collect()
+    let map = TopoMap::load_index(topomap_dir)?;
+    map.map_poses().map_err(|i| {
+        anyhow::anyhow!(
+            "{}: node {i} has no map pose (a map built from a simulator log has them)",
+            topomap_dir.join(INDEX_FILE).display()
+        )
+    })
 }
 
 /// Distance from `p` to the polyline through `points`.

@@ -186,18 +186,6 @@ impl Tally {
     }
 }
 
-/// The frames that become map nodes: the first, then the first at or after every `spacing_s`
-/// of log time since the last node (as `navid topomap build` picks them).
-fn map_nodes(ep: &Episode, spacing_s: f64) -> Vec<usize> {
-    let mut nodes = vec![0];
-    for (k, (t, _)) in ep.frames.iter().enumerate().skip(1) {
-        if *t >= ep.frames[nodes[nodes.len() - 1]].0 + spacing_s - 1e-6 {
-            nodes.push(k);
-        }
-    }
-    nodes
-}
-
 #[derive(Default)]
 struct RankTally {
     cycles: usize,
@@ -268,7 +256,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         let geometry = &geometries[&ep.world];
         let n = ep.frames.len();
         let mut tokens = ObsTokenCache::new(4 * (ctx + 1));
-        let nodes = map_nodes(&ep, opts.node_spacing_s);
+        let nodes = crate::topomap_tools::node_frames(ep.frames.iter().map(|f| f.0), opts.node_spacing_s);
         let node_poses: Vec<[f64; 3]> = nodes.iter().map(|&k| ep.poses.at_clamped(ep.frames[k].0)).collect();
         let node_images: Vec<&[u8]> = nodes.iter().map(|&k| ep.frames[k].1.as_slice()).collect();
         for i in (ctx..n.saturating_sub(1)).step_by(opts.every.max(1)) {

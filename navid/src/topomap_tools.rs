@@ -98,6 +98,24 @@ pub fn camera_frames(bag: &Bag, topic: &str) -> Result<Vec<(f64, NodeImage)>> {
     Ok(frames)
 }
 
+/// The frames that become nodes, by index into `stamps` (in time order): the first frame at or
+/// after every `dt_s` of log time from the first one.
+pub fn node_frames(stamps: impl Iterator<Item = f64>, dt_s: f64) -> Vec<usize> {
+    let mut picked = Vec::new();
+    let mut next_tick = f64::NEG_INFINITY;
+    for (k, stamp) in stamps.enumerate() {
+        if next_tick == f64::NEG_INFINITY {
+            next_tick = stamp;
+        }
+        if stamp + 1e-9 < next_tick {
+            continue;
+        }
+        next_tick += dt_s * ((stamp - next_tick) / dt_s).floor().max(0.0) + dt_s;
+        picked.push(k);
+    }
+    picked
+}
+
 pub fn build_from_bag(bag_path: &Path, out: &Path, opts: &BuildOptions) -> Result<TopoMap> {
     if !(opts.dt_s > 0.0 && opts.dt_s.is_finite()) {
         bail!("--dt must be positive, got {}", opts.dt_s);
@@ -125,12 +143,11 @@ pub fn build_from_bag(bag_path: &Path, out: &Path, opts: &BuildOptions) -> Resul
     let pose = |track: &PoseTrack, t: f64| (!track.is_empty()).then(|| track.at_clamped(t));
     let mut nodes = Vec::new();
     let mut images = Vec::new();
-    let mut next_tick = frames[0].0;
-    for (stamp, image) in frames {
-        if stamp + 1e-9 < next_tick {
+    let mut picked = node_frames(frames.iter().map(|f| f.0), opts.dt_s).into_iter().peekable();
+    for (k, (stamp, image)) in frames.into_iter().enumerate() {
+        if picked.next_if_eq(&k).is_none() {
             continue;
         }
-        next_tick += opts.dt_s * ((stamp - next_tick) / opts.dt_s).floor().max(0.0) + opts.dt_s;
         nodes.push(TopoNode {
             image: image_name(nodes.len()),
             stamp_s: stamp,
@@ -142,4 +159,20 @@ pub fn build_from_bag(bag_path: &Path, out: &Path, opts: &BuildOptions) -> Resul
     let map = TopoMap { version: 1, source: bag_path.display().to_string(), dt_s: opts.dt_s, nodes };
     map.save(out, &images)?;
     Ok(map)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn nodes_are_the_first_frames_at_or_after_each_tick() {
+        let every_quarter: Vec<f64> = (0..13).map(|k| 1.0 + 0.25 * k as f64).collect();
+        assert_eq!(node_frames(every_quarter.iter().copied(), 1.0), [0, 4, 8, 12]);
+        // The frame at 2.0 s is missing: the next one (2.25 s) stands in, and the grid stays on
+        // whole seconds from the first frame (3.0 s is still a node).
+        let gap = [1.0, 1.25, 1.5, 1.75, 2.25, 2.5, 2.75, 3.0];
+        assert_eq!(node_frames(gap.iter().copied(), 1.0), [0, 4, 7]);
+        assert!(node_frames(std::iter::empty(), 1.0).is_empty());
+    }
 }

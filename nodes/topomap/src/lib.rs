@@ -225,13 +225,8 @@ impl TopomapCore {
         let oracle = match params.subgoal_source {
             SubgoalSource::DistanceHead => None,
             SubgoalSource::TruePose => {
-                let positions = map
-                    .nodes
-                    .iter()
-                    .enumerate()
-                    .map(|(i, n)| n.map.ok_or(TopomapNodeError::NoMapPose(i)))
-                    .collect::<Result<Vec<_>, _>>()?;
-                Some(OracleLocaliser::new(positions, goal))
+                let poses = map.map_poses().map_err(TopomapNodeError::NoMapPose)?;
+                Some(OracleLocaliser::new(poses, goal))
             }
         };
         Ok(TopomapCore {

@@ -54,13 +54,19 @@ fn file_err(path: &Path, e: impl std::fmt::Display) -> TopoMapError {
 }
 
 impl TopoMap {
-    pub fn load(dir: &Path) -> Result<(TopoMap, Vec<NodeImage>), TopoMapError> {
+    /// The index (topomap.yaml) of a map folder, without its images.
+    pub fn load_index(dir: &Path) -> Result<TopoMap, TopoMapError> {
         let index = dir.join(INDEX_FILE);
         let text = std::fs::read_to_string(&index).map_err(|e| file_err(&index, e))?;
         let map: TopoMap = serde_yaml::from_str(&text).map_err(|e| file_err(&index, e))?;
         if map.nodes.is_empty() {
             return Err(TopoMapError::Empty(index));
         }
+        Ok(map)
+    }
+
+    pub fn load(dir: &Path) -> Result<(TopoMap, Vec<NodeImage>), TopoMapError> {
+        let map = TopoMap::load_index(dir)?;
         let images = map
             .nodes
             .iter()
@@ -71,6 +77,11 @@ impl TopoMap {
             })
             .collect::<Result<Vec<_>, TopoMapError>>()?;
         Ok((map, images))
+    }
+
+    /// Every node's map pose [x, y, yaw], in order; Err(i) names the first node without one.
+    pub fn map_poses(&self) -> Result<Vec<[f64; 3]>, usize> {
+        self.nodes.iter().enumerate().map(|(i, n)| n.map.ok_or(i)).collect()
     }
 
     /// Write the index and the images (one per node, in order) into `dir`.
