@@ -18,21 +18,22 @@ action_stats:
   min: [-2.5, -4.0]
   max: [5.0, 4.0]
 metric_waypoint_spacing_m: 0.1
+waypoint_labels: path
 normalisation:
   mean: [0.485, 0.456, 0.406]
   std: [0.229, 0.224, 0.225]
 frame_rate_hz: 4.0
 point_goal: {hidden: 64, range_m: 10.0}
 training:
-  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_point_train
-    --cache /tmp/navid_cache --steps 4000 --warmup 200 --seed 0 --init ../models/navid_default
-    --name navid_default
+  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_path_train
+    --cache /tmp/navid_cache --steps 3000 --warmup 200 --seed 0 --init ../models/navid_default
+    --name navid_default --waypoints path --checkpoint-every 500 --val-every 500
   data: [/tmp/dataset1000]
   logs: {train: 949, validation: 51}
-  steps: 4000
+  steps: 3000
   batch: 64
   seed: 0
-  train_time_s: 2619.0
-  validation: {step: 4000, train_diffusion: 0.012278222018387169, train_distance: 14.357953399181365,
-    val_diffusion: 0.011989046179223806, val_distance: 15.985638439655304, lr: 0.0,
-    train_time_s: 2619.0}
+  train_time_s: 3257.3
+  validation: {step: 3000, train_diffusion: 0.010640638790559024, train_distance: 13.69949199461937,
+    val_diffusion: 0.012334742001257837, val_distance: 15.073175370693207, lr: 0.0,
+    train_time_s: 3257.3}

@@ -5,7 +5,11 @@
 //! footprint would hit the true geometry. A model that takes point goals is also given the
 //! expert's position `goal_offset` frames ahead, and the episode's last position (its final
 //! goal), as point goals in base_link. The expert's own future is scored the same way as a
-//! reference. Localisation is scored as topomap_node localises: each episode becomes a map of
+//! reference. The truth is the model's own kind of label (`waypoint_labels`: the next frames'
+//! positions, or points along the expert's path). Frames where the expert turns in place before
+//! it drives on (its next frames' positions all within `TURN_IN_PLACE_M`) are scored once more on
+//! their own, the goal-seen samples against the way the expert drives after the turn: a model
+//! that learnt nothing there heads straight on. Localisation is scored as topomap_node localises: each episode becomes a map of
 //! nodes every `node_spacing_s`, and at each cycle the distance head ranks the nodes within
 //! topomap_node's default radius of the node truly nearest the robot.
 
@@ -16,6 +20,7 @@ use anyhow::{bail, Context, Result};
 use candle_core::{Device, Tensor};
 use navid_bag::Bag;
 use navid_core::ddpm::DdpmScheduler;
+use navid_model::config::WaypointLabels;
 use navid_model::preprocess::{frames_to_tensor, resize_rgb};
 use navid_model::sampling::sample_actions;
 use navid_model::{load_policy, GoalInput, ModelConfig, ObsTokenCache};
@@ -25,9 +30,14 @@ use navid_msgs::image::PixelEncoding;
 use navid_msgs::sensor_msgs::CompressedImage;
 use navid_sim::{Pose2, SceneGeometry, World};
 
+use navid_core::actions::points_along_path;
 use navid_core::pose_track::PoseTrack;
 use rand::SeedableRng;
 use serde::Serialize;
+
+/// The expert turns in place at a frame when its next `trajectory_length` positions all stay
+/// this close to where it is.
+pub const TURN_IN_PLACE_M: f64 = 0.2;
 
 pub struct EvalOptions {
     pub every: usize,
@@ -78,6 +88,9 @@ pub struct EvalReport {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub point_final: Option<Score>,
     pub expert: Score,
+    /// Goal-seen samples at the frames where the expert turns in place, against the points along
+    /// the path it drives after the turn.
+    pub turn_in_place: Score,
     /// Mean |predicted - true| temporal distance (steps) to the seen goal.
     pub distance_mae_steps: f64,
     pub localisation: LocalisationOffline,
@@ -239,6 +252,8 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
     let ctx = config.context_size;
     let h = config.trajectory_length;
     let (mut explore, mut goal, mut expert) = (Tally::default(), Tally::default(), Tally::default());
+    let mut turn_in_place = Tally::default();
+    let spacing = config.metric_waypoint_spacing_m;
     let (mut point_near, mut point_final) = (Tally::default(), Tally::default());
     let points = policy.takes_point_goals();
     let (mut dist_err, mut net_s, mut cycles) = (0.0, 0.0, 0usize);
@@ -268,7 +283,14 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                 let local = pose.inverse_compose(Pose2::new(fx, fy, 0.0));
                 [local.x, local.y]
             };
-            let truth: Vec<[f64; 2]> = (1..=h).map(|j| in_base((i + j).min(n - 1))).collect();
+            let next_frames: Vec<[f64; 2]> = (1..=h).map(|j| in_base((i + j).min(n - 1))).collect();
+            let along_path = points_along_path(&(i..n).map(in_base).collect::<Vec<_>>(), h, spacing);
+            let turning = next_frames.iter().all(|p| p[0].hypot(p[1]) < TURN_IN_PLACE_M)
+                && along_path[h - 1][0].hypot(along_path[h - 1][1]) > 0.5 * h as f64 * spacing;
+            let truth = match config.waypoint_labels {
+                WaypointLabels::Time => next_frames,
+                WaypointLabels::Path => along_path.clone(),
+            };
             let goal_index = (i + opts.goal_offset).min(n - 1);
             let obs_frames: Vec<&[u8]> = (i - ctx..=i).map(|k| ep.frames[k].1.as_slice()).collect();
             let obs = frames_to_tensor(&obs_frames, config.image_size, &config.normalisation, &device)?;
@@ -292,6 +314,11 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             net_s += t0.elapsed().as_secs_f64();
             cycles += 1;
             let end = truth[h - 1];
+            if turning {
+                let paths = paths(&config, &goal_s, opts.samples);
+                let hits = paths.iter().filter(|p| path_collides(geometry, &footprint, pose, p)).count();
+                turn_in_place.add(&paths, along_path[h - 1], hits);
+            }
             let mut scored = vec![(&mut explore, explore_s), (&mut goal, goal_s)];
             if points {
                 let keys: Vec<u64> = (i - ctx..=i).map(|k| k as u64).collect();
@@ -338,6 +365,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         point_near: points.then(|| point_near.score()),
         point_final: points.then(|| point_final.score()),
         expert: expert.score(),
+        turn_in_place: turn_in_place.score(),
         distance_mae_steps: dist_err / cycles.max(1) as f64,
         localisation: ranked.score(radius, opts.node_spacing_s),
         network_ms_per_cycle: 1e3 * net_s / cycles.max(1) as f64,
@@ -370,6 +398,7 @@ pub fn markdown(r: &EvalReport) -> String {
         out += &row("unguided, point goal (the episode's end)", s);
     }
     out += &row("expert's own future", &r.expert);
+    out += &row("goal seen, where the expert turns in place (against the way it then drives)", &r.turn_in_place);
     out += &format!(
         "\nlocalisation ({} cycles; nodes every {:.1} s, ranked within {} nodes of the true one): the true node first {:.0} %, within one node {:.0} %\n",
         r.localisation.cycles,

@@ -54,6 +54,9 @@ fn bundled_model_follows_the_expert_on_the_bundled_episode() {
     let near = r.point_near.as_ref().expect("the bundled model takes point goals");
     assert!(near.endpoint_error_m < r.explore.endpoint_error_m, "point goal {near:?} against {:?}", r.explore);
     assert!(near.collision_share < 0.1, "point-goal collision share {}", near.collision_share);
+    // The bundled episode starts with the expert turning in place: those frames are scored apart.
+    assert!(r.turn_in_place.samples > 0, "no turn-in-place frames found: {:?}", r.turn_in_place);
+    assert!(r.turn_in_place.endpoint_error_m.is_finite());
     // Along its own drive the distance head ranks the node nearest the robot first or next to it.
     let loc = &r.localisation;
     assert_eq!(loc.cycles, r.cycles);

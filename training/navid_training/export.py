@@ -26,6 +26,7 @@ def model_yaml(name, arch, sampling, size, training=None, rate_hz=4.0) -> dict:
                  "kernel_size": arch["kernel_size"]},
         "action_stats": {"min": list(sampling.action_min), "max": list(sampling.action_max)},
         "metric_waypoint_spacing_m": sampling.metric_spacing_m,
+        "waypoint_labels": sampling.waypoints,
         "normalisation": {"mean": list(IMAGENET_MEAN), "std": list(IMAGENET_STD)},
         "frame_rate_hz": float(rate_hz),
     }

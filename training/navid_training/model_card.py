@@ -100,7 +100,9 @@ def main(argv=None):
     out += ["## Architecture", "",
             f"- Inputs: {doc['image_size'][0]}x{doc['image_size'][1]} RGB, context {doc['context_size']} (+ the current frame), "
             f"goal image{point_goal_text(doc)}; output {doc['trajectory_length']} waypoints x "
-            f"{doc['metric_waypoint_spacing_m']} m per unit.",
+            f"{doc['metric_waypoint_spacing_m']} m per unit, "
+            + ("points along the expert's future path (`--waypoints path`)."
+               if doc.get("waypoint_labels") == "path" else "the expert's positions at the next frames (NoMaD's)."),
             f"- Encoders: {enc['kind']} {enc.get('widths', '')}; transformer d {doc['d_model']}, {doc['heads']} heads, "
             f"{doc['layers']} layers, feed-forward {doc['ff_dim']}; UNet down dims {doc['unet']['down_dims']}, "
             f"step embedding {doc['unet']['step_embed_dim']}.",
@@ -137,13 +139,16 @@ def main(argv=None):
                 "hidden and 8 with the goal (the frame 8 steps ahead) seen"
                 + (" (as an image, and as a point: that frame's position; and the episode's last position as a point)"
                    if "point_near" in ev else "")
-                + ", against the expert's next 8 positions:", "",
+                + (", against the points along the expert's next 0.8 m of path (the model's labels):"
+                   if doc.get("waypoint_labels") == "path" else ", against the expert's next 8 positions:"), "",
                 "| samples | count | endpoint error (m) | best of N (m) | collide with the true geometry |",
                 "|---|---|---|---|---|"]
         for name, key in (("unguided, goal hidden", "explore"), ("unguided, goal image seen", "goal"),
                           ("unguided, point goal (the goal frame's position)", "point_near"),
                           ("unguided, point goal (the episode's end)", "point_final"),
-                          ("expert's own future", "expert")):
+                          ("expert's own future", "expert"),
+                          ("goal image seen, where the expert turns in place (against the way it then drives)",
+                           "turn_in_place")):
             if key not in ev:
                 continue
             s = ev[key]

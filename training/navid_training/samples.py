@@ -6,6 +6,13 @@ steps ahead on the same episode (the label is that step count) or, with `negativ
 of another episode (label `max_goal`), and a goal mask drawn with `goal_mask_prob`. Positions past
 the end of an episode repeat the last one: the robot stopped there.
 
+`waypoints` says which future positions label the actions: `time` (NoMaD's) takes the positions
+at the next `horizon` frames; `path` takes the points `k * metric_spacing_m` metres along the
+expert's future path (k = 1..horizon). They agree while the expert drives at one spacing per
+frame, but while it turns in place — at the start of every episode, towards its route — the time
+labels are all zero and say nothing about where to go, and the path labels point the way it will
+drive.
+
 With `point_goal_prob`, that share of the samples whose goal is seen get a point goal instead of
 the image: the robot's position at a later frame of the same episode, in the robot frame at i
 (metres), up to `max_goal` steps ahead or, with `point_goal_far_prob`, anywhere up to the
@@ -36,6 +43,7 @@ class SamplingConfig:
     point_goal_prob: float = 0.0
     point_goal_far_prob: float = 0.5
     metric_spacing_m: float = 0.1
+    waypoints: str = "path"
     action_min: tuple = (-2.5, -4.0)
     action_max: tuple = (5.0, 4.0)
 
@@ -62,20 +70,42 @@ class EpisodeSet:
         if not npz_paths:
             raise ValueError("no episodes")
         frames, poses, starts, names = [], [], [0], []
+        arcs = []
         for p in npz_paths:
             with np.load(p) as z:
                 frames.append(z["frames"])
                 poses.append(z["poses"])
+            steps = np.hypot(*np.diff(poses[-1][:, :2], axis=0).T)
+            arcs.append(np.concatenate([[0.0], np.cumsum(steps)]))
             starts.append(starts[-1] + len(frames[-1]))
             names.append(Path(p).name.rsplit("-", 1)[0])
         self.frames = np.concatenate(frames)
         self.poses = np.concatenate(poses)
+        # Distance driven since the episode's first frame (non-decreasing within an episode).
+        self.arc = np.concatenate(arcs)
         self.starts = np.asarray(starts[:-1])
         self.ends = np.asarray(starts[1:])
         self.names = names
 
     def __len__(self):
         return len(self.names)
+
+
+def positions_along_path(ep: EpisodeSet, cur: np.ndarray, end: np.ndarray, horizon: int, spacing: float) -> np.ndarray:
+    """(B, horizon, 2): the points k * spacing metres (k = 1..horizon) along each episode's path
+    from frame `cur`, linearly interpolated between frames; past the episode's end, its last position."""
+    out = np.empty((len(cur), horizon, 2))
+    k = np.arange(1, horizon + 1) * spacing
+    for b, (c, e) in enumerate(zip(cur, end)):
+        arc = ep.arc[c:e] - ep.arc[c]
+        xy = ep.poses[c:e, :2]
+        # The first frame at or past each target distance; its predecessor is before it.
+        j = np.minimum(np.searchsorted(arc, k, side="left"), len(arc) - 1)
+        i = np.maximum(j - 1, 0)
+        span = arc[j] - arc[i]
+        w = np.clip(np.divide(k - arc[i], span, out=np.ones_like(span), where=span > 1e-9), 0.0, 1.0)
+        out[b] = xy[i] + w[:, None] * (xy[j] - xy[i])
+    return out
 
 
 class Sampler:
@@ -102,9 +132,13 @@ class Sampler:
         start, end = ep.starts[own], ep.ends[own]
 
         ctx = cur[:, None] + np.arange(-cfg.context_size, 1)[None, :]
-        fut = np.minimum(cur[:, None] + np.arange(1, cfg.horizon + 1)[None, :], (end - 1)[:, None])
         p0 = ep.poses[cur]
-        local = in_robot_frame(p0[:, None], ep.poses[fut][..., :2])
+        if cfg.waypoints == "path":
+            future = positions_along_path(ep, cur, end, cfg.horizon, cfg.metric_spacing_m)
+        else:
+            fut = np.minimum(cur[:, None] + np.arange(1, cfg.horizon + 1)[None, :], (end - 1)[:, None])
+            future = ep.poses[fut][..., :2]
+        local = in_robot_frame(p0[:, None], future)
         actions = normalised_deltas(local / cfg.metric_spacing_m, cfg.action_min, cfg.action_max)
 
         ahead = np.minimum(cfg.max_goal, end - 1 - cur)

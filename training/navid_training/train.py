@@ -57,6 +57,10 @@ def parse_args(argv=None):
     p.add_argument("--image-size", type=int, nargs=2, default=(96, 96), metavar=("W", "H"))
     p.add_argument("--rate-hz", type=float, default=4.0, help="training frame rate")
     p.add_argument("--metric-spacing", type=float, default=0.1, help="metres per waypoint unit")
+    p.add_argument("--waypoints", choices=("time", "path"), default=SamplingConfig.waypoints,
+                   help="action labels: the expert's positions at the next frames (NoMaD's), or points "
+                        "spaced --metric-spacing apart along its future path (they point the way during "
+                        "a turn in place)")
     p.add_argument("--odom-topic", default="/odom")
     p.add_argument("--point-goal-prob", type=float, default=0.5,
                    help="share of the seen goals given as a point (base_link position) instead of an image")
@@ -166,7 +170,8 @@ def main(argv=None):
         raise SystemExit(f"need logs for both splits: {len(train_paths)} train, {len(val_paths)} validation")
     arch = PRESETS[args.preset]
     point_goal_prob = args.point_goal_prob if arch.get("point_goal_hidden") else 0.0
-    sampling = SamplingConfig(metric_spacing_m=args.metric_spacing, point_goal_prob=point_goal_prob)
+    sampling = SamplingConfig(metric_spacing_m=args.metric_spacing, point_goal_prob=point_goal_prob,
+                              waypoints=args.waypoints)
     train = Sampler(EpisodeSet(train_paths), sampling)
     val = Sampler(EpisodeSet(val_paths), sampling)
     print(f"{len(train_paths)} training logs ({len(train)} samples), {len(val_paths)} validation logs "

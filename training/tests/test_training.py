@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from navid_training.data import DataError, is_validation, read_episode
-from navid_training.samples import EpisodeSet, Sampler, SamplingConfig, normalised_deltas
+from navid_training.samples import EpisodeSet, Sampler, SamplingConfig, normalised_deltas, positions_along_path
 
 ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "sim_indoor_episode.mcap"
@@ -61,6 +61,28 @@ class Sampling(unittest.TestCase):
             self.assertTrue(np.all((b["distance"] >= 0) & (b["distance"] <= 20)))
             ctx = b["obs"][:, :, 0, 0, 0].astype(int)
             self.assertTrue(np.array_equal(ctx - cur[:, None], np.tile(np.arange(-3, 1), (64, 1))), "oldest first")
+
+    def test_path_labels_point_the_way_while_the_expert_turns_in_place(self):
+        # 12 frames turning in place from yaw 0 to pi/2, then 0.1 m per frame along +y.
+        turn, n = 12, 40
+        yaw = np.concatenate([np.linspace(0.0, np.pi / 2, turn), np.full(n - turn, np.pi / 2)])
+        y = np.concatenate([np.zeros(turn), 0.1 * np.arange(1, n - turn + 1)])
+        poses = np.stack([np.zeros(n), y, yaw], axis=1)
+        frames = np.arange(n, dtype=np.uint8)[:, None, None, None] * np.ones((1, 4, 4, 3), np.uint8)
+        with tempfile.TemporaryDirectory() as d:
+            np.savez(Path(d) / "turn-0.npz", frames=frames, poses=poses, stamps=np.arange(n) * 0.25)
+            ep = EpisodeSet([Path(d) / "turn-0.npz"])
+            cur = np.array([3])
+            for labels, want in (("time", np.zeros((8, 2))),
+                                 ("path", 0.1 * np.arange(1, 9)[:, None] * [np.sin(yaw[3]), np.cos(yaw[3])])):
+                cfg = SamplingConfig(negative_prob=0.0, waypoints=labels)
+                b = Sampler(ep, cfg).batch(np.random.default_rng(0), 1, choice=cur - 3)
+                amin, amax = np.array(cfg.action_min), np.array(cfg.action_max)
+                local = np.cumsum((b["actions"][0] + 1) / 2 * (amax - amin) + amin, axis=0) * 0.1
+                self.assertTrue(np.allclose(local, want, atol=1e-5), f"{labels}: {local}")
+            # Past the episode's end the path labels stay at its last position.
+            end = positions_along_path(ep, np.array([n - 3]), np.array([n]), 8, 0.1)[0]
+            self.assertTrue(np.allclose(end[2:], poses[-1, :2]) and np.allclose(end[0], poses[-2, :2]))
 
     def test_negatives_come_from_other_episodes(self):
         with tempfile.TemporaryDirectory() as d:

@@ -68,9 +68,45 @@ pub fn normalised_from_waypoints(waypoints: &[[f64; 2]], stats: &ActionStats, sp
         .collect()
 }
 
+/// The points `k * spacing_m` metres (k = 1..=count) along a polyline that starts at the robot,
+/// linearly interpolated; past the polyline's end, its last point. The labels of a model trained
+/// with `waypoints: path` (training/navid_training/samples.py `positions_along_path`).
+pub fn points_along_path(path: &[[f64; 2]], count: usize, spacing_m: f64) -> Vec<[f64; 2]> {
+    let Some(&last) = path.last() else { return vec![[0.0, 0.0]; count] };
+    let mut out = Vec::with_capacity(count);
+    let (mut segment, mut walked) = (0usize, 0.0f64);
+    for k in 1..=count {
+        let target = k as f64 * spacing_m;
+        let point = loop {
+            let Some(pair) = path.get(segment..segment + 2) else { break last };
+            let length = (pair[1][0] - pair[0][0]).hypot(pair[1][1] - pair[0][1]);
+            if walked + length >= target && length > 1e-12 {
+                let w = (target - walked) / length;
+                break [pair[0][0] + w * (pair[1][0] - pair[0][0]), pair[0][1] + w * (pair[1][1] - pair[0][1])];
+            }
+            walked += length;
+            segment += 1;
+        };
+        out.push(point);
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn points_along_a_path_skip_standing_still_and_stop_at_its_end() {
+        // Turning in place (three samples at the origin), then 0.3 m left, then 0.2 m ahead.
+        let path = [[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.3], [0.2, 0.3]];
+        let p = points_along_path(&path, 6, 0.1);
+        let want = [[0.0, 0.1], [0.0, 0.2], [0.0, 0.3], [0.1, 0.3], [0.2, 0.3], [0.2, 0.3]];
+        for (a, b) in p.iter().zip(&want) {
+            assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9, "{p:?}");
+        }
+        assert_eq!(points_along_path(&[], 2, 0.1), vec![[0.0, 0.0]; 2]);
+    }
 
     #[test]
     fn nomad_stats_map_their_range_to_unit() {

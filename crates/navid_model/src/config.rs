@@ -19,6 +19,19 @@ pub enum EncoderConfig {
     EfficientnetB0,
 }
 
+/// The expert positions a model's waypoints were trained on (`navid_training.train --waypoints`).
+#[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum WaypointLabels {
+    /// NoMaD's: the positions at the next `trajectory_length` frames (all at the robot while it
+    /// turns in place).
+    #[default]
+    Time,
+    /// Points `k * metric_waypoint_spacing_m` metres along the expert's future path: the way it
+    /// drives next, also while it turns in place first.
+    Path,
+}
+
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct UnetSection {
@@ -75,6 +88,9 @@ pub struct ModelConfig {
     pub action_stats: navid_core::ActionStats,
     /// Metres per unit of the un-normalised waypoint deltas.
     pub metric_waypoint_spacing_m: f64,
+    /// Which future positions the actions were trained to predict (absent: `time`, NoMaD's).
+    #[serde(default)]
+    pub waypoint_labels: WaypointLabels,
     pub normalisation: ImageNormalisation,
     /// Rate of the frames the model was trained on (context spacing and waypoint timing);
     /// NoMaD and navid's training both use 4 Hz.
