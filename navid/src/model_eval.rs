@@ -285,11 +285,14 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             };
             let next_frames: Vec<[f64; 2]> = (1..=h).map(|j| in_base((i + j).min(n - 1))).collect();
             let along_path = points_along_path(&(i..n).map(in_base).collect::<Vec<_>>(), h, spacing);
+            let after_turn = along_path[h - 1];
+            // Standing (turning) now, and driving on for at least half the horizon afterwards
+            // (not the stop at the episode's end).
             let turning = next_frames.iter().all(|p| p[0].hypot(p[1]) < TURN_IN_PLACE_M)
-                && along_path[h - 1][0].hypot(along_path[h - 1][1]) > 0.5 * h as f64 * spacing;
+                && after_turn[0].hypot(after_turn[1]) > 0.5 * h as f64 * spacing;
             let truth = match config.waypoint_labels {
                 WaypointLabels::Time => next_frames,
-                WaypointLabels::Path => along_path.clone(),
+                WaypointLabels::Path => along_path,
             };
             let goal_index = (i + opts.goal_offset).min(n - 1);
             let obs_frames: Vec<&[u8]> = (i - ctx..=i).map(|k| ep.frames[k].1.as_slice()).collect();
@@ -314,12 +317,17 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
             net_s += t0.elapsed().as_secs_f64();
             cycles += 1;
             let end = truth[h - 1];
-            if turning {
-                let paths = paths(&config, &goal_s, opts.samples);
+            // Each kind of sample as paths in metres, with how many of them collide.
+            let in_metres = |s: &[f32]| {
+                let paths = paths(&config, s, opts.samples);
                 let hits = paths.iter().filter(|p| path_collides(geometry, &footprint, pose, p)).count();
-                turn_in_place.add(&paths, along_path[h - 1], hits);
+                (paths, hits)
+            };
+            let goal_paths = in_metres(&goal_s);
+            if turning {
+                turn_in_place.add(&goal_paths.0, after_turn, goal_paths.1);
             }
-            let mut scored = vec![(&mut explore, explore_s), (&mut goal, goal_s)];
+            let mut scored = vec![(&mut explore, in_metres(&explore_s)), (&mut goal, goal_paths)];
             if points {
                 let keys: Vec<u64> = (i - ctx..=i).map(|k| k as u64).collect();
                 let frame = |j: usize| Ok(obs.narrow(1, 3 * j, 3)?);
@@ -327,13 +335,11 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                 for (tally, k) in [(&mut point_near, goal_index), (&mut point_final, n - 1)] {
                     let c = policy.encode_frames(&keys, frame, GoalInput::Point(in_base(k)), &mut tokens)?;
                     let s = sample_actions(&policy, &scheduler, &c, opts.samples, h, &mut rng, |_| {})?;
-                    scored.push((tally, s));
+                    scored.push((tally, in_metres(&s)));
                 }
                 net_s += t0.elapsed().as_secs_f64();
             }
-            for (tally, s) in scored {
-                let paths = paths(&config, &s, opts.samples);
-                let hits = paths.iter().filter(|p| path_collides(geometry, &footprint, pose, p)).count();
+            for (tally, (paths, hits)) in scored {
                 tally.add(&paths, end, hits);
             }
             let hit = usize::from(path_collides(geometry, &footprint, pose, &truth));
