@@ -139,3 +139,24 @@ fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises(
     assert!(*lost.last().unwrap() >= 20, "without relocalisation it stays lost: {lost:?}");
     assert_eq!(count.as_deref(), Some("0"));
 }
+
+/// Every topomap_node parameter given NaN, ±inf, 0, negative, huge and wrongly typed values:
+/// each is refused by name, or the node's core loads the map and localises a few frames.
+#[test]
+fn every_bad_parameter_is_refused_by_name_or_the_node_still_localises() {
+    let (bag, _dir, _map, base) = bundled_map();
+    let images: Vec<ReceivedImage> = frames_with_poses(&bag).into_iter().take(4).map(|(image, _)| image).collect();
+    let overrides = vec![("topomap".to_string(), base.topomap.clone()), ("model".to_string(), base.model.clone())];
+    let localise = move |params: TopomapParams| -> Result<(), String> {
+        let mut core = TopomapCore::new(params).map_err(|e| e.to_string())?;
+        for image in &images {
+            // A frame may be skipped with a reason (the oracle waits for a true pose); no panic.
+            let _ = core.on_image(image);
+        }
+        Ok(())
+    };
+    let (problems, refused, ran) =
+        navid_ros::param_fuzz::fuzz::<TopomapParams, _>(&overrides, std::time::Duration::from_secs(30), localise);
+    eprintln!("{refused} refused by name, {ran} accepted and localised");
+    assert!(problems.is_empty(), "{} problems:\n{}", problems.len(), problems.join("\n"));
+}

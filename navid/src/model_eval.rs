@@ -284,7 +284,19 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                 [local.x, local.y]
             };
             let next_frames: Vec<[f64; 2]> = (1..=h).map(|j| in_base((i + j).min(n - 1))).collect();
-            let along_path = points_along_path(&(i..n).map(in_base).collect::<Vec<_>>(), h, spacing);
+            // Only the frames up to the horizon's length along the path: the same points as the
+            // whole remainder, without walking it at every cycle.
+            let mut ahead = vec![in_base(i)];
+            let mut walked = 0.0;
+            for j in i + 1..n {
+                let (p, q) = (ahead[ahead.len() - 1], in_base(j));
+                walked += (q[0] - p[0]).hypot(q[1] - p[1]);
+                ahead.push(q);
+                if walked >= h as f64 * spacing {
+                    break;
+                }
+            }
+            let along_path = points_along_path(&ahead, h, spacing);
             let after_turn = along_path[h - 1];
             // Standing (turning) now, and driving on for at least half the horizon afterwards
             // (not the stop at the episode's end).

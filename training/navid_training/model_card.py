@@ -97,12 +97,13 @@ def main(argv=None):
     out += ["navid's bundled diffusion policy: NoMaD's architecture with compact CNN image encoders, trained",
             "by navid's own PyTorch package on expert episodes from navid's simulator (training worlds only).", ""]
     enc = doc["encoder"]
+    path_labels = doc.get("waypoint_labels") == "path"  # absent: NoMaD's time labels
     out += ["## Architecture", "",
             f"- Inputs: {doc['image_size'][0]}x{doc['image_size'][1]} RGB, context {doc['context_size']} (+ the current frame), "
             f"goal image{point_goal_text(doc)}; output {doc['trajectory_length']} waypoints x "
             f"{doc['metric_waypoint_spacing_m']} m per unit, "
             + ("points along the expert's future path (`--waypoints path`)."
-               if doc.get("waypoint_labels") == "path" else "the expert's positions at the next frames (NoMaD's)."),
+               if path_labels else "the expert's positions at the next frames (NoMaD's)."),
             f"- Encoders: {enc['kind']} {enc.get('widths', '')}; transformer d {doc['d_model']}, {doc['heads']} heads, "
             f"{doc['layers']} layers, feed-forward {doc['ff_dim']}; UNet down dims {doc['unet']['down_dims']}, "
             f"step embedding {doc['unet']['step_embed_dim']}.",
@@ -140,7 +141,7 @@ def main(argv=None):
                 + (" (as an image, and as a point: that frame's position; and the episode's last position as a point)"
                    if "point_near" in ev else "")
                 + (", against the points along the expert's next 0.8 m of path (the model's labels):"
-                   if doc.get("waypoint_labels") == "path" else ", against the expert's next 8 positions:"), "",
+                   if path_labels else ", against the expert's next 8 positions:"), "",
                 "| samples | count | endpoint error (m) | best of N (m) | collide with the true geometry |",
                 "|---|---|---|---|---|"]
         for name, key in (("unguided, goal hidden", "explore"), ("unguided, goal image seen", "goal"),

@@ -18,6 +18,11 @@ the image: the robot's position at a later frame of the same episode, in the rob
 (metres), up to `max_goal` steps ahead or, with `point_goal_far_prob`, anywhere up to the
 episode's end (the expert's final goal), so near and far goals are both seen.
 
+With `turn_share`, that share of each randomly drawn batch comes from the frames where the expert
+turns in place (it drives under `TURN_MAX_TRAVEL_M` while turning more than `TURN_MIN_YAW_RAD`
+over the next `TURN_LOOKAHEAD` frames). They are about 5 % of the frames but are where every
+image route starts, and drawn uniformly the policy learns to drive straight off instead.
+
 Batches are gathered with numpy fancy indexing from one array of all frames, so no worker
 processes compete with the two training threads.
 """
@@ -28,6 +33,10 @@ from pathlib import Path
 
 import numpy as np
 import torch
+
+TURN_LOOKAHEAD = 4
+TURN_MAX_TRAVEL_M = 0.05
+TURN_MIN_YAW_RAD = 0.2
 
 IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
@@ -44,6 +53,8 @@ class SamplingConfig:
     point_goal_far_prob: float = 0.5
     metric_spacing_m: float = 0.1
     waypoints: str = "path"
+    # Share of each drawn batch taken from turn-in-place frames (0: every frame equally likely).
+    turn_share: float = 0.0
     action_min: tuple = (-2.5, -4.0)
     action_max: tuple = (5.0, 4.0)
 
@@ -108,6 +119,14 @@ def positions_along_path(ep: EpisodeSet, cur: np.ndarray, end: np.ndarray, horiz
     return out
 
 
+def turn_in_place_frames(ep: EpisodeSet, index: np.ndarray, owner: np.ndarray) -> np.ndarray:
+    """Positions in `index` of the frames where the expert turns in place (see the module doc)."""
+    ahead = np.minimum(index + TURN_LOOKAHEAD, ep.ends[owner] - 1)
+    travel = ep.arc[ahead] - ep.arc[index]
+    dyaw = np.angle(np.exp(1j * (ep.poses[ahead, 2] - ep.poses[index, 2])))
+    return np.flatnonzero((travel < TURN_MAX_TRAVEL_M) & (np.abs(dyaw) > TURN_MIN_YAW_RAD))
+
+
 class Sampler:
     def __init__(self, episodes: EpisodeSet, cfg: SamplingConfig):
         self.ep, self.cfg = episodes, cfg
@@ -120,13 +139,24 @@ class Sampler:
         self.owner = np.concatenate(owner)
         if len(self.index) == 0:
             raise ValueError("episodes are too short for the context size")
+        if not 0.0 <= cfg.turn_share < 1.0:
+            raise ValueError(f"turn_share must be in [0, 1), got {cfg.turn_share}")
+        self.turn_in_place = turn_in_place_frames(episodes, self.index, self.owner)
 
     def __len__(self):
         return len(self.index)
 
+    def draw(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        """Indices into `self.index`: uniform, with `turn_share` of them replaced by turn frames."""
+        pick = rng.integers(0, len(self.index), size)
+        if self.cfg.turn_share > 0 and len(self.turn_in_place):
+            turn = rng.random(size) < self.cfg.turn_share
+            pick[turn] = self.turn_in_place[rng.integers(0, len(self.turn_in_place), int(turn.sum()))]
+        return pick
+
     def batch(self, rng: np.random.Generator, size: int, choice: np.ndarray | None = None):
         cfg, ep = self.cfg, self.ep
-        pick = rng.integers(0, len(self.index), size) if choice is None else choice
+        pick = self.draw(rng, size) if choice is None else choice
         cur = self.index[pick]
         own = self.owner[pick]
         start, end = ep.starts[own], ep.ends[own]

@@ -16,7 +16,7 @@ import math
 import os
 import sys
 import time
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -61,6 +61,9 @@ def parse_args(argv=None):
                    help="action labels: the expert's positions at the next frames (NoMaD's), or points "
                         "spaced --metric-spacing apart along its future path (they point the way during "
                         "a turn in place)")
+    p.add_argument("--turn-share", type=float, default=SamplingConfig.turn_share,
+                   help="share of each training batch drawn from the frames where the expert turns in "
+                        "place (0: uniform; validation always draws uniformly)")
     p.add_argument("--odom-topic", default="/odom")
     p.add_argument("--point-goal-prob", type=float, default=0.5,
                    help="share of the seen goals given as a point (base_link position) instead of an image")
@@ -171,11 +174,12 @@ def main(argv=None):
     arch = PRESETS[args.preset]
     point_goal_prob = args.point_goal_prob if arch.get("point_goal_hidden") else 0.0
     sampling = SamplingConfig(metric_spacing_m=args.metric_spacing, point_goal_prob=point_goal_prob,
-                              waypoints=args.waypoints)
+                              waypoints=args.waypoints, turn_share=args.turn_share)
     train = Sampler(EpisodeSet(train_paths), sampling)
-    val = Sampler(EpisodeSet(val_paths), sampling)
-    print(f"{len(train_paths)} training logs ({len(train)} samples), {len(val_paths)} validation logs "
-          f"({len(val)} samples)", file=sys.stderr)
+    # Validation draws as the data lies, so its losses compare across --turn-share values.
+    val = Sampler(EpisodeSet(val_paths), replace(sampling, turn_share=0.0))
+    print(f"{len(train_paths)} training logs ({len(train)} samples, {len(train.turn_in_place)} turning in place), "
+          f"{len(val_paths)} validation logs ({len(val)} samples)", file=sys.stderr)
 
     torch.manual_seed(args.seed)
     model = Policy(**arch).to(device)
@@ -191,7 +195,9 @@ def main(argv=None):
     ckpt_path = args.out / "checkpoint.pt"
     if ckpt_path.exists():
         ckpt = torch.load(ckpt_path, weights_only=False, map_location=device)
-        if ckpt["arch"] != arch or ckpt["sampling"] != asdict(sampling):
+        # A checkpoint from before a sampling field existed was trained with that field's default.
+        trained_with = {**asdict(SamplingConfig()), **ckpt["sampling"]}
+        if ckpt["arch"] != arch or trained_with != asdict(sampling):
             raise SystemExit(f"{ckpt_path} was trained with another configuration; move it away to start over")
         model.load_state_dict(ckpt["model"])
         ema.shadow = ckpt["ema"]

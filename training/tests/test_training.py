@@ -62,16 +62,23 @@ class Sampling(unittest.TestCase):
             ctx = b["obs"][:, :, 0, 0, 0].astype(int)
             self.assertTrue(np.array_equal(ctx - cur[:, None], np.tile(np.arange(-3, 1), (64, 1))), "oldest first")
 
-    def test_path_labels_point_the_way_while_the_expert_turns_in_place(self):
-        # 12 frames turning in place from yaw 0 to pi/2, then 0.1 m per frame along +y.
-        turn, n = 12, 40
-        yaw = np.concatenate([np.linspace(0.0, np.pi / 2, turn), np.full(n - turn, np.pi / 2)])
+    @staticmethod
+    def turning_episode(d: Path, yaw_from: float, turn: int = 12, n: int = 40):
+        """`turn` frames turning in place by pi/2 from `yaw_from` (yaw wrapped to [-pi, pi]), then
+        0.1 m per frame along +y; the episode set and its poses."""
+        yaw = np.angle(np.exp(1j * np.concatenate([np.linspace(yaw_from, yaw_from + np.pi / 2, turn),
+                                                    np.full(n - turn, yaw_from + np.pi / 2)])))
         y = np.concatenate([np.zeros(turn), 0.1 * np.arange(1, n - turn + 1)])
         poses = np.stack([np.zeros(n), y, yaw], axis=1)
         frames = np.arange(n, dtype=np.uint8)[:, None, None, None] * np.ones((1, 4, 4, 3), np.uint8)
+        np.savez(d / "turn-0.npz", frames=frames, poses=poses, stamps=np.arange(n) * 0.25)
+        return EpisodeSet([d / "turn-0.npz"]), poses
+
+    def test_path_labels_point_the_way_while_the_expert_turns_in_place(self):
+        n = 40
         with tempfile.TemporaryDirectory() as d:
-            np.savez(Path(d) / "turn-0.npz", frames=frames, poses=poses, stamps=np.arange(n) * 0.25)
-            ep = EpisodeSet([Path(d) / "turn-0.npz"])
+            ep, poses = self.turning_episode(Path(d), 0.0, n=n)
+            yaw = poses[:, 2]
             cur = np.array([3])
             for labels, want in (("time", np.zeros((8, 2))),
                                  ("path", 0.1 * np.arange(1, 9)[:, None] * [np.sin(yaw[3]), np.cos(yaw[3])])):
@@ -83,6 +90,24 @@ class Sampling(unittest.TestCase):
             # Past the episode's end the path labels stay at its last position.
             end = positions_along_path(ep, np.array([n - 3]), np.array([n]), 8, 0.1)[0]
             self.assertTrue(np.allclose(end[2:], poses[-1, :2]) and np.allclose(end[0], poses[-2, :2]))
+
+    def test_turn_share_draws_that_share_of_a_batch_from_turns_in_place(self):
+        # The turn passes yaw pi, where the yaw wraps to -pi.
+        with tempfile.TemporaryDirectory() as d:
+            ep, _ = self.turning_episode(Path(d), 3.0)
+            uniform = Sampler(ep, SamplingConfig(negative_prob=0.0))
+            # Frames 3..7 stay put for the next 4 frames while turning (the context needs frames
+            # 0..2 first); the wrap from +pi to -pi must read as the small turn it is.
+            turns = [3, 4, 5, 6, 7]
+            self.assertEqual(sorted(uniform.index[uniform.turn_in_place].tolist()), turns)
+            cur = lambda s: s.batch(np.random.default_rng(5), 4000)["obs"][:, -1, 0, 0, 0].astype(int)
+            share = lambda s: np.mean(np.isin(cur(s), turns))
+            self.assertLess(share(uniform), 0.2)  # 5 of 36 frames
+            over = Sampler(ep, SamplingConfig(negative_prob=0.0, turn_share=0.5))
+            self.assertGreater(share(over), 0.5)  # 0.5 + 0.5 * 5/36
+            self.assertLess(share(over), 0.65)
+            with self.assertRaises(ValueError):
+                Sampler(ep, SamplingConfig(turn_share=1.0))
 
     def test_negatives_come_from_other_episodes(self):
         with tempfile.TemporaryDirectory() as d:

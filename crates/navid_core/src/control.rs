@@ -8,6 +8,7 @@ use std::sync::Arc;
 use nalgebra::{Isometry2, Point2};
 use serde::{Deserialize, Serialize};
 
+use crate::checks::{count_within, within, FieldError};
 use crate::costgrid::CostGrid;
 
 /// The robot's limits, which parameters may lower but never raise.
@@ -97,6 +98,23 @@ impl Default for RecoveryConfig {
     }
 }
 
+impl RecoveryConfig {
+    /// Every field in its range (times up to an hour, distances up to 100 m).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("blocked_trigger_s", self.blocked_trigger_s, 0.001, 3600.0, "s")?;
+        within("no_progress_s", self.no_progress_s, 0.001, 3600.0, "s")?;
+        within("progress_m", self.progress_m, 0.001, 100.0, "m")?;
+        within("max_spin_rad", self.max_spin_rad, 0.01, 2.0 * std::f64::consts::PI, "rad")?;
+        within("min_spin_rad", self.min_spin_rad, 0.0, self.max_spin_rad, "rad (up to max_spin_rad)")?;
+        within("scan_range_m", self.scan_range_m, 0.01, 100.0, "m")?;
+        within("backup_m", self.backup_m, 0.0, 100.0, "m")?;
+        within("backup_mps", self.backup_mps, 0.001, HARD_MAX_LINEAR_MPS, "m/s")?;
+        within("wait_s", self.wait_s, 0.0, 3600.0, "s")?;
+        count_within("max_tries", self.max_tries as usize, 0, 1000)?;
+        within("rearm_s", self.rearm_s, 0.0, 3600.0, "s")
+    }
+}
+
 impl Default for ControllerConfig {
     fn default() -> Self {
         ControllerConfig {
@@ -123,13 +141,12 @@ impl Default for ControllerConfig {
 pub enum ControlError {
     #[error("{key} = {value} is above the hard limit {limit}")]
     AboveHardLimit { key: &'static str, value: f64, limit: f64 },
-    #[error("{key} = {value} must be positive and finite")]
-    NotPositive { key: &'static str, value: f64 },
-    #[error("{key} = {value} must be finite and at least 0")]
-    Negative { key: &'static str, value: f64 },
+    #[error(transparent)]
+    Field(#[from] FieldError),
 }
 
 impl ControllerConfig {
+    /// The hard limits first (named as such), then every field in its range.
     pub fn validate(&self) -> Result<(), ControlError> {
         for (key, value, limit) in [
             ("max_linear_mps", self.max_linear_mps, HARD_MAX_LINEAR_MPS),
@@ -139,52 +156,27 @@ impl ControllerConfig {
                 return Err(ControlError::AboveHardLimit { key, value, limit });
             }
         }
-        for (key, value) in [
-            ("max_linear_mps", self.max_linear_mps),
-            ("max_angular_rps", self.max_angular_rps),
-            ("max_linear_accel_mps2", self.max_linear_accel_mps2),
-            ("max_angular_accel_rps2", self.max_angular_accel_rps2),
-            ("rate_hz", self.rate_hz),
-            ("plan_timeout_s", self.plan_timeout_s),
-            ("lookahead_m", self.lookahead_m),
-            ("pd_period_s", self.pd_period_s),
-            ("monitor_horizon_s", self.monitor_horizon_s),
-            ("monitor_cost", f64::from(self.monitor_cost)),
-        ] {
-            if !(value > 0.0 && value.is_finite()) {
-                return Err(ControlError::NotPositive { key, value });
-            }
-        }
-        let r = &self.recovery;
-        for (key, value) in [
-            ("recovery.blocked_trigger_s", r.blocked_trigger_s),
-            ("recovery.no_progress_s", r.no_progress_s),
-            ("recovery.progress_m", r.progress_m),
-            ("recovery.max_spin_rad", r.max_spin_rad),
-            ("recovery.scan_range_m", r.scan_range_m),
-            ("recovery.backup_mps", r.backup_mps),
-        ] {
-            if !(value > 0.0 && value.is_finite()) {
-                return Err(ControlError::NotPositive { key, value });
-            }
-        }
-        for (key, value) in [
-            ("recovery.min_spin_rad", r.min_spin_rad),
-            ("recovery.backup_m", r.backup_m),
-            ("recovery.wait_s", r.wait_s),
-            ("recovery.rearm_s", r.rearm_s),
-        ] {
-            if !(value >= 0.0 && value.is_finite()) {
-                return Err(ControlError::Negative { key, value });
-            }
-        }
-        if r.backup_mps > self.max_linear_mps.min(HARD_MAX_LINEAR_MPS) {
+        // Slower than these the robot cannot get anywhere; the bounds above are generous but
+        // keep every product of speed, time and distance finite.
+        within("max_linear_mps", self.max_linear_mps, 0.01, HARD_MAX_LINEAR_MPS, "m/s")?;
+        within("max_angular_rps", self.max_angular_rps, 0.01, HARD_MAX_ANGULAR_RPS, "rad/s")?;
+        within("max_linear_accel_mps2", self.max_linear_accel_mps2, 0.01, 100.0, "m/s²")?;
+        within("max_angular_accel_rps2", self.max_angular_accel_rps2, 0.01, 100.0, "rad/s²")?;
+        within("rate_hz", self.rate_hz, 0.1, 1000.0, "Hz")?;
+        within("plan_timeout_s", self.plan_timeout_s, 0.001, 3600.0, "s")?;
+        within("lookahead_m", self.lookahead_m, 0.01, 10.0, "m")?;
+        within("pd_period_s", self.pd_period_s, 0.001, 10.0, "s")?;
+        count_within("pd_waypoint", self.pd_waypoint, 0, 1024)?;
+        within("monitor_horizon_s", self.monitor_horizon_s, 0.01, 10.0, "s")?;
+        within("monitor_cost", f64::from(self.monitor_cost), 1e-6, 1e6, "")?;
+        if self.recovery.backup_mps > self.max_linear_mps {
             return Err(ControlError::AboveHardLimit {
                 key: "recovery.backup_mps",
-                value: r.backup_mps,
-                limit: self.max_linear_mps.min(HARD_MAX_LINEAR_MPS),
+                value: self.recovery.backup_mps,
+                limit: self.max_linear_mps,
             });
         }
+        self.recovery.validate().map_err(|e| e.within("recovery"))?;
         Ok(())
     }
 
@@ -980,7 +972,8 @@ mod tests {
             recovery: RecoveryConfig { wait_s: f64::NAN, ..Default::default() },
             ..Default::default()
         };
-        assert!(matches!(bad.validate(), Err(ControlError::Negative { key: "recovery.wait_s", .. })));
+        let Err(ControlError::Field(e)) = bad.validate() else { panic!("NaN wait_s accepted") };
+        assert_eq!(e.to_string(), "recovery.wait_s = NaN: must be from 0 s to 3600 s");
     }
 
     #[test]

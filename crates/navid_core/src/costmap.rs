@@ -7,6 +7,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::checks::{check, memory_within, within, FieldError};
 use crate::costgrid::CostGrid;
 use crate::tsdf::Tsdf;
 
@@ -53,24 +54,44 @@ impl Default for CostmapConfig {
     }
 }
 
+/// The most memory the cost grid and its working arrays may take: 1 GiB.
+pub const MAX_GRID_BYTES: f64 = 1_073_741_824.0;
+/// Bytes per cell of the grid while it is built (costs, masks, the distance transform's f64s).
+const GRID_BYTES_PER_CELL: f64 = 40.0;
+/// The largest cost a cell may be given (costs are f32 and summed along paths).
+pub const MAX_COST: f64 = 1e6;
+
 impl CostmapConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.half_extent_m > 0.0 && self.safety_distance_m > 0.0 && self.smoothing_sigma_m >= 0.0) {
-            return Err("half_extent_m and safety_distance_m must be positive, smoothing_sigma_m non-negative".into());
-        }
-        if self.robot_height_m <= self.ground_clearance_m {
-            return Err("robot_height_m must be above ground_clearance_m".into());
-        }
-        if !(self.obstacle_below_sdf_m.is_finite() && self.obstacle_below_sdf_m.abs() < 1.0) {
-            return Err("obstacle_below_sdf_m must be finite and within ±1 m".into());
-        }
-        if self.max_behind_free_m.is_nan() || self.max_behind_free_m < 0.0 {
-            return Err("max_behind_free_m must be non-negative".into());
-        }
-        if !(self.obstacle_cost >= 0.0 && self.unobserved_cost >= 0.0) {
-            return Err("costs must be non-negative".into());
-        }
-        Ok(())
+    /// Every field in its range.
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("half_extent_m", self.half_extent_m, 0.05, 100.0, "m")?;
+        within("ground_clearance_m", self.ground_clearance_m, -10.0, 10.0, "m")?;
+        within("robot_height_m", self.robot_height_m, self.ground_clearance_m, 10.0, "m (above ground_clearance_m)")?;
+        check(
+            self.robot_height_m > self.ground_clearance_m,
+            "robot_height_m",
+            self.robot_height_m,
+            "must be above ground_clearance_m",
+        )?;
+        within("safety_distance_m", self.safety_distance_m, 0.01, 10.0, "m")?;
+        within("obstacle_cost", self.obstacle_cost as f64, 0.0, MAX_COST, "")?;
+        within("unobserved_cost", self.unobserved_cost as f64, 0.0, MAX_COST, "")?;
+        check(
+            self.smoothing_sigma_m == 0.0 || (0.001..=2.0).contains(&self.smoothing_sigma_m),
+            "smoothing_sigma_m",
+            self.smoothing_sigma_m,
+            "must be 0 (no smoothing) or from 0.001 m to 2 m",
+        )?;
+        within("min_weight", self.min_weight as f64, 0.0, 1e6, "")?;
+        within("obstacle_below_sdf_m", self.obstacle_below_sdf_m, -1.0, 1.0, "m")?;
+        within("max_behind_free_m", self.max_behind_free_m, 0.0, 10.0, "m")
+    }
+
+    /// The grid at `resolution_m` (the TSDF's voxel) within [`MAX_GRID_BYTES`].
+    pub fn validate_at(&self, resolution_m: f64) -> Result<(), FieldError> {
+        self.validate()?;
+        let n = (2.0 * self.half_extent_m / resolution_m).ceil();
+        memory_within("half_extent_m", self.half_extent_m, n * n, GRID_BYTES_PER_CELL, MAX_GRID_BYTES)
     }
 }
 
@@ -150,7 +171,8 @@ pub fn distance_transform(mask: &[bool], width: usize, height: usize) -> Vec<f64
 /// whole contiguous runs (a padded row shifted per tap; whole rows per tap), which the compiler
 /// vectorises.
 pub fn gaussian_blur(values: &mut [f32], width: usize, height: usize, sigma_cells: f64) {
-    if sigma_cells <= 0.0 || width == 0 || height == 0 {
+    // Below a thousandth of a cell the kernel is the identity (and its centre tap 0/0).
+    if sigma_cells.is_nan() || sigma_cells < 1e-3 || width == 0 || height == 0 {
         return;
     }
     let r = (3.0 * sigma_cells).ceil() as usize;

@@ -12,6 +12,7 @@ use std::collections::BinaryHeap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::checks::{check, within, FieldError};
 use crate::CostGrid;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -65,28 +66,19 @@ impl Default for GridPathConfig {
 }
 
 impl GridPathConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        for (key, v) in [("lookahead_m", self.lookahead_m), ("lethal_penalty", self.lethal_penalty)] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("grid_path.{key} must be positive and finite, got {v}"));
-            }
-        }
-        if !(self.cost_weight >= 0.0 && self.cost_weight.is_finite()) {
-            return Err(format!("grid_path.cost_weight must be finite and ≥ 0, got {}", self.cost_weight));
-        }
-        if !(self.goal_search_m >= 0.0 && self.goal_search_m.is_finite()) {
-            return Err(format!("grid_path.goal_search_m must be finite and ≥ 0, got {}", self.goal_search_m));
-        }
-        if !(0.0..1.0).contains(&self.hysteresis) {
-            return Err(format!("grid_path.hysteresis must be in [0, 1), got {}", self.hysteresis));
-        }
-        if !(self.final_approach_m >= 0.0 && self.final_approach_m.is_finite()) {
-            return Err(format!("grid_path.final_approach_m must be finite and ≥ 0, got {}", self.final_approach_m));
-        }
-        if !(self.lethal_cost > 0.0 && self.lethal_cost.is_finite()) {
-            return Err(format!("grid_path.lethal_cost must be positive and finite, got {}", self.lethal_cost));
-        }
-        Ok(())
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("lookahead_m", self.lookahead_m, 0.01, 100.0, "m")?;
+        within("lethal_cost", self.lethal_cost as f64, 1e-6, 1e6, "")?;
+        within("cost_weight", self.cost_weight, 0.0, 1e6, "")?;
+        within("lethal_penalty", self.lethal_penalty, 1e-6, 1e9, "")?;
+        within("final_approach_m", self.final_approach_m, 0.0, 100.0, "m")?;
+        within("goal_search_m", self.goal_search_m, 0.0, 10.0, "m")?;
+        check(
+            (0.0..1.0).contains(&self.hysteresis),
+            "hysteresis",
+            self.hysteresis,
+            "must be from 0 up to (not including) 1",
+        )
     }
 }
 
@@ -462,13 +454,13 @@ mod tests {
     #[test]
     fn bad_values_are_refused_by_name() {
         let c = GridPathConfig { lookahead_m: 0.0, ..Default::default() };
-        assert!(c.validate().unwrap_err().contains("grid_path.lookahead_m"));
+        assert_eq!(c.validate().unwrap_err().within("grid_path").field, "grid_path.lookahead_m");
         let c = GridPathConfig { cost_weight: f64::NAN, ..Default::default() };
-        assert!(c.validate().unwrap_err().contains("grid_path.cost_weight"));
+        assert_eq!(c.validate().unwrap_err().field, "cost_weight");
         let c = GridPathConfig { hysteresis: 1.0, ..Default::default() };
-        assert!(c.validate().unwrap_err().contains("grid_path.hysteresis"));
+        assert_eq!(c.validate().unwrap_err().field, "hysteresis");
         let c = GridPathConfig { goal_search_m: -1.0, ..Default::default() };
-        assert!(c.validate().unwrap_err().contains("grid_path.goal_search_m"));
+        assert_eq!(c.validate().unwrap_err().field, "goal_search_m");
         assert!(GridPathConfig::default().validate().is_ok());
     }
 }

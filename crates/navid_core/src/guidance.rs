@@ -10,6 +10,7 @@ use nalgebra::{Isometry2, Point2, Vector2};
 use serde::{Deserialize, Serialize};
 
 use crate::actions::ActionStats;
+use crate::checks::{count_within, within, FieldError};
 use crate::costgrid::CostGrid;
 
 /// Weights of Eq. 6 and the robot's size, with the paper's defaults.
@@ -31,15 +32,10 @@ impl Default for CostWeights {
 }
 
 impl CostWeights {
-    pub fn validate(&self) -> Result<(), String> {
-        let ok = [self.goal_weight, self.collision_weight, self.robot_half_width_m]
-            .iter()
-            .all(|v| v.is_finite() && *v >= 0.0);
-        if ok {
-            Ok(())
-        } else {
-            Err(format!("cost weights must be finite and non-negative, got {self:?}"))
-        }
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("goal_weight", self.goal_weight, 0.0, 1e6, "")?;
+        within("collision_weight", self.collision_weight, 0.0, 1e6, "")?;
+        within("robot_half_width_m", self.robot_half_width_m, 0.0, 10.0, "m")
     }
 }
 
@@ -72,12 +68,9 @@ impl Default for GuidanceConfig {
 }
 
 impl GuidanceConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        if self.scale.is_finite() && self.scale >= 0.0 {
-            Ok(())
-        } else {
-            Err(format!("guidance scale must be finite and non-negative, got {}", self.scale))
-        }
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("scale", self.scale, 0.0, 1e6, "")?;
+        count_within("last_steps_from", self.last_steps_from, 0, 100_000)
     }
 
     pub fn guides_step(&self, t: usize) -> bool {

@@ -3,6 +3,7 @@
 
 pub mod actions;
 pub mod camera;
+pub mod checks;
 pub mod context_queue;
 pub mod control;
 pub mod costgrid;

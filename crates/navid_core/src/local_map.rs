@@ -27,7 +27,7 @@ pub struct LocalMap {
 
 impl LocalMap {
     pub fn new(tsdf: TsdfConfig, costmap: CostmapConfig, fusion: Fusion) -> Result<LocalMap, String> {
-        costmap.validate()?;
+        costmap.validate_at(tsdf.voxel_m).map_err(|e| e.within("costmap").to_string())?;
         Ok(LocalMap { tsdf: Tsdf::new(tsdf, [0.0, 0.0])?, costmap, fusion, frames: 0 })
     }
 

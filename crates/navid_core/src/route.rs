@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::checks::{within, FieldError};
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RouteConfig {
@@ -24,17 +26,10 @@ impl Default for RouteConfig {
 }
 
 impl RouteConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        for (key, v) in [
-            ("advance_radius_m", self.advance_radius_m),
-            ("stall_s", self.stall_s),
-            ("stall_progress_m", self.stall_progress_m),
-        ] {
-            if !(v > 0.0 && v.is_finite()) {
-                return Err(format!("route.{key} must be positive and finite, got {v}"));
-            }
-        }
-        Ok(())
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("advance_radius_m", self.advance_radius_m, 0.01, 100.0, "m")?;
+        within("stall_s", self.stall_s, 0.001, 86_400.0, "s")?;
+        within("stall_progress_m", self.stall_progress_m, 0.001, 100.0, "m")
     }
 }
 

@@ -7,6 +7,7 @@
 use nalgebra::{Isometry2, Point2};
 use serde::{Deserialize, Serialize};
 
+use crate::checks::{check, within, FieldError};
 use crate::guidance::GridInBase;
 
 /// How the planner picks its path.
@@ -53,20 +54,21 @@ impl Default for SelectionConfig {
 }
 
 impl SelectionConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.max_direction_change_rad > 0.0 && self.max_direction_change_rad <= std::f64::consts::PI) {
-            return Err(format!("max_direction_change_rad must be in (0, π], got {}", self.max_direction_change_rad));
-        }
-        if !(0.0..1.0).contains(&self.smoothing_alpha) {
-            return Err(format!("smoothing_alpha must be in [0, 1), got {}", self.smoothing_alpha));
-        }
-        if !self.blocked_cost.is_finite() {
-            return Err(format!("blocked_cost must be finite, got {}", self.blocked_cost));
-        }
-        if !(self.blocked_distance_m > 0.0 && self.blocked_distance_m.is_finite()) {
-            return Err(format!("blocked_distance_m must be positive, got {}", self.blocked_distance_m));
-        }
-        Ok(())
+    pub fn validate(&self) -> Result<(), FieldError> {
+        check(
+            self.max_direction_change_rad > 0.0 && self.max_direction_change_rad <= std::f64::consts::PI,
+            "max_direction_change_rad",
+            self.max_direction_change_rad,
+            "must be above 0 and at most π",
+        )?;
+        check(
+            (0.0..1.0).contains(&self.smoothing_alpha),
+            "smoothing_alpha",
+            self.smoothing_alpha,
+            "must be from 0 up to (not including) 1",
+        )?;
+        within("blocked_cost", self.blocked_cost as f64, -1e6, 1e6, "")?;
+        within("blocked_distance_m", self.blocked_distance_m, 0.001, 100.0, "m")
     }
 }
 

@@ -12,6 +12,8 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::checks::{check, count_within, within, FieldError};
+
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct LocaliserConfig {
@@ -50,29 +52,26 @@ impl Default for LocaliserConfig {
 }
 
 impl LocaliserConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.smoothing > 0.0 && self.smoothing <= 1.0) {
-            return Err(format!("smoothing must be in (0, 1], got {}", self.smoothing));
-        }
-        if !(self.close_threshold.is_finite() && self.close_threshold >= 0.0) {
-            return Err(format!("close_threshold must be non-negative, got {}", self.close_threshold));
-        }
-        if self.arrival_frames == 0 {
-            return Err("arrival_frames must be at least 1".into());
-        }
-        if self.arrival_threshold.is_nan() || self.arrival_threshold < 0.0 {
-            return Err(format!("arrival_threshold must be non-negative, got {}", self.arrival_threshold));
-        }
-        if !(self.lost_distance.is_finite() && self.lost_distance >= 0.0) {
-            return Err(format!(
-                "lost_distance must be non-negative (0: never relocalise), got {}",
-                self.lost_distance
-            ));
-        }
-        if self.lost_frames == 0 {
-            return Err("lost_frames must be at least 1".into());
-        }
-        Ok(())
+    /// Every field in its range; `arrival_threshold` may be infinite (any distance).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        count_within("radius", self.radius, 0, 1000)?;
+        within("close_threshold", self.close_threshold, 0.0, 1e6, "steps")?;
+        check(
+            self.smoothing > 0.0 && self.smoothing <= 1.0,
+            "smoothing",
+            self.smoothing,
+            "must be above 0 and at most 1",
+        )?;
+        count_within("backward_confirm", self.backward_confirm, 0, 1_000_000)?;
+        count_within("arrival_frames", self.arrival_frames, 1, 1_000_000)?;
+        check(
+            self.arrival_threshold >= 0.0,
+            "arrival_threshold",
+            self.arrival_threshold,
+            "must be at least 0 steps (.inf: any distance)",
+        )?;
+        within("lost_distance", self.lost_distance, 0.0, 1e6, "steps (0: never relocalise)")?;
+        count_within("lost_frames", self.lost_frames, 1, 1_000_000)
     }
 }
 

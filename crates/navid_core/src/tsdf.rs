@@ -9,6 +9,7 @@ use nalgebra::{Isometry3, Point3};
 use serde::{Deserialize, Serialize};
 
 use crate::camera::PinholeCamera;
+use crate::checks::{check, count_within, memory_within, within, FieldError};
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -57,28 +58,30 @@ impl Default for TsdfConfig {
     }
 }
 
+/// The most memory a TSDF window may take (its two f32 arrays): 2 GiB.
+pub const MAX_WINDOW_BYTES: f64 = 2.0 * 1_073_741_824.0;
+/// The most pixel or carve stride: beyond it a frame would integrate nothing.
+pub const MAX_STRIDE: usize = 1024;
+
 impl TsdfConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        let positive = |v: f64| v > 0.0 && v.is_finite();
-        if !positive(self.voxel_m) || !positive(self.truncation_m) || !positive(self.half_extent_m) {
-            return Err("voxel_m, truncation_m and half_extent_m must be positive".into());
-        }
-        if self.truncation_m < self.voxel_m {
-            return Err(format!("truncation_m {} is below one voxel ({})", self.truncation_m, self.voxel_m));
-        }
-        if self.z_max_m <= self.z_min_m || self.max_range_m <= self.min_range_m || self.min_range_m < 0.0 {
-            return Err("need z_min_m < z_max_m and 0 <= min_range_m < max_range_m".into());
-        }
-        if !(self.weight_falloff_m >= 0.0 && self.weight_falloff_m.is_finite()) {
-            return Err("weight_falloff_m must be non-negative".into());
-        }
-        if self.max_weight.is_nan() || self.max_weight < 1.0 {
-            return Err("max_weight must be at least 1".into());
-        }
-        if self.half_extent_m / self.voxel_m > 2000.0 || (self.z_max_m - self.z_min_m) / self.voxel_m > 400.0 {
-            return Err("the window has too many voxels; raise voxel_m or shrink the window".into());
-        }
-        Ok(())
+    /// Every field in its range, and the window within [`MAX_WINDOW_BYTES`].
+    pub fn validate(&self) -> Result<(), FieldError> {
+        within("voxel_m", self.voxel_m, 0.005, 1.0, "m")?;
+        within("truncation_m", self.truncation_m, self.voxel_m, 2.0, "m (at least one voxel)")?;
+        within("max_weight", self.max_weight as f64, 1.0, 1e6, "")?;
+        within("half_extent_m", self.half_extent_m, self.voxel_m, 100.0, "m")?;
+        within("z_min_m", self.z_min_m, -10.0, 10.0, "m")?;
+        within("z_max_m", self.z_max_m, self.z_min_m + self.voxel_m, 10.0, "m (above z_min_m)")?;
+        within("max_range_m", self.max_range_m, self.voxel_m, 100.0, "m")?;
+        within("min_range_m", self.min_range_m, 0.0, self.max_range_m, "m (below max_range_m)")?;
+        check(self.min_range_m < self.max_range_m, "min_range_m", self.min_range_m, "must be below max_range_m")?;
+        count_within("carve_stride", self.carve_stride, 0, MAX_STRIDE)?;
+        count_within("pixel_stride", self.pixel_stride, 0, MAX_STRIDE)?;
+        within("recenter_distance_m", self.recenter_distance_m, 0.0, self.half_extent_m, "m (within the window)")?;
+        within("weight_falloff_m", self.weight_falloff_m, 0.0, 100.0, "m")?;
+        let n_xy = (2.0 * self.half_extent_m / self.voxel_m).ceil();
+        let n_z = ((self.z_max_m - self.z_min_m) / self.voxel_m).ceil();
+        memory_within("half_extent_m", self.half_extent_m, n_xy * n_xy * n_z, 8.0, MAX_WINDOW_BYTES)
     }
 }
 
@@ -108,7 +111,7 @@ pub struct Tsdf {
 impl Tsdf {
     /// An empty window centred on (x, y) of odom.
     pub fn new(config: TsdfConfig, center: [f64; 2]) -> Result<Tsdf, String> {
-        config.validate()?;
+        config.validate().map_err(|e| e.to_string())?;
         let n_xy = (2.0 * config.half_extent_m / config.voxel_m).ceil() as usize;
         let n_z = ((config.z_max_m - config.z_min_m) / config.voxel_m).ceil() as usize;
         let corner = Self::corner_for(&config, n_xy, center);

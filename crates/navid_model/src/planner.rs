@@ -10,6 +10,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
+use navid_core::checks::{count_within, FieldError};
 use navid_core::ddpm::DdpmScheduler;
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig, PathCosts, PathObjective};
 use navid_core::selection::{path_blocked, select, Selection, SelectionConfig};
@@ -95,13 +96,12 @@ impl Default for PlannerConfig {
 }
 
 impl PlannerConfig {
-    pub fn validate(&self) -> Result<(), String> {
-        if self.samples == 0 || self.samples > 256 {
-            return Err(format!("samples must be 1..=256, got {}", self.samples));
-        }
-        self.guidance.validate()?;
-        self.costs.validate()?;
-        self.selection.validate()
+    /// Every field in its range, named by its key (`guidance.scale`).
+    pub fn validate(&self) -> Result<(), FieldError> {
+        count_within("samples", self.samples, 1, 256)?;
+        self.guidance.validate().map_err(|e| e.within("guidance"))?;
+        self.costs.validate().map_err(|e| e.within("costs"))?;
+        self.selection.validate().map_err(|e| e.within("selection"))
     }
 }
 
@@ -206,7 +206,7 @@ impl Planner {
     /// Also tunes the process for small networks ([`crate::cpu::tune_for_small_networks`]:
     /// gemm's threading threshold, flush-to-zero on rayon's pool).
     pub fn new(model: ModelConfig, policy: Policy, config: PlannerConfig) -> Result<Planner, PlanError> {
-        config.validate().map_err(ModelError::Config)?;
+        config.validate().map_err(|e| ModelError::Config(e.to_string()))?;
         crate::cpu::tune_for_small_networks();
         let obs_tokens = Mutex::new(ObsTokenCache::new(OBS_TOKEN_CACHE_FRAMES.max(2 * (model.context_size + 1))));
         Ok(Planner { model, policy, config, scheduler: DdpmScheduler::nomad(), device: Device::Cpu, obs_tokens })

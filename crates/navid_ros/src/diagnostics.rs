@@ -95,9 +95,33 @@ pub fn run_worker<W: FrameWorker>(
 /// A [`FrameWorker`] on its own thread, fed by a frame queue, reporting over a channel the
 /// node's async loop reads.
 pub struct WorkerThread<W: FrameWorker> {
+    name: String,
     queue: Arc<FrameQueue<W::Frame, W::Other>>,
     outputs: tokio::sync::mpsc::UnboundedReceiver<WorkerOutput<W::Output>>,
-    thread: std::thread::JoinHandle<()>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// The worker thread ended while its node still ran (a panic): the node must exit non-zero
+/// rather than live on publishing nothing.
+#[derive(Debug, thiserror::Error)]
+#[error("the {name} worker thread stopped: {why}")]
+pub struct WorkerStopped {
+    pub name: String,
+    pub why: String,
+}
+
+/// How long [`WorkerThread::finish`] waits for the worker to drain its queue at shutdown.
+pub const FINISH_WAIT: Duration = Duration::from_secs(5);
+
+/// The text of a panic payload (`&*payload` of what `catch_unwind` or `join` returns).
+pub fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    if let Some(s) = payload.downcast_ref::<&str>() {
+        s.to_string()
+    } else if let Some(s) = payload.downcast_ref::<String>() {
+        s.clone()
+    } else {
+        "(no message)".into()
+    }
 }
 
 impl<W> WorkerThread<W>
@@ -117,7 +141,7 @@ where
                 .name(name.into())
                 .spawn(move || run_worker(worker, &queue, |o| tx.send(o).is_ok()))?
         };
-        Ok(WorkerThread { queue, outputs, thread })
+        Ok(WorkerThread { name: name.into(), queue, outputs, thread: Some(thread) })
     }
 
     /// The worker's input (shared, so the loop can feed it while awaiting [`Self::next`]).
@@ -125,16 +149,43 @@ where
         self.queue.clone()
     }
 
-    /// The next output; None once the worker has stopped.
-    pub async fn next(&mut self) -> Option<WorkerOutput<W::Output>> {
-        self.outputs.recv().await
+    /// The next output, or why the worker stopped (it only stops on its own by panicking:
+    /// until [`Self::finish`] closes the queue it waits for more).
+    pub async fn next(&mut self) -> Result<WorkerOutput<W::Output>, WorkerStopped> {
+        match self.outputs.recv().await {
+            Some(out) => Ok(out),
+            None => Err(self.stopped()),
+        }
+    }
+
+    fn stopped(&mut self) -> WorkerStopped {
+        // The channel closes as the thread unwinds, so the join returns at once.
+        let why = match self.thread.take().map(std::thread::JoinHandle::join) {
+            Some(Err(panic)) => format!("panicked: {}", panic_message(panic.as_ref())),
+            Some(Ok(())) => "it returned while the node was running".into(),
+            None => "it had already stopped".into(),
+        };
+        WorkerStopped { name: self.name.clone(), why }
     }
 
     /// Stop after the items already queued and return the results still unpublished: nothing
-    /// the worker was given is lost at shutdown.
+    /// the worker was given is lost at shutdown. A worker still busy after [`FINISH_WAIT`] is
+    /// left behind (it ends with the process), so shutdown never hangs on it.
     pub fn finish(mut self) -> Vec<W::Output> {
         self.queue.close();
-        let _ = self.thread.join();
+        if let Some(thread) = self.thread.take() {
+            let deadline = std::time::Instant::now() + FINISH_WAIT;
+            while !thread.is_finished() && std::time::Instant::now() < deadline {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            if thread.is_finished() {
+                if let Err(panic) = thread.join() {
+                    tracing::error!("the {} worker thread panicked: {}", self.name, panic_message(panic.as_ref()));
+                }
+            } else {
+                tracing::error!("the {} worker thread did not finish within {FINISH_WAIT:?}; leaving it", self.name);
+            }
+        }
         let mut results = Vec::new();
         while let Ok(out) = self.outputs.try_recv() {
             if let WorkerOutput::Result(r) = out {
@@ -187,5 +238,62 @@ mod tests {
             true
         });
         assert_eq!(got, ["1 seen, 0 dropped", "r2", "2 seen, 0 dropped", "other", "3 seen, 0 dropped", "r10"]);
+    }
+
+    /// Panics on a frame of 0; sleeps `frame` seconds on any other frame above 100.
+    struct Fragile;
+
+    impl FrameWorker for Fragile {
+        type Frame = u32;
+        type Other = ();
+        type Output = u32;
+        fn handle(&mut self, item: Item<u32, ()>) -> Vec<WorkerOutput<u32>> {
+            match item {
+                Item::Frame(0) => panic!("a frame of zero"),
+                Item::Frame(f) if f > 100 => {
+                    std::thread::sleep(Duration::from_secs(u64::from(f)));
+                    Vec::new()
+                }
+                Item::Frame(f) => vec![WorkerOutput::Result(Box::new(f))],
+                Item::Other(()) => Vec::new(),
+            }
+        }
+        fn status(&self, _dropped: u64) -> DiagnosticStatus {
+            DiagnosticStatus::default()
+        }
+    }
+
+    #[test]
+    fn a_worker_that_panics_is_reported_as_stopped_with_its_message() {
+        let rt = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        rt.block_on(async {
+            let mut worker = WorkerThread::spawn("fragile", Fragile, false).unwrap();
+            worker.queue().push_frame(7);
+            let mut results = Vec::new();
+            loop {
+                match worker.next().await {
+                    Ok(WorkerOutput::Result(r)) => {
+                        results.push(*r);
+                        worker.queue().push_frame(0);
+                    }
+                    Ok(_) => {}
+                    Err(stopped) => {
+                        assert_eq!(stopped.to_string(), "the fragile worker thread stopped: panicked: a frame of zero");
+                        break;
+                    }
+                }
+            }
+            assert_eq!(results, [7]);
+        });
+    }
+
+    #[test]
+    fn finish_does_not_wait_for_a_worker_stuck_in_a_frame() {
+        let worker = WorkerThread::spawn("stuck", Fragile, false).unwrap();
+        worker.queue().push_frame(3600);
+        std::thread::sleep(Duration::from_millis(100));
+        let t = std::time::Instant::now();
+        assert!(worker.finish().is_empty());
+        assert!(t.elapsed() < FINISH_WAIT + Duration::from_secs(5), "{:?}", t.elapsed());
     }
 }

@@ -13,6 +13,7 @@ pub mod image_input;
 pub mod logging;
 pub mod names;
 pub mod node;
+pub mod param_fuzz;
 pub mod params;
 pub mod paths;
 pub mod qos;

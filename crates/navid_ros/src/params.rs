@@ -23,8 +23,22 @@ pub enum ParamError {
     File { path: PathBuf, reason: String },
 }
 
+impl From<navid_core::checks::FieldError> for ParamError {
+    /// A core config's field error, its field already the full key (`FieldError::within`).
+    fn from(e: navid_core::checks::FieldError) -> Self {
+        ParamError::Invalid { key: e.field, value: e.value, reason: e.rule }
+    }
+}
+
 /// A node's parameter struct.
+///
+/// Every double (alone or in an array) must be a number: NaN is refused for every key, and ±inf
+/// for every key not in [`Self::INFINITE_ALLOWED`], before `validate` runs, so no range check
+/// has to remember that NaN compares false.
 pub trait NodeParameters: Serialize + DeserializeOwned + Default {
+    /// Keys whose value may be ±infinity, where the node documents it as "no limit".
+    const INFINITE_ALLOWED: &'static [&'static str] = &[];
+
     /// Range and consistency checks after loading; report the first problem.
     fn validate(&self) -> Result<(), ParamError> {
         Ok(())
@@ -49,12 +63,66 @@ pub fn require(ok: bool, key: &str, value: impl std::fmt::Display, reason: &str)
 /// A `base_from_camera`-style parameter: empty (take it from TF) or six finite numbers
 /// [x, y, z, roll, pitch, yaw].
 pub fn require_pose_or_empty(key: &str, values: &[f64]) -> Result<(), ParamError> {
+    let translation_ok = |v: &f64| v.abs() <= MAX_MOUNT_OFFSET_M;
+    let angle_ok = |v: &f64| v.abs() <= 2.0 * std::f64::consts::PI;
     require(
-        values.is_empty() || (values.len() == 6 && values.iter().all(|v| v.is_finite())),
+        values.is_empty()
+            || (values.len() == 6 && values[..3].iter().all(translation_ok) && values[3..].iter().all(angle_ok)),
         key,
         format!("{values:?}"),
-        "must be six finite numbers [x, y, z, roll, pitch, yaw] or empty (TF)",
+        &format!(
+            "must be [x, y, z, roll, pitch, yaw] (offsets within ±{MAX_MOUNT_OFFSET_M} m, angles within ±2π) or empty (TF)"
+        ),
     )
+}
+
+/// How far from base_link a sensor may be mounted.
+pub const MAX_MOUNT_OFFSET_M: f64 = 100.0;
+
+/// The shortest period or timeout a node accepts (1 ms): shorter ones spin a thread or a timer.
+pub const MIN_PERIOD_S: f64 = 1e-3;
+/// The longest (one day): longer ones overflow the conversions to durations and deadlines.
+pub const MAX_PERIOD_S: f64 = 86_400.0;
+
+/// A period or timeout in seconds, within [`MIN_PERIOD_S`, `MAX_PERIOD_S`].
+pub fn require_period(key: &str, seconds: f64) -> Result<(), ParamError> {
+    require(
+        (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&seconds),
+        key,
+        seconds,
+        &format!("must be a period from {MIN_PERIOD_S} s to {MAX_PERIOD_S} s"),
+    )
+}
+
+/// A rate in hertz whose period is within [`MIN_PERIOD_S`, `MAX_PERIOD_S`].
+pub fn require_rate(key: &str, hertz: f64) -> Result<(), ParamError> {
+    require(
+        (1.0 / MAX_PERIOD_S..=1.0 / MIN_PERIOD_S).contains(&hertz),
+        key,
+        hertz,
+        &format!("must be a rate from {} Hz to {} Hz", 1.0 / MAX_PERIOD_S, 1.0 / MIN_PERIOD_S),
+    )
+}
+
+/// A value within `[low, high]` (both finite), in the parameter's units.
+pub fn require_within(key: &str, value: f64, low: f64, high: f64) -> Result<(), ParamError> {
+    require((low..=high).contains(&value), key, value, &format!("must be from {low} to {high}"))
+}
+
+/// Every double in `value` (or its array) is a number, and finite unless `infinite_ok`.
+fn require_numbers(key: &str, value: &Value, infinite_ok: bool) -> Result<(), ParamError> {
+    let doubles: Vec<f64> = match value {
+        Value::Number(n) if n.is_f64() => n.as_f64().into_iter().collect(),
+        Value::Sequence(items) => items.iter().filter(|x| x.is_f64()).filter_map(Value::as_f64).collect(),
+        _ => Vec::new(),
+    };
+    if doubles.iter().any(|d| d.is_nan()) {
+        return Err(invalid(key, value, "must be a number, not NaN"));
+    }
+    if !infinite_ok && doubles.iter().any(|d| d.is_infinite()) {
+        return Err(invalid(key, value, "must be finite"));
+    }
+    Ok(())
 }
 
 /// The parameters a node ended up with.
@@ -89,6 +157,7 @@ pub fn load<T: NodeParameters>(
             return Err(ParamError::Unknown { key, known });
         };
         let value = coerce(&key, default, value)?;
+        require_numbers(&key, &value, T::INFINITE_ALLOWED.contains(&key.as_str()))?;
         flat.insert(key, value);
         Ok(())
     };
@@ -141,6 +210,21 @@ fn invalid(key: &str, value: &Value, reason: &str) -> ParamError {
 pub fn show(value: &Value) -> String {
     match value {
         Value::String(s) => s.clone(),
+        // JSON has no NaN or infinity; YAML writes them so.
+        Value::Number(n) if n.as_f64().is_some_and(|f| !f.is_finite()) => {
+            let f = n.as_f64().unwrap_or(f64::NAN);
+            if f.is_nan() {
+                ".nan"
+            } else if f > 0.0 {
+                ".inf"
+            } else {
+                "-.inf"
+            }
+            .to_string()
+        }
+        Value::Sequence(items) if items.iter().any(|x| x.as_f64().is_some_and(|f| !f.is_finite())) => {
+            format!("[{}]", items.iter().map(show).collect::<Vec<_>>().join(", "))
+        }
         // JSON is YAML's flow style: one line, and it parses back to the same value.
         other => serde_json::to_string(other).unwrap_or_default(),
     }

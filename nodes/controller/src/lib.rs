@@ -14,6 +14,7 @@ use navid_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
 use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::std_msgs::Header;
+use navid_ros::params::require_period;
 use navid_ros::{require, NodeParameters, ParamError};
 use serde::{Deserialize, Serialize};
 
@@ -106,22 +107,16 @@ impl ControllerParams {
 
 impl NodeParameters for ControllerParams {
     fn validate(&self) -> Result<(), ParamError> {
-        self.config().validate().map_err(|e| ParamError::Invalid {
-            key: match &e {
-                navid_core::control::ControlError::AboveHardLimit { key, .. } => key.to_string(),
-                navid_core::control::ControlError::NotPositive { key, .. } => key.to_string(),
-                navid_core::control::ControlError::Negative { key, .. } => key.to_string(),
-            },
-            value: String::new(),
-            reason: e.to_string(),
+        use navid_core::control::ControlError;
+        self.config().validate().map_err(|e| match e {
+            ControlError::Field(field) => ParamError::from(field),
+            ControlError::AboveHardLimit { key, value, .. } => {
+                ParamError::Invalid { key: key.into(), value: value.to_string(), reason: e.to_string() }
+            }
         })?;
-        require(self.monitor_cost.is_finite(), "monitor_cost", self.monitor_cost, "must be finite")?;
-        require(
-            self.diagnostics_period_s > 0.0,
-            "diagnostics_period_s",
-            self.diagnostics_period_s,
-            "must be positive",
-        )?;
+        require_period("diagnostics_period_s", self.diagnostics_period_s)?;
+        require(!self.base_frame.is_empty(), "base_frame", &self.base_frame, "must name a frame")?;
+        require(!self.odom_frame.is_empty(), "odom_frame", &self.odom_frame, "must name a frame")?;
         Ok(())
     }
 }

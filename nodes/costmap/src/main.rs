@@ -120,7 +120,7 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
             },
             got = tf.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::Tf(t)) },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
-            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            out = worker.next() => if let Some(result) = diagnostics.take(out?) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }

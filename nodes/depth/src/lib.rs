@@ -20,7 +20,7 @@ use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::image::PixelBuffer;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::params::require_pose_or_empty;
+use navid_ros::params::{require_period, require_pose_or_empty, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
@@ -118,8 +118,9 @@ impl NodeParameters for DepthParams {
             self.ground_region_start,
             "must be in [0, 1)",
         )?;
-        require(self.max_ground_depth_m > 0.0, "max_ground_depth_m", self.max_ground_depth_m, "must be positive")?;
-        require(self.max_depth_m > 0.0, "max_depth_m", self.max_depth_m, "must be positive")?;
+        require_within("max_ground_depth_m", self.max_ground_depth_m, 0.01, 1000.0)?;
+        require_within("max_depth_m", self.max_depth_m, 0.01, 1000.0)?;
+        require_within("fixed_scale", self.fixed_scale, 1e-6, 1e6)?;
         require(
             (0.0..1.0).contains(&self.edge_filter_ratio),
             "edge_filter_ratio",
@@ -139,12 +140,7 @@ impl NodeParameters for DepthParams {
             self.max_predicted_error,
             "must be non-negative",
         )?;
-        require(
-            self.diagnostics_period_s > 0.0,
-            "diagnostics_period_s",
-            self.diagnostics_period_s,
-            "must be positive",
-        )?;
+        require_period("diagnostics_period_s", self.diagnostics_period_s)?;
         Ok(())
     }
 }
@@ -190,6 +186,8 @@ pub use navid_ros::paths::resolve_data_path;
 pub enum DepthNodeError {
     #[error(transparent)]
     Model(#[from] DepthError),
+    #[error("loading the depth model (parameter 'model' = '{path}'): {source}")]
+    Load { path: String, source: DepthError },
     #[error("image at {stamp}: {reason}")]
     Frame { stamp: String, reason: String },
 }
@@ -227,7 +225,8 @@ pub struct DepthCore {
 
 impl DepthCore {
     pub fn new(params: DepthParams) -> Result<Self, DepthNodeError> {
-        let mut estimator = DepthEstimator::load(&resolve_data_path(&params.model), &params.runtime())?;
+        let mut estimator = DepthEstimator::load(&resolve_data_path(&params.model), &params.runtime())
+            .map_err(|source| DepthNodeError::Load { path: params.model.clone(), source })?;
         estimator.set_augmentation(params.augmentation())?;
         let fit = params.ground_fit();
         Ok(DepthCore {

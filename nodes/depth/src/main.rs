@@ -102,7 +102,7 @@ async fn run(mut node: RosNode<DepthParams>) -> anyhow::Result<()> {
                 Err(e) => bad_input.warn(format!("camera_info: {e}")),
             },
             got = tf_static.async_take() => if let Ok((tf, _)) = got { queue.push_other(Other::Tf(tf)) },
-            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            out = worker.next() => if let Some(result) = diagnostics.take(out?) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }

@@ -28,6 +28,7 @@ use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::tf2_msgs::TFMessage;
 use navid_msgs::visualization_msgs::MarkerArray;
+use navid_ros::params::{require_period, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
@@ -135,57 +136,43 @@ impl Default for PlannerParams {
 impl NodeParameters for PlannerParams {
     fn validate(&self) -> Result<(), ParamError> {
         require(!self.model.is_empty(), "model", &self.model, "is required (a policy model directory)")?;
-        self.planner_config().validate().map_err(|reason| ParamError::Invalid {
-            key: "samples/guidance/costs/selection".into(),
-            value: format!("{:?}", self.planner_config()),
-            reason,
-        })?;
+        self.planner_config().validate()?;
         require(
-            self.context_rate_hz >= 0.0 && self.context_rate_hz.is_finite(),
+            self.context_rate_hz == 0.0 || (0.01..=1000.0).contains(&self.context_rate_hz),
             "context_rate_hz",
             self.context_rate_hz,
-            "must be positive (or 0: the model's rate)",
+            "must be from 0.01 Hz to 1000 Hz (or 0: the model's rate)",
         )?;
-        for (key, v) in [
-            ("max_grid_age_s", self.max_grid_age_s),
-            ("pose_tolerance_s", self.pose_tolerance_s),
-            ("history_timeout_s", self.history_timeout_s),
-            ("goal_tolerance_m", self.goal_tolerance_m),
-            ("diagnostics_period_s", self.diagnostics_period_s),
-        ] {
-            require(v > 0.0 && v.is_finite(), key, v, "must be positive")?;
-        }
+        require_within("max_grid_age_s", self.max_grid_age_s, 0.001, 3600.0)?;
+        require_within("pose_tolerance_s", self.pose_tolerance_s, 0.0, 10.0)?;
+        require_within("history_timeout_s", self.history_timeout_s, 0.001, 3600.0)?;
+        require_within("goal_tolerance_m", self.goal_tolerance_m, 0.001, 100.0)?;
+        require_period("diagnostics_period_s", self.diagnostics_period_s)?;
         require(
-            self.point_goal.is_empty() || (self.point_goal.len() == 2 && self.point_goal.iter().all(|v| v.is_finite())),
+            self.point_goal.is_empty()
+                || (self.point_goal.len() == 2 && self.point_goal.iter().all(|v| v.abs() <= MAX_GOAL_DISTANCE_M)),
             "point_goal",
             format!("{:?}", self.point_goal),
-            "must be [] or [x, y]",
+            &format!("must be [] or [x, y] within ±{MAX_GOAL_DISTANCE_M} m"),
         )?;
         require(
-            self.route_points.len().is_multiple_of(2) && self.route_points.iter().all(|v| v.is_finite()),
+            self.route_points.len().is_multiple_of(2)
+                && self.route_points.iter().all(|v| v.abs() <= MAX_GOAL_DISTANCE_M),
             "route_points",
             format!("{:?}", self.route_points),
-            "must be [] or [x0, y0, x1, y1, ...]",
+            &format!("must be [] or [x0, y0, x1, y1, ...] within ±{MAX_GOAL_DISTANCE_M} m"),
         )?;
-        self.grid_path.validate().map_err(|reason| ParamError::Invalid {
-            key: "grid_path".into(),
-            value: format!("{:?}", self.grid_path),
-            reason,
-        })?;
-        self.route.validate().map_err(|reason| ParamError::Invalid {
-            key: "route".into(),
-            value: format!("{:?}", self.route),
-            reason,
-        })?;
-        require(
-            !self.odom_frame.is_empty() && !self.base_frame.is_empty(),
-            "odom_frame",
-            &self.odom_frame,
-            "frames must be named",
-        )?;
+        self.grid_path.validate().map_err(|e| e.within("grid_path"))?;
+        self.route.validate().map_err(|e| e.within("route"))?;
+        require(!self.odom_frame.is_empty(), "odom_frame", &self.odom_frame, "must name a frame")?;
+        require(!self.base_frame.is_empty(), "base_frame", &self.base_frame, "must name a frame")?;
+        require(!self.point_goal_frame.is_empty(), "point_goal_frame", &self.point_goal_frame, "must name a frame")?;
         Ok(())
     }
 }
+
+/// How far a point goal or route point may be (a typo's 1e300 would overflow the grid search).
+pub const MAX_GOAL_DISTANCE_M: f64 = 1e6;
 
 impl PlannerParams {
     pub fn planner_config(&self) -> PlannerConfig {
@@ -203,7 +190,7 @@ impl PlannerParams {
 
 #[derive(Debug, thiserror::Error)]
 pub enum PlannerNodeError {
-    #[error("loading the model '{path}': {reason}")]
+    #[error("loading the model (parameter 'model' = '{path}'): {reason}")]
     Model { path: String, reason: String },
     #[error(transparent)]
     Plan(#[from] PlanError),

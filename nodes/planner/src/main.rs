@@ -213,7 +213,7 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
                 Err(e) => bad_input.warn(format!("goal_path: {e}")),
             },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
-            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            out = worker.next() => if let Some(result) = diagnostics.take(out?) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }

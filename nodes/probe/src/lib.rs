@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use navid_ros::params::{require_within, MAX_PERIOD_S};
 use navid_ros::{require, NodeParameters, ParamError};
 
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq)]
@@ -85,10 +86,10 @@ impl NodeParameters for ProbeParams {
             "compressed transport carries rgb8 or mono8",
         )?;
         require(self.rate_hz > 0.0 && self.rate_hz <= 1000.0, "rate_hz", self.rate_hz, "must be in (0, 1000]")?;
-        require(self.duration_s > 0.0, "duration_s", self.duration_s, "must be > 0")?;
+        require_within("duration_s", self.duration_s, 1e-3, MAX_PERIOD_S)?;
         require(self.expected_count >= 0, "expected_count", self.expected_count, "must be >= 0")?;
         require((1..=10_000).contains(&self.qos_depth), "qos_depth", self.qos_depth, "must be in 1..=10000")?;
-        require(self.wait_for_subscriber_s >= 0.0, "wait_for_subscriber_s", self.wait_for_subscriber_s, "must be >= 0")
+        require_within("wait_for_subscriber_s", self.wait_for_subscriber_s, 0.0, MAX_PERIOD_S)
     }
 }
 

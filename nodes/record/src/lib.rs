@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use navid_bag::{BagError, BagWriter, Compression, OfferedQos, WriterOptions};
+use navid_ros::params::{require_period, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::raw::RawPayload;
 use navid_ros::{require, NodeParameters, ParamError};
@@ -79,10 +80,10 @@ impl NodeParameters for RecordParams {
             self.chunk_size_kib,
             "must be in 64..=1048576",
         )?;
-        require(self.split_size_mib >= 0.0, "split_size_mib", self.split_size_mib, "must be >= 0")?;
-        require(self.split_duration_s >= 0.0, "split_duration_s", self.split_duration_s, "must be >= 0")?;
-        require(self.flush_period_s > 0.0, "flush_period_s", self.flush_period_s, "must be > 0")?;
-        require(self.discovery_period_s > 0.0, "discovery_period_s", self.discovery_period_s, "must be > 0")?;
+        require_within("split_size_mib", self.split_size_mib, 0.0, 1e7)?;
+        require_within("split_duration_s", self.split_duration_s, 0.0, 1e7)?;
+        require_period("flush_period_s", self.flush_period_s)?;
+        require_period("discovery_period_s", self.discovery_period_s)?;
         require((1..=100_000).contains(&self.qos_depth), "qos_depth", self.qos_depth, "must be in 1..=100000")
     }
 }

@@ -11,6 +11,7 @@
 
 use navid_bag::qos::{Durability, History, Reliability};
 use navid_bag::{ChannelInfo, OfferedQos, OwnedMessage, ScanReport};
+use navid_ros::params::{require_period, require_rate, require_within, MAX_PERIOD_S};
 use navid_ros::qos::reliable;
 use navid_ros::{require, NodeParameters, ParamError, QosProfile};
 use serde::{Deserialize, Serialize};
@@ -68,17 +69,12 @@ impl Default for ReplayParams {
 impl NodeParameters for ReplayParams {
     fn validate(&self) -> Result<(), ParamError> {
         require(!self.bag.is_empty(), "bag", &self.bag, "must name the .mcap file to replay")?;
-        require(self.rate > 0.0 && self.rate.is_finite(), "rate", self.rate, "must be > 0")?;
-        require(self.start_offset_s >= 0.0, "start_offset_s", self.start_offset_s, "must be >= 0")?;
-        require(self.duration_s >= 0.0, "duration_s", self.duration_s, "must be >= 0")?;
-        require(self.clock_frequency_hz > 0.0, "clock_frequency_hz", self.clock_frequency_hz, "must be > 0")?;
-        require(
-            self.wait_for_subscribers_s >= 0.0,
-            "wait_for_subscribers_s",
-            self.wait_for_subscribers_s,
-            "must be >= 0",
-        )?;
-        require(self.lockstep_timeout_s > 0.0, "lockstep_timeout_s", self.lockstep_timeout_s, "must be > 0")
+        require_within("rate", self.rate, 1e-3, 1000.0)?;
+        require_within("start_offset_s", self.start_offset_s, 0.0, 1e9)?;
+        require_within("duration_s", self.duration_s, 0.0, 1e9)?;
+        require_rate("clock_frequency_hz", self.clock_frequency_hz)?;
+        require_within("wait_for_subscribers_s", self.wait_for_subscribers_s, 0.0, MAX_PERIOD_S)?;
+        require_period("lockstep_timeout_s", self.lockstep_timeout_s)
     }
 }
 

@@ -10,6 +10,7 @@ use navid_msgs::rosgraph_msgs::Clock;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::std_msgs::{Header, UInt32};
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::params::{require_period, require_within, MAX_PERIOD_S, MIN_PERIOD_S};
 use navid_ros::{require, NodeParameters, ParamError};
 use navid_sim::episode::{EpisodeConfig, WorldContext};
 use navid_sim::expert::{Tracker, TrackerConfig};
@@ -160,9 +161,15 @@ impl NodeParameters for SimParams {
             self.camera_rate_hz,
             "must make the camera period a whole number of control periods",
         )?;
-        require(self.cmd_timeout_s > 0.0, "cmd_timeout_s", self.cmd_timeout_s, "must be positive")?;
-        require(self.lockstep_timeout_s >= 0.0, "lockstep_timeout_s", self.lockstep_timeout_s, "must be >= 0")?;
-        require(self.duration_s >= 0.0 && self.duration_s.is_finite(), "duration_s", self.duration_s, "must be >= 0")?;
+        require_period("cmd_timeout_s", self.cmd_timeout_s)?;
+        require(
+            self.lockstep_timeout_s == 0.0 || (MIN_PERIOD_S..=MAX_PERIOD_S).contains(&self.lockstep_timeout_s),
+            "lockstep_timeout_s",
+            self.lockstep_timeout_s,
+            &format!("must be 0 (no lockstep) or from {MIN_PERIOD_S} s to {MAX_PERIOD_S} s"),
+        )?;
+        require_within("wait_for_controller_s", self.wait_for_controller_s, 0.0, MAX_PERIOD_S)?;
+        require_within("duration_s", self.duration_s, 0.0, 1e7)?;
         require(
             self.end_goal.is_empty() || (self.end_goal.len() == 2 && self.end_goal.iter().all(|v| v.is_finite())),
             "end_goal",
@@ -175,12 +182,7 @@ impl NodeParameters for SimParams {
             self.end_goal_radius_m,
             "must be positive",
         )?;
-        require(
-            self.end_settle_s >= 0.0 && self.end_settle_s.is_finite(),
-            "end_settle_s",
-            self.end_settle_s,
-            "must be >= 0",
-        )?;
+        require((0.0..=MAX_PERIOD_S).contains(&self.end_settle_s), "end_settle_s", self.end_settle_s, "must be >= 0")?;
         require(
             self.wait_for_image_subscribers >= 0,
             "wait_for_image_subscribers",
@@ -188,8 +190,19 @@ impl NodeParameters for SimParams {
             "must be >= 0",
         )?;
         require((0.0..=0.2).contains(&self.odom_drift), "odom_drift", self.odom_drift, "must be in 0..0.2")?;
+        // The camera and robot keys one by one, so a refusal names the key; the combined rule
+        // (a pitch that, with the field of view, looks straight down) is checked after.
+        require((8..=4096).contains(&self.width), "width", self.width, "must be from 8 to 4096 pixels")?;
+        require((8..=4096).contains(&self.height), "height", self.height, "must be from 8 to 4096 pixels")?;
+        require_within("hfov_deg", self.hfov_deg, 10.0, 150.0)?;
+        require_within("camera_height_m", self.camera_height_m, 0.05, 10.0)?;
+        require_within("camera_pitch_deg", self.camera_pitch_deg, -85.0, 85.0)?;
+        require_within("noise_std", self.noise_std, 0.0, 64.0)?;
+        require_within("blur", self.blur, 0.0, 1.0)?;
+        require_within("exposure_jitter", self.exposure_jitter, 0.0, 0.9)?;
+        require_within("robot_radius_m", self.robot_radius_m, 0.02, 2.0)?;
         if let Err(e) = self.sim_config().validate() {
-            return require(false, "width", self.width, &e);
+            return require(false, "camera_pitch_deg", self.camera_pitch_deg, &e);
         }
         Ok(())
     }
@@ -310,7 +323,7 @@ impl Autopilot {
 
 impl SimCore {
     pub fn new(params: &SimParams) -> Result<SimCore, String> {
-        let world = World::load(&params.world).map_err(|e| e.to_string())?;
+        let world = World::load(&params.world).map_err(|e| format!("parameter 'world' = '{}': {e}", params.world))?;
         let config = params.sim_config();
         let episode = EpisodeConfig { sim: config, ..EpisodeConfig::default() };
         // The planning grid is built once, and only when a start must be drawn or the autopilot drives.

@@ -17,6 +17,7 @@ use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::sensor_msgs::Image;
 use navid_msgs::std_msgs::Header;
+use navid_ros::params::require_period;
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
 use serde::{Deserialize, Serialize};
@@ -109,6 +110,9 @@ impl TopomapParams {
 }
 
 impl NodeParameters for TopomapParams {
+    /// NoMaD's arrival rule is `arrival_threshold: .inf` (any distance).
+    const INFINITE_ALLOWED: &'static [&'static str] = &["arrival_threshold"];
+
     fn validate(&self) -> Result<(), ParamError> {
         require(
             !self.topomap.is_empty(),
@@ -118,34 +122,25 @@ impl NodeParameters for TopomapParams {
         )?;
         require(self.start_node >= 0, "start_node", self.start_node, "must be a node index")?;
         require(self.goal_node >= -1, "goal_node", self.goal_node, "must be a node index or -1 (the last)")?;
-        self.localiser().validate().map_err(|reason| ParamError::Invalid {
-            key: "localiser".into(),
-            value: format!("{:?}", self.localiser()),
-            reason,
-        })?;
+        self.localiser().validate()?;
         require(
-            self.context_rate_hz >= 0.0 && self.context_rate_hz.is_finite(),
+            self.context_rate_hz == 0.0 || (0.01..=1000.0).contains(&self.context_rate_hz),
             "context_rate_hz",
             self.context_rate_hz,
-            "must be positive (or 0: the model's rate)",
+            "must be from 0.01 Hz to 1000 Hz (or 0: the model's rate)",
         )?;
-        require(
-            self.diagnostics_period_s > 0.0,
-            "diagnostics_period_s",
-            self.diagnostics_period_s,
-            "must be positive",
-        )?;
+        require_period("diagnostics_period_s", self.diagnostics_period_s)?;
         Ok(())
     }
 }
 
 #[derive(Debug, thiserror::Error)]
 pub enum TopomapNodeError {
-    #[error(transparent)]
-    Map(#[from] map::TopoMapError),
-    #[error("loading the model '{path}': {reason}")]
+    #[error("loading the map (parameter 'topomap' = '{path}'): {source}")]
+    Map { path: String, source: map::TopoMapError },
+    #[error("loading the model (parameter 'model' = '{path}'): {reason}")]
     Model { path: String, reason: String },
-    #[error("{key} {value} is beyond the map's {nodes} nodes")]
+    #[error("parameter '{key}' = '{value}': beyond the map's {nodes} nodes")]
     Node { key: &'static str, value: i64, nodes: usize },
     #[error("node image {index}: {reason}")]
     Image { index: usize, reason: String },
@@ -196,7 +191,8 @@ pub struct TopomapCore {
 impl TopomapCore {
     pub fn new(params: TopomapParams) -> Result<Self, TopomapNodeError> {
         let dir = navid_ros::paths::resolve_data_path(&params.topomap);
-        let (map, images) = TopoMap::load(&dir)?;
+        let (map, images) =
+            TopoMap::load(&dir).map_err(|source| TopomapNodeError::Map { path: params.topomap.clone(), source })?;
         let path: PathBuf = navid_ros::paths::resolve_data_path(&params.model);
         let (model, policy) = load_policy(&path, &Device::Cpu)
             .map_err(|e| TopomapNodeError::Model { path: path.display().to_string(), reason: e.to_string() })?;

@@ -102,7 +102,7 @@ async fn run(mut node: RosNode<TopomapParams>) -> anyhow::Result<()> {
                 Ok(pose) => queue.push_other(pose),
                 Err(e) => bad_input.warn(format!("sim/pose: {e}")),
             },
-            Some(out) = worker.next() => if let Some(result) = diagnostics.take(out) { publish(result)? },
+            out = worker.next() => if let Some(result) = diagnostics.take(out?) { publish(result)? },
             _ = ticker.tick() => diagnostics.publish(node.now()),
             _ = shutdown.wait() => break,
         }
