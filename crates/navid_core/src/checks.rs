@@ -37,9 +37,11 @@ pub fn check(ok: bool, field: &str, value: impl Display, rule: impl Into<String>
     }
 }
 
-/// `value` within `[low, high]`; NaN never is.
+/// `value` within `[low, high]`; NaN never is. `unit` (may be empty) follows the upper bound,
+/// with any note on the bounds: `m (above z_min_m)`.
 pub fn within(field: &str, value: f64, low: f64, high: f64, unit: &str) -> Result<(), FieldError> {
-    check((low..=high).contains(&value), field, value, format!("must be from {low} {unit} to {high} {unit}"))
+    let unit = if unit.is_empty() { String::new() } else { format!(" {unit}") };
+    check((low..=high).contains(&value), field, value, format!("must be from {low} to {high}{unit}"))
 }
 
 /// An integer count within `[low, high]`.
@@ -75,7 +77,8 @@ mod tests {
     #[test]
     fn errors_name_the_nested_field_value_and_rule() {
         let e = within("voxel_m", f64::NAN, 0.005, 1.0, "m").unwrap_err().within("tsdf");
-        assert_eq!(e.to_string(), "tsdf.voxel_m = NaN: must be from 0.005 m to 1 m");
+        assert_eq!(e.to_string(), "tsdf.voxel_m = NaN: must be from 0.005 to 1 m");
+        assert_eq!(within("gain", 7.0, 0.0, 1.0, "").unwrap_err().rule, "must be from 0 to 1");
         assert!(within("voxel_m", 0.05, 0.005, 1.0, "m").is_ok());
         let m = memory_within("half_extent_m", 1e3, 1e12, 8.0, 1_073_741_824.0).unwrap_err();
         assert!(m.rule.contains("7450.6 GiB"), "{m}");

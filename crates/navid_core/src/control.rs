@@ -973,7 +973,7 @@ mod tests {
             ..Default::default()
         };
         let Err(ControlError::Field(e)) = bad.validate() else { panic!("NaN wait_s accepted") };
-        assert_eq!(e.to_string(), "recovery.wait_s = NaN: must be from 0 s to 3600 s");
+        assert_eq!(e.to_string(), "recovery.wait_s = NaN: must be from 0 to 3600 s");
     }
 
     #[test]

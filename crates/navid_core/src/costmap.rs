@@ -66,12 +66,11 @@ impl CostmapConfig {
     pub fn validate(&self) -> Result<(), FieldError> {
         within("half_extent_m", self.half_extent_m, 0.05, 100.0, "m")?;
         within("ground_clearance_m", self.ground_clearance_m, -10.0, 10.0, "m")?;
-        within("robot_height_m", self.robot_height_m, self.ground_clearance_m, 10.0, "m (above ground_clearance_m)")?;
         check(
-            self.robot_height_m > self.ground_clearance_m,
+            self.robot_height_m > self.ground_clearance_m && self.robot_height_m <= 10.0,
             "robot_height_m",
             self.robot_height_m,
-            "must be above ground_clearance_m",
+            "must be above ground_clearance_m and at most 10 m",
         )?;
         within("safety_distance_m", self.safety_distance_m, 0.01, 10.0, "m")?;
         within("obstacle_cost", self.obstacle_cost as f64, 0.0, MAX_COST, "")?;
@@ -90,8 +89,13 @@ impl CostmapConfig {
     /// The grid at `resolution_m` (the TSDF's voxel) within [`MAX_GRID_BYTES`].
     pub fn validate_at(&self, resolution_m: f64) -> Result<(), FieldError> {
         self.validate()?;
-        let n = (2.0 * self.half_extent_m / resolution_m).ceil();
+        let n = self.cells_per_side(resolution_m) as f64;
         memory_within("half_extent_m", self.half_extent_m, n * n, GRID_BYTES_PER_CELL, MAX_GRID_BYTES)
+    }
+
+    /// Cells along each side of the square grid at `resolution_m`.
+    pub fn cells_per_side(&self, resolution_m: f64) -> usize {
+        (2.0 * self.half_extent_m / resolution_m).ceil() as usize
     }
 }
 
@@ -213,7 +217,7 @@ pub fn gaussian_blur(values: &mut [f32], width: usize, height: usize, sigma_cell
 /// aligned with its columns. Returns (origin of cell (0, 0)'s corner, cells per side, masks).
 pub fn occupancy(tsdf: &Tsdf, robot: [f64; 2], config: &CostmapConfig) -> ([f64; 2], usize, Occupancy) {
     let v = tsdf.config().voxel_m;
-    let n = (2.0 * config.half_extent_m / v).ceil() as usize;
+    let n = config.cells_per_side(v);
     let corner = robot.map(|c| (c / v).floor() as i64 - (n / 2) as i64);
     let origin = corner.map(|c| c as f64 * v);
     let t_origin = tsdf.origin();

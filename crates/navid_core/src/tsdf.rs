@@ -73,15 +73,23 @@ impl TsdfConfig {
         within("z_min_m", self.z_min_m, -10.0, 10.0, "m")?;
         within("z_max_m", self.z_max_m, self.z_min_m + self.voxel_m, 10.0, "m (above z_min_m)")?;
         within("max_range_m", self.max_range_m, self.voxel_m, 100.0, "m")?;
-        within("min_range_m", self.min_range_m, 0.0, self.max_range_m, "m (below max_range_m)")?;
-        check(self.min_range_m < self.max_range_m, "min_range_m", self.min_range_m, "must be below max_range_m")?;
+        check(
+            self.min_range_m >= 0.0 && self.min_range_m < self.max_range_m,
+            "min_range_m",
+            self.min_range_m,
+            "must be at least 0 m and below max_range_m",
+        )?;
         count_within("carve_stride", self.carve_stride, 0, MAX_STRIDE)?;
         count_within("pixel_stride", self.pixel_stride, 0, MAX_STRIDE)?;
         within("recenter_distance_m", self.recenter_distance_m, 0.0, self.half_extent_m, "m (within the window)")?;
         within("weight_falloff_m", self.weight_falloff_m, 0.0, 100.0, "m")?;
-        let n_xy = (2.0 * self.half_extent_m / self.voxel_m).ceil();
-        let n_z = ((self.z_max_m - self.z_min_m) / self.voxel_m).ceil();
+        let (n_xy, n_z) = self.window_dims();
         memory_within("half_extent_m", self.half_extent_m, n_xy * n_xy * n_z, 8.0, MAX_WINDOW_BYTES)
+    }
+
+    /// (columns per side, voxels per column) of the window, before any check of their size.
+    fn window_dims(&self) -> (f64, f64) {
+        ((2.0 * self.half_extent_m / self.voxel_m).ceil(), ((self.z_max_m - self.z_min_m) / self.voxel_m).ceil())
     }
 }
 
@@ -112,8 +120,9 @@ impl Tsdf {
     /// An empty window centred on (x, y) of odom.
     pub fn new(config: TsdfConfig, center: [f64; 2]) -> Result<Tsdf, String> {
         config.validate().map_err(|e| e.to_string())?;
-        let n_xy = (2.0 * config.half_extent_m / config.voxel_m).ceil() as usize;
-        let n_z = ((config.z_max_m - config.z_min_m) / config.voxel_m).ceil() as usize;
+        // Validated: both are small whole numbers.
+        let (n_xy, n_z) = config.window_dims();
+        let (n_xy, n_z) = (n_xy as usize, n_z as usize);
         let corner = Self::corner_for(&config, n_xy, center);
         let len = n_xy * n_xy * n_z;
         Ok(Tsdf { config, corner, n_xy, n_z, sdf: vec![0.0; len], weight: vec![0.0; len], frames: 0 })

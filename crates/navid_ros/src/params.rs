@@ -76,6 +76,11 @@ pub fn require_pose_or_empty(key: &str, values: &[f64]) -> Result<(), ParamError
     )
 }
 
+/// A TF frame name: not empty.
+pub fn require_frame(key: &str, frame: &str) -> Result<(), ParamError> {
+    require(!frame.is_empty(), key, frame, "must name a frame")
+}
+
 /// How far from base_link a sensor may be mounted.
 pub const MAX_MOUNT_OFFSET_M: f64 = 100.0;
 
@@ -106,7 +111,7 @@ pub fn require_rate(key: &str, hertz: f64) -> Result<(), ParamError> {
 
 /// A value within `[low, high]` (both finite), in the parameter's units.
 pub fn require_within(key: &str, value: f64, low: f64, high: f64) -> Result<(), ParamError> {
-    require((low..=high).contains(&value), key, value, &format!("must be from {low} to {high}"))
+    Ok(navid_core::checks::within(key, value, low, high, "")?)
 }
 
 /// Every double in `value` (or its array) is a number, and finite unless `infinite_ok`.

@@ -43,15 +43,25 @@ impl Default for CameraConfig {
     }
 }
 
+/// Image width and height in pixels.
+pub const SIZE_PX: std::ops::RangeInclusive<u32> = 8..=4096;
+pub const HFOV_DEG: std::ops::RangeInclusive<f32> = 10.0..=150.0;
+/// Height of the optical centre above the ground (metres).
+pub const HEIGHT_M: std::ops::RangeInclusive<f32> = 0.05..=10.0;
+/// Pixel noise standard deviation (0–255 levels).
+pub const NOISE_STD: std::ops::RangeInclusive<f32> = 0.0..=64.0;
+pub const BLUR: std::ops::RangeInclusive<f32> = 0.0..=1.0;
+pub const EXPOSURE_JITTER: std::ops::RangeInclusive<f32> = 0.0..=0.9;
+
 impl CameraConfig {
     pub fn validate(&self) -> Result<(), String> {
-        if !(8..=4096).contains(&self.width) || !(8..=4096).contains(&self.height) {
+        if !SIZE_PX.contains(&self.width) || !SIZE_PX.contains(&self.height) {
             return Err(format!("image size {}x{} must be within 8..4096", self.width, self.height));
         }
-        if !(10.0..=150.0).contains(&self.hfov_deg) {
+        if !HFOV_DEG.contains(&self.hfov_deg) {
             return Err(format!("hfov_deg {} must be within 10..150", self.hfov_deg));
         }
-        if !(0.05..=10.0).contains(&self.height_m) {
+        if !HEIGHT_M.contains(&self.height_m) {
             return Err(format!("height_m {} must be within 0.05..10", self.height_m));
         }
         let vfov = self.vfov_deg();
@@ -61,10 +71,11 @@ impl CameraConfig {
                 self.pitch_deg
             ));
         }
-        if !((0.0..=64.0).contains(&self.noise_std) && (0.0..=1.0).contains(&self.blur)) {
+        if !(NOISE_STD.contains(&self.noise_std) && BLUR.contains(&self.blur)) {
             return Err("noise_std must be within 0..64 and blur within 0..1".into());
         }
-        if !((0.0..=0.9).contains(&self.exposure_jitter) && self.max_range_m > 1.0 && self.max_range_m.is_finite()) {
+        if !(EXPOSURE_JITTER.contains(&self.exposure_jitter) && self.max_range_m > 1.0 && self.max_range_m.is_finite())
+        {
             return Err("exposure_jitter must be within 0..0.9 and max_range_m above 1".into());
         }
         Ok(())

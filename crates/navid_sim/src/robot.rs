@@ -69,6 +69,9 @@ impl Default for RobotConfig {
     }
 }
 
+/// The radius a circular footprint may have (metres).
+pub const CIRCLE_RADIUS_M: std::ops::RangeInclusive<f32> = 0.02..=2.0;
+
 impl RobotConfig {
     pub fn validate(&self) -> Result<(), String> {
         let positive = [
@@ -87,7 +90,7 @@ impl RobotConfig {
             return Err(format!("step_s {} must be at most 0.1 s", self.step_s));
         }
         let size_ok = match self.footprint {
-            FootprintConfig::Circle { radius_m } => (0.02..=2.0).contains(&radius_m),
+            FootprintConfig::Circle { radius_m } => CIRCLE_RADIUS_M.contains(&radius_m),
             FootprintConfig::Rectangle { length_m, width_m } => {
                 (0.04..=4.0).contains(&length_m) && (0.04..=4.0).contains(&width_m)
             }

@@ -14,8 +14,8 @@ use navid_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
 use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::std_msgs::Header;
-use navid_ros::params::require_period;
-use navid_ros::{require, NodeParameters, ParamError};
+use navid_ros::params::{require_frame, require_period};
+use navid_ros::{NodeParameters, ParamError};
 use serde::{Deserialize, Serialize};
 
 /// The message type of /cmd_vel.
@@ -115,8 +115,8 @@ impl NodeParameters for ControllerParams {
             }
         })?;
         require_period("diagnostics_period_s", self.diagnostics_period_s)?;
-        require(!self.base_frame.is_empty(), "base_frame", &self.base_frame, "must name a frame")?;
-        require(!self.odom_frame.is_empty(), "odom_frame", &self.odom_frame, "must name a frame")?;
+        require_frame("base_frame", &self.base_frame)?;
+        require_frame("odom_frame", &self.odom_frame)?;
         Ok(())
     }
 }

@@ -17,10 +17,10 @@ use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::std_msgs::Header;
 use navid_msgs::tf2_msgs::TFMessage;
-use navid_ros::params::{require_period, require_pose_or_empty, require_within};
+use navid_ros::params::{require_frame, require_period, require_pose_or_empty, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
-use navid_ros::{require, NodeParameters, ParamError};
+use navid_ros::{NodeParameters, ParamError};
 use serde::{Deserialize, Serialize};
 
 /// Where depth comes from.
@@ -104,8 +104,8 @@ impl NodeParameters for CostmapParams {
         require_pose_or_empty("base_from_camera", &self.base_from_camera)?;
         require_period("diagnostics_period_s", self.diagnostics_period_s)?;
         require_within("pose_tolerance_s", self.pose_tolerance_s, 0.0, 10.0)?;
-        require(!self.odom_frame.is_empty(), "odom_frame", &self.odom_frame, "must name a frame")?;
-        require(!self.base_frame.is_empty(), "base_frame", &self.base_frame, "must name a frame")?;
+        require_frame("odom_frame", &self.odom_frame)?;
+        require_frame("base_frame", &self.base_frame)?;
         self.tsdf.validate().map_err(|e| ParamError::from(e.within("tsdf")))?;
         self.costmap.validate_at(self.tsdf.voxel_m).map_err(|e| ParamError::from(e.within("costmap")))?;
         Ok(())

@@ -28,7 +28,7 @@ use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::tf2_msgs::TFMessage;
 use navid_msgs::visualization_msgs::MarkerArray;
-use navid_ros::params::{require_period, require_within};
+use navid_ros::params::{require_frame, require_period, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
@@ -164,9 +164,9 @@ impl NodeParameters for PlannerParams {
         )?;
         self.grid_path.validate().map_err(|e| e.within("grid_path"))?;
         self.route.validate().map_err(|e| e.within("route"))?;
-        require(!self.odom_frame.is_empty(), "odom_frame", &self.odom_frame, "must name a frame")?;
-        require(!self.base_frame.is_empty(), "base_frame", &self.base_frame, "must name a frame")?;
-        require(!self.point_goal_frame.is_empty(), "point_goal_frame", &self.point_goal_frame, "must name a frame")?;
+        require_frame("odom_frame", &self.odom_frame)?;
+        require_frame("base_frame", &self.base_frame)?;
+        require_frame("point_goal_frame", &self.point_goal_frame)?;
         Ok(())
     }
 }

@@ -2,6 +2,7 @@
 //! produces, for each control period, the messages to publish; the binary only moves them
 //! over DDS and decides when to advance (real time, as fast as possible, or lockstep).
 
+use std::ops::RangeInclusive;
 use std::sync::Arc;
 
 use navid_msgs::geometry_msgs::PoseStamped;
@@ -12,6 +13,7 @@ use navid_msgs::std_msgs::{Header, UInt32};
 use navid_msgs::tf2_msgs::TFMessage;
 use navid_ros::params::{require_period, require_within, MAX_PERIOD_S, MIN_PERIOD_S};
 use navid_ros::{require, NodeParameters, ParamError};
+use navid_sim::camera;
 use navid_sim::episode::{EpisodeConfig, WorldContext};
 use navid_sim::expert::{Tracker, TrackerConfig};
 use navid_sim::{messages, CameraConfig, Pose2, Randomisation, RobotConfig, SimConfig, Simulator, World};
@@ -182,7 +184,7 @@ impl NodeParameters for SimParams {
             self.end_goal_radius_m,
             "must be positive",
         )?;
-        require((0.0..=MAX_PERIOD_S).contains(&self.end_settle_s), "end_settle_s", self.end_settle_s, "must be >= 0")?;
+        require_within("end_settle_s", self.end_settle_s, 0.0, MAX_PERIOD_S)?;
         require(
             self.wait_for_image_subscribers >= 0,
             "wait_for_image_subscribers",
@@ -190,22 +192,30 @@ impl NodeParameters for SimParams {
             "must be >= 0",
         )?;
         require((0.0..=0.2).contains(&self.odom_drift), "odom_drift", self.odom_drift, "must be in 0..0.2")?;
-        // The camera and robot keys one by one, so a refusal names the key; the combined rule
-        // (a pitch that, with the field of view, looks straight down) is checked after.
-        require((8..=4096).contains(&self.width), "width", self.width, "must be from 8 to 4096 pixels")?;
-        require((8..=4096).contains(&self.height), "height", self.height, "must be from 8 to 4096 pixels")?;
-        require_within("hfov_deg", self.hfov_deg, 10.0, 150.0)?;
-        require_within("camera_height_m", self.camera_height_m, 0.05, 10.0)?;
+        // The camera and robot keys one by one, against the simulator's own ranges, so a refusal
+        // names the key; the combined rule (a pitch that, with the field of view, looks straight
+        // down) is checked after.
+        let size = |v: i64| u32::try_from(v).is_ok_and(|v| camera::SIZE_PX.contains(&v));
+        let size_rule = format!("must be from {} to {} pixels", camera::SIZE_PX.start(), camera::SIZE_PX.end());
+        require(size(self.width), "width", self.width, &size_rule)?;
+        require(size(self.height), "height", self.height, &size_rule)?;
+        require_in_sim_range("hfov_deg", self.hfov_deg, camera::HFOV_DEG)?;
+        require_in_sim_range("camera_height_m", self.camera_height_m, camera::HEIGHT_M)?;
         require_within("camera_pitch_deg", self.camera_pitch_deg, -85.0, 85.0)?;
-        require_within("noise_std", self.noise_std, 0.0, 64.0)?;
-        require_within("blur", self.blur, 0.0, 1.0)?;
-        require_within("exposure_jitter", self.exposure_jitter, 0.0, 0.9)?;
-        require_within("robot_radius_m", self.robot_radius_m, 0.02, 2.0)?;
+        require_in_sim_range("noise_std", self.noise_std, camera::NOISE_STD)?;
+        require_in_sim_range("blur", self.blur, camera::BLUR)?;
+        require_in_sim_range("exposure_jitter", self.exposure_jitter, camera::EXPOSURE_JITTER)?;
+        require_in_sim_range("robot_radius_m", self.robot_radius_m, navid_sim::robot::CIRCLE_RADIUS_M)?;
         if let Err(e) = self.sim_config().validate() {
             return require(false, "camera_pitch_deg", self.camera_pitch_deg, &e);
         }
         Ok(())
     }
+}
+
+/// `value` within one of the simulator's f32 ranges, compared as the simulator will see it.
+fn require_in_sim_range(key: &str, value: f64, range: RangeInclusive<f32>) -> Result<(), ParamError> {
+    require(range.contains(&(value as f32)), key, value, &format!("must be from {} to {}", range.start(), range.end()))
 }
 
 impl SimParams {
