@@ -62,6 +62,10 @@ fn failing_required_node_stops_everything_and_fails() {
     assert_eq!(out.status.code(), Some(1), "{log}");
     assert!(log.contains("[broken] [FATAL]"), "{log}");
     assert!(log.contains("broken: exited (exit code 2)"), "{log}");
+    assert!(
+        log.contains("[launch] finished: required node broken failed (exit code 2); the others were stopped"),
+        "the last line names the node that ended the launch:\n{log}"
+    );
     assert!(start.elapsed() < Duration::from_secs(20), "long_runner was not stopped: {:?}", start.elapsed());
 }
 
@@ -75,10 +79,30 @@ fn sigint_stops_all_nodes_and_respawn_restarts_an_exited_one() {
          - kind: probe\n  name: steady\n  params: {mode: receive, duration_s: 120.0}\n",
     );
     let mut child = launch_command(&cfg, 18).stdout(Stdio::piped()).stderr(Stdio::piped()).spawn().unwrap();
-    std::thread::sleep(Duration::from_secs(4));
+    // The launcher's lines as they come, so the test signals once two respawns happened (how
+    // long they take depends on the machine's load) rather than after a fixed sleep.
+    let stderr = child.stderr.take().unwrap();
+    let lines = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+    let reader = {
+        let lines = std::sync::Arc::clone(&lines);
+        std::thread::spawn(move || {
+            use std::io::BufRead;
+            for line in std::io::BufReader::new(stderr).lines().map_while(Result::ok) {
+                let mut all = lines.lock().unwrap();
+                all.push_str(&line);
+                all.push('\n');
+            }
+        })
+    };
+    let respawns = || lines.lock().unwrap().matches("flapping: respawned").count();
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while respawns() < 2 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(100));
+    }
     signal(&child, libc::SIGINT);
     let status = wait_with_timeout(&mut child, Duration::from_secs(20), "navid launch after SIGINT");
-    let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap();
+    reader.join().unwrap();
+    let log = lines.lock().unwrap().clone();
     assert_eq!(status.code(), Some(130), "{log}");
     assert!(log.matches("flapping: respawned").count() >= 2, "{log}");
     assert!(log.contains("SIGINT received, shutting down") || log.contains("steady: exited"), "{log}");

@@ -120,23 +120,47 @@ fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises(
     assert!(trace.windows(2).all(|w| w[1] + 1 >= w[0]), "the expert's drive does not go back: {trace:?}");
     assert_eq!(*trace.last().unwrap(), last_node, "{trace:?}");
 
-    // Started at node 30 while the robot is at the route's start: with lost_distance the
-    // localiser gives up on the window and finds the start; without, it stays far off.
+    // The robot in the middle of its drive north; the localiser started at the node farthest
+    // from it (by the map poses, at the drive's end, facing west). With lost_distance it gives up
+    // on the window and finds the true node; without, it stays far off. (The episode's first
+    // frames face the way its last nodes do, so a kidnap from the start is not a clean test.)
+    let from = 40;
+    let pose_at = |f: usize| {
+        let p = &frames[f].1.pose;
+        [p.position.x, p.position.y, p.orientation.yaw()]
+    };
+    let node_poses: Vec<[f64; 3]> = map.nodes.iter().map(|n| n.map.expect("map poses")).collect();
+    let here = pose_at(from);
+    let far_node = (0..node_poses.len())
+        .max_by(|&a, &b| {
+            let d = |i: usize| (node_poses[i][0] - here[0]).hypot(node_poses[i][1] - here[1]);
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
     let kidnapped = |lost_distance: f64| {
-        let params = TopomapParams { start_node: 30, lost_distance, lost_frames: 3, ..base.clone() };
+        let params = TopomapParams { start_node: far_node as i64, lost_distance, lost_frames: 3, ..base.clone() };
         let mut core = TopomapCore::new(params).unwrap();
-        let closest: Vec<usize> = frames[..12]
+        let closest: Vec<usize> = frames[from..from + 16]
             .iter()
             .filter_map(|(image, _)| core.on_image(image).ok())
             .map(|o| o.localisation.closest)
             .collect();
         (closest, core.status("test").values.iter().find(|v| v.key == "relocalisations").map(|v| v.value.clone()))
     };
+    // The node nearest the robot at the last frame (the drive does not pass a place twice).
+    let end = pose_at(from + 15);
+    let truth = (0..node_poses.len())
+        .min_by(|&a, &b| {
+            let d = |i: usize| (node_poses[i][0] - end[0]).hypot(node_poses[i][1] - end[1]);
+            d(a).total_cmp(&d(b))
+        })
+        .unwrap();
+    assert!(far_node >= truth + 10, "the kidnap must be far: node {far_node}, truth {truth}");
     let (relocalised, count) = kidnapped(8.0);
-    assert!(*relocalised.last().unwrap() <= 5, "relocalised near the start: {relocalised:?}");
+    assert!(relocalised.last().unwrap().abs_diff(truth) <= 3, "relocalised near node {truth}: {relocalised:?}");
     assert_eq!(count.as_deref(), Some("1"), "{relocalised:?}");
     let (lost, count) = kidnapped(0.0);
-    assert!(*lost.last().unwrap() >= 20, "without relocalisation it stays lost: {lost:?}");
+    assert!(*lost.last().unwrap() + 4 >= far_node, "without relocalisation it stays lost: {lost:?}");
     assert_eq!(count.as_deref(), Some("0"));
 }
 

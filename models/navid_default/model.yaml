@@ -25,15 +25,16 @@ normalisation:
 frame_rate_hz: 4.0
 point_goal: {hidden: 64, range_m: 10.0}
 training:
-  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_path_train
+  command: python -m navid_training.train --data /tmp/dataset1000 --out /tmp/navid_turn_train
     --cache /tmp/navid_cache --steps 3000 --warmup 200 --seed 0 --init ../models/navid_default
-    --name navid_default --waypoints path --checkpoint-every 500 --val-every 500
+    --name navid_default --waypoints path --turn-share 0.3 --checkpoint-every 500
+    --val-every 500
   data: [/tmp/dataset1000]
   logs: {train: 949, validation: 51}
   steps: 3000
   batch: 64
   seed: 0
-  train_time_s: 3257.3
-  validation: {step: 3000, train_diffusion: 0.010640638790559024, train_distance: 13.69949199461937,
-    val_diffusion: 0.012334742001257837, val_distance: 15.073175370693207, lr: 0.0,
-    train_time_s: 3257.3}
+  train_time_s: 4892.2
+  validation: {step: 3000, train_diffusion: 0.01729289459437132, train_distance: 13.883535407543182,
+    val_diffusion: 0.014730106922797859, val_distance: 14.432959020137787, lr: 0.0,
+    train_time_s: 4892.2}

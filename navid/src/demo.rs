@@ -164,7 +164,7 @@ env:
             return Err(Interrupted(name).into());
         }
         if outcome.exit_code() != 0 {
-            anyhow::bail!("{}: the launch failed ({outcome:?})", launch_path.display());
+            anyhow::bail!("{}: the launch failed: {outcome}", launch_path.display());
         }
         Ok(())
     }

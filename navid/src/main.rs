@@ -335,6 +335,10 @@ enum ModelCmd {
         /// Seconds of log between the nodes of the localisation score's maps (as `navid eval --dt`).
         #[arg(long, default_value_t = 1.0)]
         node_spacing: f64,
+        /// Classifier-free guidance scale on the seen goals (planner_node's image_goal_cfg_scale
+        /// and point_goal_cfg_scale; 1: the network as trained).
+        #[arg(long, default_value_t = 1.0)]
+        cfg_scale: f32,
         /// Also write the report as JSON here.
         #[arg(long)]
         json: Option<PathBuf>,
@@ -743,7 +747,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             let config = navid::launch::load(&path)?;
             let runtime = tokio::runtime::Runtime::new().context("starting the async runtime")?;
             let outcome = runtime.block_on(navid::launch::run(config))?;
-            eprintln!("[launch] finished: {outcome:?}");
+            eprintln!("[launch] finished: {outcome}");
             Ok(ExitCode::from(outcome.exit_code()))
         }
         Cmd::Launch { config: None, .. } => anyhow::bail!("navid launch needs a launch config (or --list-kinds)"),
@@ -771,9 +775,13 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                     robot_radius,
                     max_episodes,
                     node_spacing,
+                    cfg_scale,
                     json,
                 },
         } => {
+            if !(cfg_scale.is_finite() && (0.0..=navid_model::planner::MAX_CFG_SCALE as f32).contains(&cfg_scale)) {
+                anyhow::bail!("--cfg-scale must be from 0 to {}, got {cfg_scale}", navid_model::planner::MAX_CFG_SCALE);
+            }
             if !(node_spacing.is_finite() && node_spacing > 0.0) {
                 anyhow::bail!("--node-spacing must be a positive number of seconds, got {node_spacing}");
             }
@@ -785,6 +793,7 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
                 robot_radius_m: robot_radius,
                 max_episodes,
                 node_spacing_s: node_spacing,
+                cfg_scale,
             };
             let report = navid::model_eval::evaluate(&model, &data, &worlds, &opts)?;
             print!("{}", navid::model_eval::markdown(&report));

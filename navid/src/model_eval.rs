@@ -22,7 +22,7 @@ use navid_bag::Bag;
 use navid_core::ddpm::DdpmScheduler;
 use navid_model::config::WaypointLabels;
 use navid_model::preprocess::{frames_to_tensor, resize_rgb};
-use navid_model::sampling::sample_actions;
+use navid_model::sampling::{sample_actions, Conditioning};
 use navid_model::{load_policy, GoalInput, ModelConfig, ObsTokenCache};
 use navid_msgs::cdr::from_cdr;
 use navid_msgs::geometry_msgs::PoseStamped;
@@ -48,6 +48,9 @@ pub struct EvalOptions {
     pub max_episodes: Option<usize>,
     /// Log time between the nodes of the localisation score's maps (`navid eval --dt`).
     pub node_spacing_s: f64,
+    /// Classifier-free guidance scale on the seen goals, image and point (planner_node's
+    /// `image_goal_cfg_scale` / `point_goal_cfg_scale`; 1: the network as trained).
+    pub cfg_scale: f32,
 }
 
 /// How the distance head localises: at each cycle, the node it ranks nearest among the window
@@ -79,6 +82,8 @@ pub struct EvalReport {
     pub episodes: usize,
     pub cycles: usize,
     pub samples_per_cycle: usize,
+    /// The classifier-free guidance scale of the goal-seen samples.
+    pub cfg_scale: f32,
     pub explore: Score,
     pub goal: Score,
     /// Point goals (models that take them): the expert's position `goal_offset` frames ahead,
@@ -322,10 +327,18 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                     ^ (e as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
                     ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9),
             );
-            let explore_s =
-                sample_actions(&policy, &scheduler, &condition.narrow(0, 0, 1)?, opts.samples, h, &mut rng, |_| {})?;
-            let goal_s =
-                sample_actions(&policy, &scheduler, &condition.narrow(0, 1, 1)?, opts.samples, h, &mut rng, |_| {})?;
+            let masked = condition.narrow(0, 0, 1)?;
+            let explore_s = sample_actions(&policy, &scheduler, &masked, opts.samples, h, &mut rng, |_| {})?;
+            let seen = condition.narrow(0, 1, 1)?;
+            let goal_s = sample_actions(
+                &policy,
+                &scheduler,
+                Conditioning::classifier_free(&seen, &masked, opts.cfg_scale),
+                opts.samples,
+                h,
+                &mut rng,
+                |_| {},
+            )?;
             net_s += t0.elapsed().as_secs_f64();
             cycles += 1;
             let end = truth[h - 1];
@@ -346,7 +359,15 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                 let t0 = Instant::now();
                 for (tally, k) in [(&mut point_near, goal_index), (&mut point_final, n - 1)] {
                     let c = policy.encode_frames(&keys, frame, GoalInput::Point(in_base(k)), &mut tokens)?;
-                    let s = sample_actions(&policy, &scheduler, &c, opts.samples, h, &mut rng, |_| {})?;
+                    let s = sample_actions(
+                        &policy,
+                        &scheduler,
+                        Conditioning::classifier_free(&c, &masked, opts.cfg_scale),
+                        opts.samples,
+                        h,
+                        &mut rng,
+                        |_| {},
+                    )?;
                     scored.push((tally, in_metres(&s)));
                 }
                 net_s += t0.elapsed().as_secs_f64();
@@ -378,6 +399,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
         episodes: logs.len(),
         cycles,
         samples_per_cycle: opts.samples,
+        cfg_scale: opts.cfg_scale,
         explore: explore.score(),
         goal: goal.score(),
         point_near: points.then(|| point_near.score()),
@@ -403,9 +425,17 @@ pub fn markdown(r: &EvalReport) -> String {
         )
     };
     let mut out = format!(
-        "{} on {} episodes, {} cycles, {} samples per cycle and goal mode\n\n\
+        "{} on {} episodes, {} cycles, {} samples per cycle and goal mode{}\n\n\
          | samples | count | endpoint error (m) | best of N (m) | collide with the true geometry |\n|---|---|---|---|---|\n",
-        r.model, r.episodes, r.cycles, r.samples_per_cycle
+        r.model,
+        r.episodes,
+        r.cycles,
+        r.samples_per_cycle,
+        if r.cfg_scale == 1.0 {
+            String::new()
+        } else {
+            format!(", seen goals with classifier-free guidance scale {}", r.cfg_scale)
+        }
     );
     out += &row("unguided, goal hidden", &r.explore);
     out += &row("unguided, goal seen", &r.goal);

@@ -34,6 +34,7 @@ fn bundled_model_follows_the_expert_on_the_bundled_episode() {
         robot_radius_m: 0.2,
         max_episodes: None,
         node_spacing_s: 1.0,
+        cfg_scale: 1.0,
     };
     let r = evaluate(
         &root.join("models/navid_default"),

@@ -256,6 +256,10 @@ impl Scanner {
     fn walk(&mut self, buf: &[u8], on_message: &mut dyn FnMut(&ChannelInfo, &MessageRef<'_>)) {
         let mut pos = MAGIC.len();
         let mut in_summary = false;
+        // Where the summary section and its offset records really start (0: none), to hold the
+        // footer's pointers against.
+        let mut summary_start = 0u64;
+        let mut summary_offset_start = 0u64;
         loop {
             if pos == buf.len() {
                 if !self.report.has_footer {
@@ -285,6 +289,15 @@ impl Scanner {
             }
             if in_summary && opcode != op::DATA_END && opcode != op::FOOTER {
                 self.report.has_summary = true;
+                if summary_start == 0 {
+                    summary_start = pos as u64;
+                }
+                if opcode == op::SUMMARY_OFFSET && summary_offset_start == 0 {
+                    summary_offset_start = pos as u64;
+                }
+            }
+            if opcode == op::FOOTER {
+                self.check_footer(pos as u64, body, summary_start, summary_offset_start);
             }
             self.record(pos as u64, opcode, body, on_message);
             pos = next;
@@ -293,6 +306,24 @@ impl Scanner {
                     self.damage(pos as u64, "footer is not followed by the closing magic bytes".into());
                 }
                 return;
+            }
+        }
+    }
+
+    /// The footer's summary and summary-offset pointers must name where those sections really
+    /// start (0 when there is none): a reader that seeks by them would otherwise read garbage or
+    /// miss the summary.
+    fn check_footer(&mut self, offset: u64, body: &[u8], summary_start: u64, summary_offset_start: u64) {
+        let Ok(Record::Footer(footer)) = mcap::read::parse_record(op::FOOTER, body) else {
+            return; // reported by `record`
+        };
+        for (what, claimed, actual) in [
+            ("summary section", footer.summary_start, summary_start),
+            ("summary offset section", footer.summary_offset_start, summary_offset_start),
+        ] {
+            if claimed != actual {
+                let really = if actual == 0 { "there is none".to_string() } else { format!("it starts at {actual}") };
+                self.damage(offset, format!("footer says the {what} starts at {claimed}, but {really}"));
             }
         }
     }

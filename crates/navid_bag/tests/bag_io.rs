@@ -272,3 +272,39 @@ fn a_schema_that_does_not_parse_is_reported_and_its_messages_kept() {
         report.damage[0]
     );
 }
+
+/// A footer whose summary pointers do not name where the summary and its offset records start
+/// (a flipped bit, a writer's bug) is damage, in the scan and in `verify`; the messages still
+/// read. Each footer field is edited in turn: zero (claims no section) and off by one byte.
+#[test]
+fn footer_pointers_are_checked_against_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("good.mcap");
+    write_sample(&path, Compression::Zstd);
+    let good = std::fs::read(&path).unwrap();
+    assert!(Bag::open(&path).unwrap().scan(|_, _| {}).damage.is_empty(), "the good file reads as intact");
+    // Footer record: opcode, length (8), summary_start (8), summary_offset_start (8), crc (4),
+    // then the closing magic (8).
+    let footer = good.len() - 8 - 29;
+    let field = |at: usize| u64::from_le_bytes(good[footer + at..footer + at + 8].try_into().unwrap());
+    let (summary_start, offsets_start) = (field(9), field(17));
+    assert!(summary_start > 0 && offsets_start > summary_start, "the writer writes both sections");
+    for (at, name, section) in
+        [(9, "summary_start", "summary section"), (17, "summary_offset_start", "summary offset section")]
+    {
+        for value in [0, field(at) + 1] {
+            let edited = copy_with(&path, "footer.mcap", |b| {
+                b[footer + at..footer + at + 8].copy_from_slice(&u64::to_le_bytes(value))
+            });
+            let bag = Bag::open(&edited).unwrap();
+            let (report, messages) = bag.read_messages();
+            assert_eq!(messages.len() as u64, IMAGES * 2 + ODOMS, "{name} = {value}");
+            let said = report.damage.iter().map(|d| d.what.clone()).collect::<Vec<_>>();
+            assert!(
+                said.iter().any(|w| w.contains(&format!("footer says the {section} starts at {value}"))),
+                "{name} = {value}: {said:?}"
+            );
+            assert!(!navid_bag::verify::verify(&bag).is_ok(), "verify passes a footer with {name} = {value}");
+        }
+    }
+}

@@ -10,7 +10,7 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use candle_core::{Device, Tensor};
-use navid_core::checks::{count_within, FieldError};
+use navid_core::checks::{count_within, within, FieldError};
 use navid_core::ddpm::DdpmScheduler;
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig, PathCosts, PathObjective};
 use navid_core::selection::{path_blocked, select, Selection, SelectionConfig};
@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::config::ModelConfig;
 use crate::policy::{GoalInput, ObsTokenCache, Policy};
 use crate::preprocess::frames_to_tensor;
-use crate::sampling::{sample_actions, sample_actions_with_unguided_twin, StepView};
+use crate::sampling::{sample_actions, sample_actions_with_unguided_twin, Conditioning, StepView};
 use crate::ModelError;
 
 /// What the robot is asked to do.
@@ -79,7 +79,17 @@ pub struct PlannerConfig {
     pub selection: SelectionConfig,
     /// Also denoise the same noise without guidance (for viewers and comparisons).
     pub publish_unguided: bool,
+    /// Classifier-free guidance scale on a goal image: ε(masked) + w·(ε(goal) − ε(masked)) at
+    /// every denoising step. 1: the network as trained; above 1 the samples follow the goal more
+    /// strongly, at the price of the masked forward passes (the UNet's work doubles).
+    pub image_goal_cfg_scale: f64,
+    /// The same for a point goal given to the network.
+    pub point_goal_cfg_scale: f64,
 }
+
+/// The largest classifier-free guidance scale accepted (beyond it the samples leave the actions the
+/// network has seen).
+pub const MAX_CFG_SCALE: f64 = 10.0;
 
 impl Default for PlannerConfig {
     fn default() -> Self {
@@ -91,6 +101,8 @@ impl Default for PlannerConfig {
             costs: CostWeights::default(),
             selection: SelectionConfig::default(),
             publish_unguided: false,
+            image_goal_cfg_scale: 1.0,
+            point_goal_cfg_scale: 1.0,
         }
     }
 }
@@ -99,6 +111,8 @@ impl PlannerConfig {
     /// Every field in its range, named by its key (`guidance.scale`).
     pub fn validate(&self) -> Result<(), FieldError> {
         count_within("samples", self.samples, 1, 256)?;
+        within("image_goal_cfg_scale", self.image_goal_cfg_scale, 0.0, MAX_CFG_SCALE, "")?;
+        within("point_goal_cfg_scale", self.point_goal_cfg_scale, 0.0, MAX_CFG_SCALE, "")?;
         self.guidance.validate().map_err(|e| e.within("guidance"))?;
         self.costs.validate().map_err(|e| e.within("costs"))?;
         self.selection.validate().map_err(|e| e.within("selection"))
@@ -263,10 +277,27 @@ impl Planner {
         };
         times.preprocess_ms = ms(t);
         let t = Instant::now();
-        let condition = {
+        let cfg_scale = match goal_input {
+            GoalInputKind::Image => self.config.image_goal_cfg_scale,
+            GoalInputKind::Point => self.config.point_goal_cfg_scale,
+            GoalInputKind::Masked => 1.0,
+        } as f32;
+        let (condition, masked) = {
             // A poisoned lock only means another cycle panicked; the tokens are still valid.
             let mut cache = self.obs_tokens.lock().unwrap_or_else(|e| e.into_inner());
-            self.policy.encode_frames(&keys, frame, goal, &mut cache)?
+            let condition = self.policy.encode_frames(&keys, frame, goal, &mut cache)?;
+            // The goal-masked condition of classifier-free goal guidance (the observation
+            // tokens come from the cache).
+            let masked = if cfg_scale != 1.0 {
+                Some(self.policy.encode_frames(&keys, frame, GoalInput::Masked, &mut cache)?)
+            } else {
+                None
+            };
+            (condition, masked)
+        };
+        let conditioning = match &masked {
+            Some(masked) => Conditioning::classifier_free(&condition, masked, cfg_scale),
+            None => Conditioning::from(&condition),
         };
         // The distance head was trained on image goals only.
         let goal_distance = if goal_input == GoalInputKind::Image {
@@ -292,7 +323,7 @@ impl Planner {
             let (guided, twin) = sample_actions_with_unguided_twin(
                 &self.policy,
                 &self.scheduler,
-                &condition,
+                conditioning,
                 n,
                 horizon,
                 &mut rng,
@@ -300,7 +331,7 @@ impl Planner {
             )?;
             (guided, Some(self.candidates(&objective, &twin)))
         } else {
-            let guided = sample_actions(&self.policy, &self.scheduler, &condition, n, horizon, &mut rng, |step| {
+            let guided = sample_actions(&self.policy, &self.scheduler, conditioning, n, horizon, &mut rng, |step| {
                 guide(step);
             })?;
             (guided, None)

@@ -117,3 +117,70 @@ fn the_unguided_twin_equals_a_separate_unguided_run_bit_for_bit() {
     assert_eq!(bits(&guided), bits(&plain));
     assert_eq!(bits(&twin), bits(&plain));
 }
+
+/// Classifier-free goal guidance: weight 1 is the goal's condition alone and weight 0 the masked
+/// one, bit for bit; weight 2 follows ε(masked) + 2·(ε(goal) − ε(masked)) at every step (checked
+/// against a reverse loop written out here), also with the unguided twin.
+#[test]
+fn goal_weighted_sampling_mixes_the_two_noise_predictions() {
+    use candle_core::Tensor;
+    use navid_model::sampling::{sample_actions_with_unguided_twin, Conditioning};
+    use rand_distr::{Distribution, StandardNormal};
+    let policy = policy();
+    let scheduler = DdpmScheduler::nomad();
+    let tensors = common::fixture("policy_golden.safetensors");
+    let both = common::get(&tensors, "output.condition");
+    let (goal, masked) = (both.narrow(0, 0, 1).unwrap(), both.narrow(0, 1, 1).unwrap());
+    let (n, horizon, seed) = (6, 8, 3);
+    let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+    let rng = || rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let draw = |c: Conditioning<'_>| sample_actions(&policy, &scheduler, c, n, horizon, &mut rng(), |_| {}).unwrap();
+    let goal_only = draw(Conditioning::from(&goal));
+    let masked_only = draw(Conditioning::from(&masked));
+    assert_ne!(bits(&goal_only), bits(&masked_only), "the two conditions must differ");
+    assert_eq!(bits(&draw(Conditioning::classifier_free(&goal, &masked, 1.0))), bits(&goal_only));
+    assert_eq!(bits(&draw(Conditioning::classifier_free(&goal, &masked, 0.0))), bits(&masked_only));
+
+    let weighted = draw(Conditioning::classifier_free(&goal, &masked, 2.0));
+    let mut rng = rng();
+    let len = n * horizon * 2;
+    let mut normal = || -> Vec<f32> { (0..len).map(|_| StandardNormal.sample(&mut rng)).collect() };
+    let eps = |c: &Tensor, x: &[f32], t: usize| -> Vec<f32> {
+        let c = c.broadcast_as((n, c.dim(1).unwrap())).unwrap().contiguous().unwrap();
+        let x = Tensor::from_slice(x, (n, horizon, 2), &Device::Cpu).unwrap();
+        let ts = Tensor::from_vec(vec![t as f32; n], n, &Device::Cpu).unwrap();
+        policy.noise_pred_net.forward(&x, &ts, &c).unwrap().flatten_all().unwrap().to_vec1().unwrap()
+    };
+    let mut sample = normal();
+    for &t in scheduler.timesteps() {
+        let (g, m) = (eps(&goal, &sample, t), eps(&masked, &sample, t));
+        let mixed: Vec<f32> = g.iter().zip(&m).map(|(g, m)| m + 2.0 * (g - m)).collect();
+        sample = scheduler.step(&mixed, t, &sample, &normal()).unwrap().prev_sample;
+    }
+    let worst = weighted.iter().zip(&sample).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    assert!(worst < 1e-5, "goal-weighted sampling differs from the written-out loop by {worst}");
+    assert_ne!(bits(&weighted), bits(&goal_only));
+
+    let (guided, twin) = sample_actions_with_unguided_twin(
+        &policy,
+        &scheduler,
+        Conditioning::classifier_free(&goal, &masked, 2.0),
+        n,
+        horizon,
+        &mut rng_for(seed),
+        |v| {
+            let on = v.t <= 4;
+            if on {
+                v.sample.iter_mut().for_each(|x| *x *= 0.97);
+            }
+            on
+        },
+    )
+    .unwrap();
+    assert_eq!(bits(&twin), bits(&weighted), "the twin is the weighted chain without the hook");
+    assert_ne!(bits(&guided), bits(&weighted));
+}
+
+fn rng_for(seed: u64) -> rand_chacha::ChaCha8Rng {
+    rand_chacha::ChaCha8Rng::seed_from_u64(seed)
+}

@@ -2,11 +2,12 @@
 //! problems (logged at most once a second) and its latest status; the DDS loop publishes the
 //! status periodically as `diagnostic_msgs/DiagnosticArray`.
 
+use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::Duration;
 
 use navid_msgs::builtin_interfaces::Time;
-use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
+use navid_msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
 use navid_msgs::std_msgs::Header;
 use ros2_client::Publisher;
 
@@ -22,6 +23,32 @@ pub enum WorkerOutput<T> {
     /// A frame that could not be used, and why.
     Problem(String),
     Status(DiagnosticStatus),
+}
+
+/// Input frames a node could not use, counted by reason: a short, stable snake_case name per
+/// kind of problem (`no_pose`, `encoding`, …), so a dashboard can tell a missing transform from
+/// a malformed image without parsing the log.
+#[derive(Clone, Debug, Default, PartialEq, Eq)]
+pub struct RejectionCounts(BTreeMap<&'static str, u64>);
+
+impl RejectionCounts {
+    pub fn add(&mut self, reason: &'static str) {
+        *self.0.entry(reason).or_default() += 1;
+    }
+
+    pub fn total(&self) -> u64 {
+        self.0.values().sum()
+    }
+
+    pub fn get(&self, reason: &str) -> u64 {
+        self.0.get(reason).copied().unwrap_or(0)
+    }
+
+    /// `<prefix>.<reason>` for every reason seen, in name order (after the total the node
+    /// reports as `<prefix>`).
+    pub fn key_values(&self, prefix: &str) -> Vec<KeyValue> {
+        self.0.iter().map(|(reason, n)| KeyValue::new(format!("{prefix}.{reason}"), n)).collect()
+    }
 }
 
 pub struct StatusPublisher {
@@ -295,5 +322,26 @@ mod tests {
         let t = std::time::Instant::now();
         assert!(worker.finish().is_empty());
         assert!(t.elapsed() < FINISH_WAIT + Duration::from_secs(5), "{:?}", t.elapsed());
+    }
+}
+
+#[cfg(test)]
+mod rejection_tests {
+    use super::RejectionCounts;
+
+    #[test]
+    fn rejections_are_counted_by_reason_and_reported_in_name_order() {
+        let mut counts = RejectionCounts::default();
+        assert!(counts.key_values("frames_rejected").is_empty());
+        for reason in ["no_pose", "encoding", "no_pose"] {
+            counts.add(reason);
+        }
+        assert_eq!((counts.total(), counts.get("no_pose"), counts.get("image")), (3, 2, 0));
+        let kv: Vec<(String, String)> =
+            counts.key_values("frames_rejected").into_iter().map(|k| (k.key, k.value)).collect();
+        assert_eq!(
+            kv,
+            [("frames_rejected.encoding".to_string(), "1".to_string()), ("frames_rejected.no_pose".into(), "2".into())]
+        );
     }
 }

@@ -31,10 +31,11 @@ pub enum LaunchError {
 /// How a launch ended.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Outcome {
-    /// Every node exited by itself; `failed` of them with a non-zero status.
-    AllExited { failed: usize },
-    /// A required node exited; the others were stopped.
-    RequiredExited { label: String, success: bool },
+    /// Every node exited by itself; `failed` names those that exited with a non-zero status
+    /// (label, how it exited).
+    AllExited { failed: Vec<(String, String)> },
+    /// A required node exited (`status`: how); the others were stopped.
+    RequiredExited { label: String, status: String, success: bool },
     /// SIGINT or SIGTERM; every node was stopped.
     Signal(&'static str),
 }
@@ -42,9 +43,30 @@ pub enum Outcome {
 impl Outcome {
     pub fn exit_code(&self) -> u8 {
         match self {
-            Outcome::AllExited { failed: 0 } | Outcome::RequiredExited { success: true, .. } => 0,
+            Outcome::AllExited { failed } if failed.is_empty() => 0,
+            Outcome::RequiredExited { success: true, .. } => 0,
             Outcome::AllExited { .. } | Outcome::RequiredExited { .. } => 1,
             Outcome::Signal(_) => 130,
+        }
+    }
+}
+
+/// The launch's last line: which node ended it and how.
+impl std::fmt::Display for Outcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Outcome::AllExited { failed } if failed.is_empty() => write!(f, "every node exited cleanly"),
+            Outcome::AllExited { failed } => {
+                let names: Vec<String> = failed.iter().map(|(label, how)| format!("{label} ({how})")).collect();
+                write!(f, "every node exited; failed: {}", names.join(", "))
+            }
+            Outcome::RequiredExited { label, status, success: true } => {
+                write!(f, "required node {label} finished ({status}); the others were stopped")
+            }
+            Outcome::RequiredExited { label, status, success: false } => {
+                write!(f, "required node {label} failed ({status}); the others were stopped")
+            }
+            Outcome::Signal(name) => write!(f, "{name} received; every node was stopped"),
         }
     }
 }
@@ -113,7 +135,7 @@ pub async fn run_with_output(config: LaunchConfig, output: Output) -> Result<Out
     drop(tx);
 
     let mut alive = config.nodes.len();
-    let mut failed = 0usize;
+    let mut failed: Vec<(String, String)> = Vec::new();
     let signal = crate::launch::shutdown_signal();
     tokio::pin!(signal);
     let outcome = loop {
@@ -123,13 +145,16 @@ pub async fn run_with_output(config: LaunchConfig, output: Output) -> Result<Out
                 let Some(event) = event else { break Outcome::AllExited { failed } };
                 let node = &config.nodes[event.index];
                 let success = event.status.is_some_and(|s| s.success());
-                announce(&output, &node.label, &format!("exited ({})", describe(event.status)));
+                let status = describe(event.status);
+                announce(&output, &node.label, &format!("exited ({status})"));
                 if event.final_exit {
                     alive -= 1;
-                    failed += usize::from(!success);
+                    if !success {
+                        failed.push((node.label.clone(), status.clone()));
+                    }
                 }
                 if node.required {
-                    break Outcome::RequiredExited { label: node.label.clone(), success };
+                    break Outcome::RequiredExited { label: node.label.clone(), status, success };
                 }
                 if alive == 0 {
                     break Outcome::AllExited { failed };

@@ -14,6 +14,7 @@ use navid_msgs::geometry_msgs::{Twist, TwistStamped, Vector3};
 use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::std_msgs::Header;
+use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_frame, require_period};
 use navid_ros::{NodeParameters, ParamError};
 use serde::{Deserialize, Serialize};
@@ -131,11 +132,24 @@ pub enum InputError {
     Grid(String),
 }
 
+impl InputError {
+    /// The short name /diagnostics counts this rejection under (`inputs_rejected.<reason>`).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            InputError::PlanFrame { .. } => "plan_frame",
+            InputError::GridFrame { .. } => "grid_frame",
+            InputError::Grid(_) => "grid",
+        }
+    }
+}
+
 #[derive(Default)]
 struct Counters {
     plans: u64,
     commands: u64,
     stops: u64,
+    /// Plans, grids and odometry that could not be used.
+    rejected: RejectionCounts,
 }
 
 /// Odometry and grids kept for answering plans by their stamps (a plan is at most a few
@@ -179,10 +193,10 @@ impl ControllerCore {
     /// A plan in base_link; an empty path is a valid "stop" plan.
     pub fn on_plan(&mut self, path: &Path) -> Result<(), InputError> {
         if !same_frame(&path.header.frame_id, &self.params.base_frame) {
-            return Err(InputError::PlanFrame {
+            return Err(self.rejected(InputError::PlanFrame {
                 got: path.header.frame_id.clone(),
                 want: self.params.base_frame.clone(),
-            });
+            }));
         }
         let waypoints = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
         self.controller.set_plan(path.header.stamp.to_secs_f64(), waypoints);
@@ -204,17 +218,28 @@ impl ControllerCore {
             } else {
                 self.controller.set_pose(pose);
             }
+        } else {
+            self.counters.rejected.add("odom_not_finite");
         }
+    }
+
+    /// Count a rejected input by its reason, and hand the error on.
+    fn rejected(&mut self, e: InputError) -> InputError {
+        self.counters.rejected.add(e.reason());
+        e
     }
 
     pub fn on_grid(&mut self, msg: &CostGridMsg) -> Result<(), InputError> {
         if !same_frame(&msg.header.frame_id, &self.params.odom_frame) {
-            return Err(InputError::GridFrame {
+            return Err(self.rejected(InputError::GridFrame {
                 got: msg.header.frame_id.clone(),
                 want: self.params.odom_frame.clone(),
-            });
+            }));
         }
-        let grid = navid_ros::cost_grid::cost_grid_from_msg(msg).map_err(|e| InputError::Grid(e.to_string()))?;
+        let grid = match navid_ros::cost_grid::cost_grid_from_msg(msg) {
+            Ok(grid) => grid,
+            Err(e) => return Err(self.rejected(InputError::Grid(e.to_string()))),
+        };
         if self.params.answer_plans {
             keep(&mut self.grids, msg.header.stamp.to_nanos(), Arc::new(grid), GRID_HISTORY);
         } else {
@@ -251,7 +276,9 @@ impl ControllerCore {
             KeyValue::new("plans", c.plans),
             KeyValue::new("commands", c.commands),
             KeyValue::new("stops", c.stops),
+            KeyValue::new("inputs_rejected", c.rejected.total()),
         ];
+        values.extend(c.rejected.key_values("inputs_rejected"));
         if let Some(cmd) = &self.last {
             values.push(KeyValue::new("linear_mps", format!("{:.3}", cmd.twist.linear)));
             values.push(KeyValue::new("angular_rps", format!("{:.3}", cmd.twist.angular)));
@@ -356,6 +383,14 @@ mod tests {
         let mut core = ControllerCore::new(ControllerParams::default()).expect("params");
         assert_eq!(core.tick(0.0).stop, Some(StopReason::NoPlan));
         assert!(matches!(core.on_plan(&plan(1.0, "odom")), Err(InputError::PlanFrame { .. })));
+        let mut bad_odom = odom_at(1.0, f64::NAN, 0.0);
+        bad_odom.header.frame_id = "odom".into();
+        core.on_odom(&bad_odom);
+        let status = core.status("/controller_node");
+        let value = |k: &str| status.values.iter().find(|v| v.key == k).map(|v| v.value.clone());
+        assert_eq!(value("inputs_rejected").as_deref(), Some("2"));
+        assert_eq!(value("inputs_rejected.plan_frame").as_deref(), Some("1"));
+        assert_eq!(value("inputs_rejected.odom_not_finite").as_deref(), Some("1"));
         core.on_plan(&plan(1.0, "base_link")).expect("plan");
         let cmd = core.tick(1.05);
         assert!(cmd.stop.is_none() && cmd.twist.linear > 0.0);

@@ -17,6 +17,7 @@ use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::std_msgs::Header;
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_frame, require_period, require_pose_or_empty, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
@@ -138,6 +139,21 @@ pub enum FrameError {
     Camera(String),
 }
 
+impl FrameError {
+    /// The short name /diagnostics counts this rejection under (`frames_rejected.<reason>`).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            FrameError::NoCameraInfo => "no_camera_info",
+            FrameError::Encoding(_) => "encoding",
+            FrameError::Image(_) => "image",
+            FrameError::NoMounting { .. } => "no_mounting",
+            FrameError::NoPose { .. } => "no_pose",
+            FrameError::WaitingForPose { .. } => "waiting_for_pose",
+            FrameError::Camera(_) => "camera_info",
+        }
+    }
+}
+
 /// One published map.
 pub struct CostmapOutput {
     pub occupancy_grid: OccupancyGrid,
@@ -148,7 +164,7 @@ pub struct CostmapOutput {
 #[derive(Default)]
 struct Counters {
     frames: u64,
-    rejected: u64,
+    rejected: RejectionCounts,
     invalid_pixels: u64,
     used_pixels: u64,
 }
@@ -276,11 +292,11 @@ impl CostmapCore {
             self.waiting_for_pose.push(image.clone());
             if self.waiting_for_pose.len() > MAX_WAITING_FRAMES {
                 let oldest = self.waiting_for_pose.remove(0);
-                self.counters.rejected += 1;
                 let e = FrameError::NoPose {
                     stamp: oldest.header.stamp.to_secs_f64(),
                     covered: "no odometry arrives".into(),
                 };
+                self.counters.rejected.add(e.reason());
                 self.last_error = Some(e.to_string());
             }
             return result;
@@ -293,7 +309,7 @@ impl CostmapCore {
                 self.last_error = None;
             }
             Err(e) => {
-                self.counters.rejected += 1;
+                self.counters.rejected.add(e.reason());
                 self.last_error = Some(e.to_string());
             }
         }
@@ -340,16 +356,17 @@ impl CostmapCore {
     pub fn status(&self, node_name: &str, dropped: u64) -> DiagnosticStatus {
         let c = &self.counters;
         let pixels = (c.used_pixels + c.invalid_pixels).max(1);
-        let values = vec![
+        let mut values = vec![
             KeyValue::new("fusion", format!("{:?}", self.params.fusion).to_lowercase()),
             KeyValue::new("depth_source", format!("{:?}", self.params.depth_source).to_lowercase()),
             KeyValue::new("frames_integrated", c.frames),
-            KeyValue::new("frames_rejected", c.rejected),
+            KeyValue::new("frames_rejected", c.rejected.total()),
             KeyValue::new("frames_dropped", dropped),
             KeyValue::new("invalid_depth_share", format!("{:.3}", c.invalid_pixels as f64 / pixels as f64)),
             KeyValue::new("last_integrate_ms", format!("{:.1}", self.last_integrate_ms)),
             KeyValue::new("last_grid_ms", format!("{:.1}", self.last_grid_ms)),
         ];
+        values.extend(c.rejected.key_values("frames_rejected"));
         let (level, message) = match (&self.last_error, c.frames) {
             (Some(e), _) => (DiagnosticStatus::ERROR, e.clone()),
             (None, 0) => (DiagnosticStatus::WARN, "no depth frame yet".to_string()),
@@ -489,7 +506,15 @@ mod tests {
         let out = c.on_depth(&img).unwrap();
         assert_eq!(out.stats.used, 0);
         assert!(out.cost_grid.data.iter().all(|v| v.is_finite() && *v >= 0.0));
-        assert_eq!(c.status("/costmap_node", 0).level, DiagnosticStatus::OK);
+        let status = c.status("/costmap_node", 0);
+        assert_eq!(status.level, DiagnosticStatus::OK);
+        // Rejections by reason: the frame older than every pose and the two given up waiting
+        // are no_pose; one wrong encoding, one short image. Waiting frames are not rejections.
+        let value = |k: &str| status.values.iter().find(|v| v.key == k).map(|v| v.value.clone());
+        assert_eq!(value("frames_rejected.no_pose").as_deref(), Some("3"));
+        assert_eq!(value("frames_rejected.encoding").as_deref(), Some("1"));
+        assert_eq!(value("frames_rejected.image").as_deref(), Some("1"));
+        assert_eq!(value("frames_rejected").as_deref(), Some("5"));
     }
 
     #[test]

@@ -20,6 +20,7 @@ use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::image::PixelBuffer;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
 use navid_msgs::tf2_msgs::TFMessage;
+use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_period, require_pose_or_empty, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
@@ -188,15 +189,27 @@ pub enum DepthNodeError {
     Model(#[from] DepthError),
     #[error("loading the depth model (parameter 'model' = '{path}'): {source}")]
     Load { path: String, source: DepthError },
+    /// `kind`: the reason's name on /diagnostics (`frames_rejected.<kind>`).
     #[error("image at {stamp}: {reason}")]
-    Frame { stamp: String, reason: String },
+    Frame { stamp: String, kind: &'static str, reason: String },
+}
+
+impl DepthNodeError {
+    /// The short name /diagnostics counts this rejection under.
+    pub fn reason(&self) -> &'static str {
+        match self {
+            DepthNodeError::Model(_) => "inference",
+            DepthNodeError::Load { .. } => "model_load",
+            DepthNodeError::Frame { kind, .. } => kind,
+        }
+    }
 }
 
 #[derive(Default, Clone, Debug)]
 struct Counters {
     received: u64,
     published: u64,
-    rejected: u64,
+    rejected: RejectionCounts,
     waiting_for_info: u64,
 }
 
@@ -283,7 +296,7 @@ impl DepthCore {
                 self.last_error = None;
             }
             Err(e) => {
-                self.counters.rejected += 1;
+                self.counters.rejected.add(e.reason());
                 self.last_error = Some(e.to_string());
             }
         }
@@ -293,14 +306,17 @@ impl DepthCore {
     /// Needs the CameraInfo (callers hold frames until it has come).
     fn process(&mut self, image: ReceivedImage) -> Result<DepthFrame, DepthNodeError> {
         let stamp = format!("{:.3} s", image.header.stamp.to_secs_f64());
-        let frame_err = |reason: String| DepthNodeError::Frame { stamp: stamp.clone(), reason };
-        let info = self.camera_info.clone().ok_or_else(|| frame_err("no camera_info yet".into()))?;
+        let frame_err =
+            |kind: &'static str, reason: String| DepthNodeError::Frame { stamp: stamp.clone(), kind, reason };
+        let info = self.camera_info.clone().ok_or_else(|| frame_err("no_camera_info", "no camera_info yet".into()))?;
         let (w, h) = (image.pixels.width, image.pixels.height);
         if (info.width, info.height) != (w, h) {
-            return Err(frame_err(format!("CameraInfo is {}x{} but the image is {w}x{h}", info.width, info.height)));
+            let why = format!("CameraInfo is {}x{} but the image is {w}x{h}", info.width, info.height);
+            return Err(frame_err("size_mismatch", why));
         }
-        let rgb = image.pixels.to_rgb8().map_err(|e| frame_err(e.to_string()))?;
-        let camera = PinholeCamera::from_k(&info.k, w, h).map_err(|e| frame_err(format!("CameraInfo: {e}")))?;
+        let rgb = image.pixels.to_rgb8().map_err(|e| frame_err("image", e.to_string()))?;
+        let camera =
+            PinholeCamera::from_k(&info.k, w, h).map_err(|e| frame_err("camera_info", format!("CameraInfo: {e}")))?;
         let base_from_optical =
             self.params.base_from_optical().or_else(|| self.tf.lookup("base_link", &image.header.frame_id));
         let mounting = base_from_optical.as_ref().map(|b| Mounting { camera: &camera, base_from_optical: b });
@@ -317,7 +333,7 @@ impl DepthCore {
         self.last_unknown_share = estimate.unknown as f64 / (w as f64 * h as f64);
         self.last_uncertain_share = estimate.uncertain as f64 / (w as f64 * h as f64);
         self.last_scale = Some(estimate.scale.clone());
-        let pixels = PixelBuffer::from_f32(w, h, &estimate.depth).map_err(|e| frame_err(e.to_string()))?;
+        let pixels = PixelBuffer::from_f32(w, h, &estimate.depth).map_err(|e| frame_err("output", e.to_string()))?;
         let depth = pixels.to_image(image.header.clone());
         let camera_info = CameraInfo { header: image.header, ..info };
         Ok(DepthFrame { depth, camera_info, scale: estimate.scale })
@@ -333,7 +349,7 @@ impl DepthCore {
             KeyValue::new("frames_received", c.received),
             KeyValue::new("frames_published", c.published),
             KeyValue::new("frames_dropped", dropped),
-            KeyValue::new("frames_rejected", c.rejected),
+            KeyValue::new("frames_rejected", c.rejected.total()),
             KeyValue::new("frames_waiting_for_camera_info", c.waiting_for_info),
             KeyValue::new("last_inference_ms", format!("{:.1}", self.last_inference_ms)),
             KeyValue::new("last_unknown_share", format!("{:.3}", self.last_unknown_share)),
@@ -341,6 +357,7 @@ impl DepthCore {
             KeyValue::new("last_uncertain_share", format!("{:.3}", self.last_uncertain_share)),
             KeyValue::new("predicts_error", self.estimator.predicts_error()),
         ];
+        values.extend(c.rejected.key_values("frames_rejected"));
         if config.output.kind == OutputKind::RelativeDisparity {
             let (source, a, b, note) = match &self.last_scale {
                 Some(ScaleReport::GroundFit { a, b, inlier_share, .. }) => {
@@ -439,6 +456,20 @@ mod tests {
         assert_eq!(
             (value("frames_received"), value("frames_published"), value("frames_rejected")),
             ("5".into(), "3".into(), "2".into())
+        );
+        // Counted by reason: the float image does not convert, the 160x120 one meets 320x240.
+        let reasons: Vec<(String, String)> = s
+            .values
+            .iter()
+            .filter(|v| v.key.starts_with("frames_rejected."))
+            .map(|v| (v.key.clone(), v.value.clone()))
+            .collect();
+        assert_eq!(
+            reasons,
+            [
+                ("frames_rejected.image".to_string(), "1".to_string()),
+                ("frames_rejected.size_mismatch".into(), "1".into())
+            ]
         );
         assert_eq!(value("frames_dropped"), "7");
     }

@@ -28,6 +28,7 @@ use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::tf2_msgs::TFMessage;
 use navid_msgs::visualization_msgs::MarkerArray;
+use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_frame, require_period, require_within};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::tf::TfTree;
@@ -61,6 +62,10 @@ pub struct PlannerParams {
     pub costs: CostWeights,
     pub selection: SelectionConfig,
     pub publish_unguided: bool,
+    /// Classifier-free guidance scale on the goal image (1: the network as trained).
+    pub image_goal_cfg_scale: f64,
+    /// The same on a point goal given to the network.
+    pub point_goal_cfg_scale: f64,
     pub image_transport: ImageTransport,
     pub image_qos: SubscriptionQos,
     pub odom_frame: String,
@@ -111,6 +116,8 @@ impl Default for PlannerParams {
             costs: planner.costs,
             selection: planner.selection,
             publish_unguided: planner.publish_unguided,
+            image_goal_cfg_scale: planner.image_goal_cfg_scale,
+            point_goal_cfg_scale: planner.point_goal_cfg_scale,
             image_transport: ImageTransport::Raw,
             image_qos: SubscriptionQos::SensorData,
             odom_frame: "odom".into(),
@@ -184,6 +191,8 @@ impl PlannerParams {
             costs: self.costs.clone(),
             selection: self.selection.clone(),
             publish_unguided: self.publish_unguided,
+            image_goal_cfg_scale: self.image_goal_cfg_scale,
+            point_goal_cfg_scale: self.point_goal_cfg_scale,
         }
     }
 }
@@ -219,6 +228,24 @@ pub enum Skip {
     NoGoalImage,
     #[error("planning: {0}")]
     Plan(String),
+}
+
+impl Skip {
+    /// The short name /diagnostics counts this skip under (`frames_skipped.<reason>`).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            Skip::Image(_) => "image",
+            Skip::NoPose { .. } => "no_pose",
+            Skip::WaitingForGrid { .. } => "waiting_for_grid",
+            Skip::Context(_) => "context",
+            Skip::NoGrid => "no_grid",
+            Skip::StaleGrid { .. } => "stale_grid",
+            Skip::GridFrame { .. } => "grid_frame",
+            Skip::NoGoal => "no_goal",
+            Skip::NoGoalImage => "no_goal_image",
+            Skip::Plan(_) => "plan",
+        }
+    }
 }
 
 /// Everything one cycle publishes.
@@ -257,7 +284,7 @@ struct Chosen {
 struct Counters {
     frames: u64,
     plans: u64,
-    skipped: u64,
+    skipped: RejectionCounts,
 }
 
 /// Waypoint spacing of a final approach's path (the policy's paths are about this fine).
@@ -558,7 +585,7 @@ impl PlannerCore {
     }
 
     fn skipped(&mut self, stamp_ns: i64, why: Skip) -> FrameResult {
-        self.counters.skipped += 1;
+        self.counters.skipped.add(why.reason());
         self.last_skip = Some(why.to_string());
         FrameResult::Skipped { stamp_ns, why }
     }
@@ -687,10 +714,11 @@ impl PlannerCore {
             KeyValue::new("mode", format!("{:?}", self.params.mode)),
             KeyValue::new("frames", c.frames),
             KeyValue::new("plans", c.plans),
-            KeyValue::new("frames_skipped", c.skipped),
+            KeyValue::new("frames_skipped", c.skipped.total()),
             KeyValue::new("frames_dropped", dropped),
             KeyValue::new("goal_reached", self.goal_reached),
         ];
+        values.extend(c.skipped.key_values("frames_skipped"));
         if let Some(t) = &self.last_times {
             values.push(KeyValue::new("last_encode_ms", format!("{:.1}", t.encode_ms)));
             values.push(KeyValue::new("last_sampling_ms", format!("{:.1}", t.sampling_ms)));

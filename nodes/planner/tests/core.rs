@@ -78,6 +78,13 @@ fn frames_plan_once_the_context_is_full_and_replays_repeat() {
     assert!(skips.iter().all(|s| matches!(s, Skip::Context(_))), "{skips:?}");
     assert_eq!(skips.len(), 7, "{skips:?}");
     assert_eq!(plans.len(), 7);
+    // /diagnostics counts the skipped frames by reason.
+    let status = core.status("/planner_node", 0);
+    let value = |k: &str| status.values.iter().find(|v| v.key == k).map(|v| v.value.clone());
+    assert_eq!(
+        (value("frames_skipped").as_deref(), value("frames_skipped.context").as_deref()),
+        (Some("7"), Some("7"))
+    );
     assert!(plans.iter().all(|p| p.len() == 8 && p.iter().all(|w| w[0].is_finite() && w[1].is_finite())));
     let mut again = PlannerCore::new(params(GoalMode::Explore)).expect("planner");
     assert_eq!(drive(&mut again, 14).0, plans, "same inputs, same plans");

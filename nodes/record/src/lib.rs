@@ -152,6 +152,14 @@ pub struct RecordSummary {
     pub messages: u64,
 }
 
+/// The first output file could not be opened.
+#[derive(Debug, thiserror::Error)]
+#[error("opening the output (parameter 'output' = '{path}'): {source}")]
+pub struct OutputError {
+    pub path: String,
+    pub source: BagError,
+}
+
 /// The recording state machine: topics, the open file, splitting.
 pub struct Recorder {
     params: RecordParams,
@@ -165,7 +173,12 @@ pub struct Recorder {
 }
 
 impl Recorder {
-    pub fn new(params: RecordParams) -> Result<Self, BagError> {
+    pub fn new(params: RecordParams) -> Result<Self, OutputError> {
+        let path = params.output.clone();
+        Self::open(params).map_err(|source| OutputError { path, source })
+    }
+
+    fn open(params: RecordParams) -> Result<Self, BagError> {
         let options =
             WriterOptions { compression: params.compression.parse()?, chunk_size: params.chunk_size_kib as u64 * 1024 };
         let mut recorder = Recorder {

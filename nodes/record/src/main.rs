@@ -5,7 +5,6 @@ use std::collections::{BTreeMap, HashSet};
 use std::process::ExitCode;
 use std::time::Duration;
 
-use anyhow::Context;
 use futures::StreamExt;
 use navid_bag::qos::{Durability, History, OfferedQos, Reliability};
 use navid_record::{RecordParams, Recorder};
@@ -25,7 +24,7 @@ struct Received {
 
 async fn run(mut node: RosNode<RecordParams>) -> anyhow::Result<()> {
     let p = node.params().clone();
-    let mut recorder = Recorder::new(p.clone()).context("opening the output")?;
+    let mut recorder = Recorder::new(p.clone())?;
     tracing::info!(
         "recording to {} ({})",
         p.output,

@@ -10,7 +10,7 @@
 //! same output bytes on every run.
 
 use navid_bag::qos::{Durability, History, Reliability};
-use navid_bag::{ChannelInfo, OfferedQos, OwnedMessage, ScanReport};
+use navid_bag::{Bag, BagError, ChannelInfo, OfferedQos, OwnedMessage, ScanReport};
 use navid_ros::params::{require_period, require_rate, require_within, MAX_PERIOD_S};
 use navid_ros::qos::reliable;
 use navid_ros::{require, NodeParameters, ParamError, QosProfile};
@@ -135,6 +135,21 @@ fn to_profile(q: &OfferedQos, force_reliable: bool) -> QosProfile {
         History::KeepAll => H::KeepAll,
     };
     p
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error("opening the log (parameter 'bag' = '{path}'): {source}")]
+    Open { path: String, source: BagError },
+}
+
+/// Read the log named by `bag` (every intact message; the damage is in the report) and plan its
+/// playback.
+pub fn load(params: &ReplayParams) -> Result<(ScanReport, ReplayPlan), ReplayError> {
+    let bag = Bag::open(&params.bag).map_err(|source| ReplayError::Open { path: params.bag.clone(), source })?;
+    let (report, messages) = bag.read_messages();
+    let plan = plan(&report, messages, params);
+    Ok((report, plan))
 }
 
 /// Select and order the messages of a bag according to the parameters.

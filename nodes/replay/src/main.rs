@@ -8,10 +8,9 @@ use std::time::Duration;
 
 use anyhow::{bail, Context};
 use futures::StreamExt;
-use navid_bag::Bag;
 use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::rosgraph_msgs::Clock;
-use navid_replay::{due_after, leading_stamp, plan, ReplayParams};
+use navid_replay::{due_after, leading_stamp, load, ReplayParams};
 use navid_ros::raw::RawPayload;
 use navid_ros::ros2_client::dds::rustdds::{self, StatusEvented};
 use navid_ros::{qos, RosNode};
@@ -31,12 +30,10 @@ const MATCH_SETTLE: Duration = Duration::from_millis(300);
 
 async fn run(mut node: RosNode<ReplayParams>) -> anyhow::Result<()> {
     let p = node.params().clone();
-    let bag = Bag::open(&p.bag)?;
-    let (report, messages) = bag.read_messages();
+    let (report, plan) = load(&p)?;
     for d in &report.damage {
         tracing::error!("{}: {d}", p.bag);
     }
-    let plan = plan(&report, messages, &p);
     tracing::info!("replaying {} messages on {} topics from {}", plan.schedule.len(), plan.topics.len(), p.bag);
 
     let mut writers = Vec::new();

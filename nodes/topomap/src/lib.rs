@@ -17,6 +17,7 @@ use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::sensor_msgs::Image;
 use navid_msgs::std_msgs::Header;
+use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::require_period;
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
@@ -160,6 +161,18 @@ pub enum Skip {
     NoTruePose,
 }
 
+impl Skip {
+    /// The short name /diagnostics counts this skip under (`frames_skipped.<reason>`).
+    pub fn reason(&self) -> &'static str {
+        match self {
+            Skip::Image(_) => "image",
+            Skip::Context(_) => "context",
+            Skip::Model(_) => "distance_head",
+            Skip::NoTruePose => "no_true_pose",
+        }
+    }
+}
+
 /// One frame's localisation, with what to publish.
 pub struct TopomapOutput {
     pub localisation: Localisation,
@@ -184,6 +197,7 @@ pub struct TopomapCore {
     last_subgoal: Option<usize>,
     reached: bool,
     frames: u64,
+    skipped: RejectionCounts,
     last_skip: Option<String>,
     last: Option<Localisation>,
 }
@@ -237,6 +251,7 @@ impl TopomapCore {
             last_subgoal: None,
             reached: false,
             frames: 0,
+            skipped: RejectionCounts::default(),
             last_skip: None,
             last: None,
         })
@@ -265,6 +280,9 @@ impl TopomapCore {
     pub fn on_image(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
         self.frames += 1;
         let result = self.localise(image);
+        if let Err(why) = &result {
+            self.skipped.add(why.reason());
+        }
         self.last_skip = result.as_ref().err().map(|e| e.to_string());
         result
     }
@@ -320,8 +338,10 @@ impl TopomapCore {
         let mut values = vec![
             KeyValue::new("nodes", self.small.len()),
             KeyValue::new("frames", self.frames),
+            KeyValue::new("frames_skipped", self.skipped.total()),
             KeyValue::new("subgoal_source", source),
         ];
+        values.extend(self.skipped.key_values("frames_skipped"));
         if let Some(l) = &self.last {
             values.push(KeyValue::new("closest_node", l.closest));
             values.push(KeyValue::new("subgoal_node", l.subgoal));
