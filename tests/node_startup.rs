@@ -103,3 +103,37 @@ fn sigterm_stops_a_node_cleanly() {
     assert!(status.success(), "{log}");
     assert!(log.contains("[terminated]: SIGTERM received, shutting down"), "{log}");
 }
+
+/// Every node process, given NaN for one of its double parameters, exits 2 within seconds with
+/// one line naming the key, before it touches DDS (the cores' fuzz tests cover every value;
+/// this is the process's own path: argument parsing, loading, the exit status).
+#[test]
+fn every_node_refuses_nan_by_name_and_exits_2() {
+    use std::time::Duration;
+    let cases = [
+        ("depth_node", "max_depth_m"),
+        ("costmap_node", "tsdf.voxel_m"),
+        ("planner_node", "guidance.scale"),
+        ("controller_node", "max_linear_mps"),
+        ("topomap_node", "lost_distance"),
+        ("sim_node", "camera_rate_hz"),
+        ("record_node", "flush_period_s"),
+        ("replay_node", "rate"),
+        ("image_probe", "rate_hz"),
+    ];
+    for (exe, key) in cases {
+        let mut child = ros_command(&bin(exe), 13)
+            .args(["--ros-args", "-p", &format!("{key}:=.nan")])
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap_or_else(|e| panic!("{exe}: {e}"));
+        let status = navid_e2e::wait_with_timeout(&mut child, Duration::from_secs(30), exe);
+        let log = std::io::read_to_string(child.stderr.take().unwrap()).unwrap();
+        assert_eq!(status.code(), Some(2), "{exe} {key}:=.nan: {log}");
+        let lines: Vec<&str> = log.lines().collect();
+        assert_eq!(lines.len(), 1, "{exe}: one line expected, got:\n{log}");
+        assert!(lines[0].contains(&format!("'{key}'")), "{exe}: the key is not named: {}", lines[0]);
+    }
+}

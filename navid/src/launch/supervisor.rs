@@ -211,11 +211,19 @@ async fn supervise(
             r.insert(index, pid);
         }
         let status = child.wait().await.ok();
-        if let Ok(mut r) = running.lock() {
-            r.remove(&index);
-        }
         let again = node.respawn && !node.required && !stopping.load(Ordering::SeqCst);
-        let _ = tx.send(Exited { index, status, final_exit: !again });
+        let exited = Exited { index, status, final_exit: !again };
+        // Sent under the lock: whoever sees the node gone from `running` finds its exit queued
+        // (stop_all stops waiting once `running` is empty and then drains the queue).
+        match running.lock() {
+            Ok(mut r) => {
+                r.remove(&index);
+                let _ = tx.send(exited);
+            }
+            Err(_) => {
+                let _ = tx.send(exited);
+            }
+        }
         if !again {
             return;
         }
@@ -261,6 +269,10 @@ async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::Unbou
                 break;
             }
         }
+    }
+    // Exits queued while the loop saw `running` empty: every node's exit is announced.
+    while let Ok(event) = rx.try_recv() {
+        announce(output, &config.nodes[event.index].label, &format!("exited ({})", describe(event.status)));
     }
 }
 
