@@ -130,13 +130,17 @@ fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises(
         [p.position.x, p.position.y, p.orientation.yaw()]
     };
     let node_poses: Vec<[f64; 3]> = map.nodes.iter().map(|n| n.map.expect("map poses")).collect();
-    let here = pose_at(from);
-    let far_node = (0..node_poses.len())
-        .max_by(|&a, &b| {
-            let d = |i: usize| (node_poses[i][0] - here[0]).hypot(node_poses[i][1] - here[1]);
+    // Node indices by their distance from a pose, nearest first (the drive does not pass a
+    // place twice, so position alone tells the nodes apart).
+    let by_distance = |p: [f64; 3]| {
+        let mut order: Vec<usize> = (0..node_poses.len()).collect();
+        order.sort_by(|&a, &b| {
+            let d = |i: usize| (node_poses[i][0] - p[0]).hypot(node_poses[i][1] - p[1]);
             d(a).total_cmp(&d(b))
-        })
-        .unwrap();
+        });
+        order
+    };
+    let far_node = *by_distance(pose_at(from)).last().unwrap();
     let kidnapped = |lost_distance: f64| {
         let params = TopomapParams { start_node: far_node as i64, lost_distance, lost_frames: 3, ..base.clone() };
         let mut core = TopomapCore::new(params).unwrap();
@@ -147,14 +151,8 @@ fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises(
             .collect();
         (closest, core.status("test").values.iter().find(|v| v.key == "relocalisations").map(|v| v.value.clone()))
     };
-    // The node nearest the robot at the last frame (the drive does not pass a place twice).
-    let end = pose_at(from + 15);
-    let truth = (0..node_poses.len())
-        .min_by(|&a, &b| {
-            let d = |i: usize| (node_poses[i][0] - end[0]).hypot(node_poses[i][1] - end[1]);
-            d(a).total_cmp(&d(b))
-        })
-        .unwrap();
+    // The node nearest the robot at the last frame.
+    let truth = by_distance(pose_at(from + 15))[0];
     assert!(far_node >= truth + 10, "the kidnap must be far: node {far_node}, truth {truth}");
     let (relocalised, count) = kidnapped(8.0);
     assert!(relocalised.last().unwrap().abs_diff(truth) <= 3, "relocalised near node {truth}: {relocalised:?}");

@@ -328,17 +328,13 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                     ^ (i as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9),
             );
             let masked = condition.narrow(0, 0, 1)?;
-            let explore_s = sample_actions(&policy, &scheduler, &masked, opts.samples, h, &mut rng, |_| {})?;
+            // Unguided samples; a seen goal (image or point) with the configured classifier-free
+            // scale against the masked condition. One generator, drawn in a fixed order.
+            let mut draw =
+                |c: Conditioning<'_>| sample_actions(&policy, &scheduler, c, opts.samples, h, &mut rng, |_| {});
+            let explore_s = draw(Conditioning::from(&masked))?;
             let seen = condition.narrow(0, 1, 1)?;
-            let goal_s = sample_actions(
-                &policy,
-                &scheduler,
-                Conditioning::classifier_free(&seen, &masked, opts.cfg_scale),
-                opts.samples,
-                h,
-                &mut rng,
-                |_| {},
-            )?;
+            let goal_s = draw(Conditioning::classifier_free(&seen, &masked, opts.cfg_scale))?;
             net_s += t0.elapsed().as_secs_f64();
             cycles += 1;
             let end = truth[h - 1];
@@ -359,15 +355,7 @@ pub fn evaluate(model: &Path, data: &[PathBuf], worlds: &Path, opts: &EvalOption
                 let t0 = Instant::now();
                 for (tally, k) in [(&mut point_near, goal_index), (&mut point_final, n - 1)] {
                     let c = policy.encode_frames(&keys, frame, GoalInput::Point(in_base(k)), &mut tokens)?;
-                    let s = sample_actions(
-                        &policy,
-                        &scheduler,
-                        Conditioning::classifier_free(&c, &masked, opts.cfg_scale),
-                        opts.samples,
-                        h,
-                        &mut rng,
-                        |_| {},
-                    )?;
+                    let s = draw(Conditioning::classifier_free(&c, &masked, opts.cfg_scale))?;
                     scored.push((tally, in_metres(&s)));
                 }
                 net_s += t0.elapsed().as_secs_f64();

@@ -160,8 +160,8 @@ fn classifier_free(both: &[f32], w: f32) -> Vec<f32> {
 
 /// ε for every sample of each chain at step `t` under each condition set (flat, in sample order,
 /// one vector per chain: all samples under the first set of chunk conditions, then all under the
-/// second when there is one), all chunks of all chains evaluated in parallel. A chunk's product does not depend on what
-/// else runs beside it, so a chain's ε is the same alone or with a twin.
+/// second when there is one), all chunks of all chains evaluated in parallel. A chunk's product
+/// does not depend on what else runs beside it, so a chain's ε is the same alone or with a twin.
 fn noise_prediction(
     policy: &Policy,
     chains: &[&[f32]],

@@ -145,8 +145,7 @@ pub async fn run_with_output(config: LaunchConfig, output: Output) -> Result<Out
                 let Some(event) = event else { break Outcome::AllExited { failed } };
                 let node = &config.nodes[event.index];
                 let success = event.status.is_some_and(|s| s.success());
-                let status = describe(event.status);
-                announce(&output, &node.label, &format!("exited ({status})"));
+                let status = announce_exit(&output, &node.label, event.status);
                 if event.final_exit {
                     alive -= 1;
                     if !success {
@@ -212,17 +211,14 @@ async fn supervise(
         }
         let status = child.wait().await.ok();
         let again = node.respawn && !node.required && !stopping.load(Ordering::SeqCst);
-        let exited = Exited { index, status, final_exit: !again };
         // Sent under the lock: whoever sees the node gone from `running` finds its exit queued
         // (stop_all stops waiting once `running` is empty and then drains the queue).
-        match running.lock() {
-            Ok(mut r) => {
+        {
+            let mut guard = running.lock();
+            if let Ok(r) = guard.as_mut() {
                 r.remove(&index);
-                let _ = tx.send(exited);
             }
-            Err(_) => {
-                let _ = tx.send(exited);
-            }
+            let _ = tx.send(Exited { index, status, final_exit: !again });
         }
         if !again {
             return;
@@ -261,7 +257,7 @@ async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::Unbou
         tokio::select! {
             event = rx.recv() => {
                 let Some(event) = event else { break };
-                announce(output, &config.nodes[event.index].label, &format!("exited ({})", describe(event.status)));
+                announce_exit(output, &config.nodes[event.index].label, event.status);
             }
             _ = tokio::time::sleep_until(deadline) => {
                 announce(output, "launch", &format!("nodes still running after {STOP_GRACE:?}: killing them"));
@@ -272,7 +268,7 @@ async fn stop_all(config: &LaunchConfig, running: &Running, rx: &mut mpsc::Unbou
     }
     // Exits queued while the loop saw `running` empty: every node's exit is announced.
     while let Ok(event) = rx.try_recv() {
-        announce(output, &config.nodes[event.index].label, &format!("exited ({})", describe(event.status)));
+        announce_exit(output, &config.nodes[event.index].label, event.status);
     }
 }
 
@@ -285,6 +281,13 @@ async fn forward(label: String, stream: impl AsyncRead + Unpin, is_stderr: bool,
 
 fn announce(output: &Output, label: &str, what: &str) {
     output.write(&format!("[launch] {label}: {what}\n"), true);
+}
+
+/// `[launch] <label>: exited (<how>)`; returns how.
+fn announce_exit(output: &Output, label: &str, status: Option<ExitStatus>) -> String {
+    let how = describe(status);
+    announce(output, label, &format!("exited ({how})"));
+    how
 }
 
 fn describe(status: Option<ExitStatus>) -> String {
