@@ -182,3 +182,49 @@ fn every_bad_parameter_is_refused_by_name_or_the_node_still_localises() {
     eprintln!("{refused} refused by name, {ran} accepted and localised");
     assert!(problems.is_empty(), "{} problems:\n{}", problems.len(), problems.join("\n"));
 }
+
+/// The bundled episode starts by turning in place (its first nodes share one position). Walked
+/// by the oracle, topomap_node sends the route's bearing from each turning node as the closest
+/// node changes (`navid_core::map_turn::map_turn_at` on the nodes' odometry poses), 0 once the
+/// drive moves on, and nothing while the bearing stays the same; with `publish_every_frame`
+/// every frame gets one, stamped like it, in base_link.
+#[test]
+fn turn_goals_give_the_routes_bearing_where_the_map_turns_in_place() {
+    use navid_topomap_node::{map_turn_at, MapTurnConfig};
+    let (bag, _dir, map, base) = bundled_map();
+    let frames = frames_with_poses(&bag);
+    let odom: Vec<[f64; 3]> = map.nodes.iter().map(|n| n.odom.expect("odometry poses")).collect();
+    let last = odom.len() - 1;
+    let start_turn = map_turn_at(&odom, 0, last, &MapTurnConfig::default()).expect("the drive starts turning in place");
+    assert!(start_turn.abs() > 1.0, "a large turn at the start: {start_turn}");
+
+    let walk = |every_frame: bool| {
+        let params = TopomapParams {
+            subgoal_source: navid_topomap_node::SubgoalSource::TruePose,
+            publish_every_frame: every_frame,
+            ..base.clone()
+        };
+        let mut core = TopomapCore::new(params).unwrap();
+        let mut sent = Vec::new();
+        for (image, pose) in &frames {
+            core.on_true_pose(pose);
+            let out = core.on_image(image).unwrap();
+            if let Some(turn) = out.turn_goal {
+                assert_eq!(turn.header.frame_id, "base_link");
+                assert_eq!(turn.header.stamp, image.header.stamp);
+                sent.push((out.localisation.closest, turn.pose.orientation.yaw()));
+            }
+        }
+        sent
+    };
+    let changes = walk(false);
+    assert!((changes[0].1 - start_turn).abs() < 1e-6, "the first frame, at node 0: {changes:?}");
+    for (closest, bearing) in &changes {
+        let expected = map_turn_at(&odom, *closest, last, &MapTurnConfig::default()).unwrap_or(0.0);
+        assert!((bearing - expected).abs() < 1e-6, "node {closest}: sent {bearing}, the map says {expected}");
+    }
+    assert!(changes.windows(2).all(|w| w[0].1 != w[1].1), "only changes are sent: {changes:?}");
+    assert_eq!(changes.last().unwrap().1, 0.0, "the drive moves on: {changes:?}");
+    assert!(changes.len() < 8, "{changes:?}");
+    assert_eq!(walk(true).len(), frames.len(), "one per frame with publish_every_frame");
+}

@@ -70,7 +70,11 @@ pub struct PixelBuffer {
 
 impl PixelBuffer {
     pub fn new(width: u32, height: u32, encoding: PixelEncoding, data: Vec<u8>) -> Result<Self, ImageError> {
-        let expected = width as usize * height as usize * encoding.bytes_per_pixel();
+        // Sizes come from messages: a product past usize cannot match any buffer.
+        let expected = (width as usize)
+            .checked_mul(height as usize)
+            .and_then(|n| n.checked_mul(encoding.bytes_per_pixel()))
+            .unwrap_or(usize::MAX);
         if data.len() != expected {
             return Err(ImageError::BufferSize { actual: data.len(), expected });
         }
@@ -131,8 +135,12 @@ impl Image {
         if (self.step as usize) < row_bytes {
             return Err(ImageError::StepTooSmall { step: self.step, width: self.width, bpp });
         }
-        // The last row need only hold its pixels, not the full stride.
-        let needed = self.step as usize * (self.height as usize - 1) + row_bytes;
+        // The last row need only hold its pixels, not the full stride. Sizes are the message's
+        // own: one that overflows cannot be held by any payload.
+        let needed = (self.step as usize)
+            .checked_mul(self.height as usize - 1)
+            .and_then(|n| n.checked_add(row_bytes))
+            .unwrap_or(usize::MAX);
         if self.data.len() < needed {
             return Err(ImageError::DataTooShort {
                 actual: self.data.len(),
@@ -216,6 +224,23 @@ pub fn compress(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sizes_whose_byte_counts_overflow_are_refused_not_wrapped() {
+        let huge = Image {
+            height: u32::MAX,
+            width: u32::MAX,
+            encoding: "32FC1".into(),
+            step: u32::MAX,
+            data: vec![0; 64],
+            ..Image::default()
+        };
+        assert!(matches!(huge.to_pixel_buffer(), Err(ImageError::StepTooSmall { .. })));
+        let tall = Image { width: 4, step: u32::MAX, ..huge };
+        assert!(matches!(tall.to_pixel_buffer(), Err(ImageError::DataTooShort { .. })));
+        let buffer = PixelBuffer::new(u32::MAX, u32::MAX, PixelEncoding::Float32, vec![0; 12]);
+        assert!(matches!(buffer, Err(ImageError::BufferSize { expected: usize::MAX, .. })));
+    }
 
     fn padded_rgb(width: u32, height: u32, pad: u32) -> Image {
         let step = width * 3 + pad;

@@ -106,8 +106,8 @@ env:
     params:
       output: {bag}
       topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions,
-               /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /plan, /plan/candidates, /plan/grid_path,
-               /plan/diagnostics, /cmd_vel, /controller/diagnostics, /goal_reached, /diagnostics]
+               /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /topomap/turn_goal, /plan, /plan/candidates,
+               /plan/grid_path, /plan/diagnostics, /cmd_vel, /controller/diagnostics, /goal_reached, /diagnostics]
 "#,
             launch = self.bag.with_extension("launch.yaml").display(),
             world = self.world.display(),

@@ -111,7 +111,8 @@ pub fn bar_chart(results: &[TrialResult], methods: &[Method], out: &Path) -> Res
 
 /// One PNG per (cell, world, method) in `dir`: every trial's driven track (the method's colour)
 /// over the world as the trial saw it (with its added obstacles for the first trial of an
-/// obstacle cell), starts as green discs, goals as red rings of the success radius.
+/// obstacle cell), starts as green discs, goals as red rings of the success radius, and for
+/// image goals the route of the trial's topological map (its nodes' map poses) in orange.
 pub fn trajectories(results: &[TrialResult], methods: &[Method], dir: &Path) -> Result<()> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for ((goal, _, task), rs) in cells(results) {
@@ -123,6 +124,9 @@ pub fn trajectories(results: &[TrialResult], methods: &[Method], dir: &Path) -> 
                 let loaded = navid_sim::World::load(&shown).with_context(|| format!("loading {}", shown.display()))?;
                 let mut picture = TopDown::new(&loaded, 40.0, 1200);
                 for r in &runs {
+                    if let Some(route) = map_route(&trial_dir(r, dir).join("topomap")) {
+                        picture.draw(&Overlay::Path { points: route, colour: ROUTE_COLOUR, width_px: 1.5 });
+                    }
                     let bag = trial_dir(r, dir).join(format!("{}.mcap", m.name()));
                     if let Ok(track) = crate::world_tools::episode_track(&bag) {
                         picture.draw(&Overlay::Path { points: track, colour: colour(m), width_px: 2.0 });
@@ -138,6 +142,15 @@ pub fn trajectories(results: &[TrialResult], methods: &[Method], dir: &Path) -> 
         }
     }
     Ok(())
+}
+
+const ROUTE_COLOUR: [u8; 3] = [235, 140, 20];
+
+/// The map poses of a topological map's nodes, in order; None without a map or its poses.
+fn map_route(map_dir: &Path) -> Option<Vec<[f64; 2]>> {
+    let map = navid_topomap_node::TopoMap::load_index(map_dir).ok()?;
+    let poses = map.map_poses().ok()?;
+    Some(poses.iter().map(|p| [p[0], p[1]]).collect())
 }
 
 /// The trial's folder (`OUT/trials/<id>`), from the pictures' folder `OUT/trajectories`.
@@ -170,5 +183,31 @@ mod tests {
         assert!(svg.contains("<title>w/o guidance: 3.00</title>"), "{svg}");
         assert!(svg.contains("point indoor basic"), "{svg}");
         assert_eq!(svg.matches("<rect x=").count(), 4 + 2, "4 bars and 2 legend swatches");
+    }
+
+    #[test]
+    fn an_image_trials_route_is_its_maps_node_poses_in_order() {
+        let dir = tempfile::tempdir().unwrap();
+        assert_eq!(map_route(dir.path()), None, "no map");
+        let node = |x: f64, map: Option<[f64; 3]>| navid_topomap_node::TopoNode {
+            image: "0000.png".into(),
+            stamp_s: x,
+            odom: None,
+            map,
+        };
+        let mut map = navid_topomap_node::TopoMap {
+            version: 1,
+            source: "test".into(),
+            dt_s: 1.0,
+            nodes: vec![node(0.0, Some([1.0, 2.0, 0.0])), node(1.0, Some([1.5, 2.0, 0.0]))],
+        };
+        let write = |m: &navid_topomap_node::TopoMap| {
+            std::fs::write(dir.path().join("topomap.yaml"), serde_yaml::to_string(m).unwrap()).unwrap()
+        };
+        write(&map);
+        assert_eq!(map_route(dir.path()), Some(vec![[1.0, 2.0], [1.5, 2.0]]));
+        map.nodes.push(node(2.0, None));
+        write(&map);
+        assert_eq!(map_route(dir.path()), None, "a node without its map pose: no route drawn");
     }
 }

@@ -329,6 +329,14 @@ impl Stack {
         if let Some(topomap) = &mut self.topomap {
             // A frame it cannot localise publishes nothing.
             if let Ok(out) = timed(&mut self.seconds.topomap, || topomap.on_image(&rgb)) {
+                if let Some(turn) = &out.turn_goal {
+                    self.log.write("/topomap/turn_goal", now_ns, false, turn)?;
+                    let planner = &mut self.planner;
+                    // The same process's topomap core made it: a refusal is a bug, not bad input.
+                    let released = timed(&mut self.seconds.planner, || planner.on_turn_goal(turn))
+                        .map_err(|e| anyhow!("planner refused topomap/turn_goal: {e}"))?;
+                    plans.extend(released);
+                }
                 if let Some(subgoal) = &out.subgoal_image {
                     self.log.write("/topomap/subgoal_image", now_ns, true, subgoal)?;
                     let subgoal = received(subgoal)?;

@@ -14,6 +14,7 @@ pub mod depth_scale;
 pub mod grid_path;
 pub mod guidance;
 pub mod local_map;
+pub mod map_turn;
 pub mod pose_track;
 pub mod resize;
 pub mod route;

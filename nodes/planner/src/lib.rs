@@ -15,6 +15,7 @@ use candle_core::Device;
 use nalgebra::{Isometry2, Vector2};
 use navid_core::grid_path::{plan_subgoal, GridPathConfig, GridSubgoal};
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
+use navid_core::map_turn::{turn_in_place_path, TurnAlignConfig, TurnAligner};
 use navid_core::pose_track::PoseTrack;
 use navid_core::route::{RouteConfig, RouteFollower, RouteStatus};
 use navid_core::selection::{transform_path, SelectionConfig};
@@ -98,6 +99,10 @@ pub struct PlannerParams {
     /// Point goals: the goal cost pulls toward a carrot on a shortest path over the cost grid
     /// (`grid_path.*`; `grid_path.enabled:=false` is the paper's straight-line goal).
     pub grid_path: GridPathConfig,
+    /// Image goals: turn in place toward the bearing topomap_node sends on topomap/turn_goal
+    /// where the map turns in place, instead of following the policy (`turn_goal.*`). With
+    /// `goal_image_sync: exact` a frame also waits for the turn goal stamped at or after it.
+    pub turn_goal: TurnAlignConfig,
     /// Drop a waiting camera frame when a newer one arrives.
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
@@ -134,6 +139,7 @@ impl Default for PlannerParams {
             route_points: Vec::new(),
             route: RouteConfig::default(),
             grid_path: GridPathConfig::default(),
+            turn_goal: TurnAlignConfig::default(),
             drop_frames: true,
             diagnostics_period_s: 1.0,
         }
@@ -171,6 +177,7 @@ impl NodeParameters for PlannerParams {
         )?;
         self.grid_path.validate().map_err(|e| e.within("grid_path"))?;
         self.route.validate().map_err(|e| e.within("route"))?;
+        self.turn_goal.validate().map_err(|e| e.within("turn_goal"))?;
         require_frame("odom_frame", &self.odom_frame)?;
         require_frame("base_frame", &self.base_frame)?;
         require_frame("point_goal_frame", &self.point_goal_frame)?;
@@ -290,6 +297,9 @@ struct Counters {
 /// Waypoint spacing of a final approach's path (the policy's paths are about this fine).
 const FINAL_APPROACH_SPACING_M: f64 = 0.1;
 
+/// Waypoints of a turn-in-place plan.
+const TURN_PATH_POINTS: usize = 8;
+
 /// Frames kept while waiting for odometry or the grid; beyond this the oldest is dropped.
 pub const MAX_WAITING_FRAMES: usize = 8;
 
@@ -309,6 +319,12 @@ pub struct PlannerCore {
     /// The subgoal image and its stamp (s).
     goal_image: Option<Vec<u8>>,
     goal_image_stamp: f64,
+    /// Turns toward topomap/turn_goal: the aligner, the newest request's stamp, the last
+    /// bearing received, and a changed one not yet applied (stamp, bearing).
+    turn: TurnAligner,
+    turn_goal_stamp: f64,
+    last_turn_bearing: Option<f64>,
+    pending_turn: Option<(f64, f64)>,
     tf: TfTree,
     previous: Option<Chosen>,
     waiting: Vec<Frame>,
@@ -333,6 +349,7 @@ impl PlannerCore {
         let rate = if params.context_rate_hz > 0.0 { params.context_rate_hz } else { model.frame_rate_hz };
         let context = ContextQueue::new(model.context_size + 1, 1.0 / rate);
         let planner = Planner::new(model, policy, params.planner_config())?;
+        let turn = TurnAligner::new(params.turn_goal.clone());
         let mut core = PlannerCore {
             params,
             planner,
@@ -346,6 +363,10 @@ impl PlannerCore {
             grid_path: None,
             goal_image: None,
             goal_image_stamp: f64::NEG_INFINITY,
+            turn,
+            turn_goal_stamp: f64::NEG_INFINITY,
+            last_turn_bearing: None,
+            pending_turn: None,
             tf: TfTree::default(),
             previous: None,
             waiting: Vec::new(),
@@ -502,6 +523,42 @@ impl PlannerCore {
         Ok(self.release())
     }
 
+    /// topomap_node's turn goal: the bearing (rad, + left) of the route in base_link at its
+    /// stamp, 0 where the map does not turn in place. A changed non-zero bearing is a new turn,
+    /// applied to the first frame at or after its stamp; returns the results of frames it releases.
+    pub fn on_turn_goal(&mut self, goal: &PoseStamped) -> Result<Vec<FrameResult>, String> {
+        let frame = goal.header.frame_id.trim_start_matches('/');
+        if frame != self.params.base_frame.trim_start_matches('/') {
+            return Err(format!("turn goal in '{frame}', not '{}'", self.params.base_frame));
+        }
+        let (stamp, bearing) = (goal.header.stamp.to_secs_f64(), goal.pose.orientation.yaw());
+        if !(stamp.is_finite() && bearing.is_finite()) {
+            return Err(format!("turn goal bearing {bearing} at {stamp} is not finite"));
+        }
+        if self.last_turn_bearing != Some(bearing) {
+            self.last_turn_bearing = Some(bearing);
+            self.pending_turn = Some((stamp, bearing));
+        }
+        self.turn_goal_stamp = self.turn_goal_stamp.max(stamp);
+        Ok(self.release())
+    }
+
+    /// Applies a pending turn goal stamped at or before `stamp`, with the robot's yaw then.
+    fn apply_turn_goal(&mut self, stamp: f64) {
+        match self.pending_turn {
+            Some((at, bearing)) if at <= stamp + 1e-6 => {
+                self.pending_turn = None;
+                // 0 (the drive moved on) starts nothing and ends nothing: a localisation that
+                // steps past the turning nodes before the robot has turned must not cut it short.
+                if bearing != 0.0 {
+                    let yaw_then = self.poses.at_clamped(at)[2];
+                    self.turn.request(bearing, yaw_then, at);
+                }
+            }
+            _ => {}
+        }
+    }
+
     fn odom_from_base(&self, pose: [f64; 3]) -> Isometry2<f64> {
         Isometry2::new(Vector2::new(pose[0], pose[1]), pose[2])
     }
@@ -537,7 +594,10 @@ impl PlannerCore {
         let mut out = Vec::new();
         while let Some(frame) = self.waiting.first() {
             let covered_by_pose = self.poses.last_stamp().is_some_and(|t| t >= frame.stamp);
-            if !self.grid_covers(frame.stamp) || !self.goal_image_covers(frame.stamp) {
+            if !self.grid_covers(frame.stamp)
+                || !self.goal_image_covers(frame.stamp)
+                || !self.turn_goal_covers(frame.stamp)
+            {
                 break;
             }
             // `exact` waits for odometry too: which of two topics arrives first must not decide
@@ -561,6 +621,15 @@ impl PlannerCore {
         self.params.mode != GoalMode::ImageGoal
             || self.params.goal_image_sync == GridSync::Latest
             || self.goal_image_stamp >= stamp
+    }
+
+    /// Whether the turn goal a frame needs is here (always, unless image goals with
+    /// `goal_image_sync:=exact` and `turn_goal.enabled`).
+    fn turn_goal_covers(&self, stamp: f64) -> bool {
+        !self.params.turn_goal.enabled
+            || self.params.mode != GoalMode::ImageGoal
+            || self.params.goal_image_sync == GridSync::Latest
+            || self.turn_goal_stamp >= stamp
     }
 
     /// Whether the grid a frame needs is here (always, unless `grid_sync:=exact` with guidance).
@@ -640,6 +709,13 @@ impl PlannerCore {
             GoalMode::ImageGoal if self.goal_image.is_none() => return self.skipped(stamp_ns, Skip::NoGoalImage),
             _ => {}
         }
+        let turning = match self.params.mode {
+            GoalMode::ImageGoal => {
+                self.apply_turn_goal(stamp);
+                self.turn.remaining(pose[2], stamp)
+            }
+            GoalMode::PointGoal | GoalMode::Explore => None,
+        };
         let grid = match (&self.grid, grid_usable) {
             (Some((_, g)), true) => Some(GridInBase { grid: g, grid_from_base: odom_from_base }),
             _ => None,
@@ -686,8 +762,10 @@ impl PlannerCore {
                 .map(|p| transform_path(&p, &base_from_odom)),
             _ => None,
         };
-        let chosen = approach.clone().unwrap_or_else(|| cycle.selection.path.clone());
-        self.previous = Some(Chosen { stamp, odom_from_base, path: chosen.clone() });
+        let turn_path = turning.map(|left| turn_in_place_path(left, TURN_PATH_POINTS, FINAL_APPROACH_SPACING_M));
+        let chosen = turn_path.clone().or_else(|| approach.clone()).unwrap_or_else(|| cycle.selection.path.clone());
+        // A turn's sideways path is no history for the policy's paths to be consistent with.
+        self.previous = turn_path.is_none().then(|| Chosen { stamp, odom_from_base, path: chosen.clone() });
         self.counters.plans += 1;
         self.last_skip = None;
         self.last_times = Some(cycle.times);
@@ -697,6 +775,9 @@ impl PlannerCore {
         }
         if let Some(s) = &grid_subgoal {
             messages::add_grid_path_status(&mut status, s, approach.is_some());
+        }
+        if let Some(left) = turning {
+            status.values.push(KeyValue::new("turn_goal_remaining_rad", format!("{left:.3}")));
         }
         let odom_header = navid_msgs::std_msgs::Header::new(header.stamp, self.params.odom_frame.clone());
         FrameResult::Plan(Box::new(PlanOutput {
@@ -717,6 +798,8 @@ impl PlannerCore {
             KeyValue::new("frames_skipped", c.skipped.total()),
             KeyValue::new("frames_dropped", dropped),
             KeyValue::new("goal_reached", self.goal_reached),
+            KeyValue::new("turn_goals", self.turn.counts().0),
+            KeyValue::new("turn_goals_given_up", self.turn.counts().1),
         ];
         values.extend(c.skipped.key_values("frames_skipped"));
         if let Some(t) = &self.last_times {

@@ -1,5 +1,6 @@
 //! `planner_node`: camera frames + odometry + the cost grid + a goal (point or image) → /plan
-//! (nav_msgs/Path in base_link), /plan/candidates (MarkerArray), /plan/grid_path (nav_msgs/Path in
+//! (nav_msgs/Path in base_link; image goals turn in place toward /topomap/turn_goal first),
+//! /plan/candidates (MarkerArray), /plan/grid_path (nav_msgs/Path in
 //! odom: the point goal's grid path) and /plan/diagnostics. Glue
 //! only: navid_planner_node's `PlannerCore` runs on a worker thread fed by a frame queue that
 //! drops stale camera frames (counted in /diagnostics).
@@ -32,6 +33,7 @@ enum Other {
     Goal(Box<PoseStamped>),
     GoalPath(Box<Path>),
     GoalImage(Box<ReceivedImage>),
+    TurnGoal(Box<PoseStamped>),
     TfStatic(TFMessage),
 }
 
@@ -110,6 +112,10 @@ impl FrameWorker for Worker {
                 Ok(r) => r,
                 Err(e) => return vec![Output::Problem(format!("goal image ignored: {e}"))],
             },
+            Item::Other(Other::TurnGoal(t)) => match self.core.on_turn_goal(&t) {
+                Ok(r) => r,
+                Err(e) => return vec![Output::Problem(format!("topomap/turn_goal ignored: {e}"))],
+            },
             Item::Other(Other::TfStatic(t)) => {
                 self.core.on_tf_static(&t);
                 Vec::new()
@@ -144,6 +150,7 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
     let grid = node.subscription::<CostGrid>("costmap/grid", &qos::latched())?;
     let goal = node.subscription::<PoseStamped>("goal_pose", &qos::reliable(10))?;
     let goal_path = node.subscription::<Path>("goal_path", &qos::reliable(10))?;
+    let turn_goal = node.subscription::<PoseStamped>("topomap/turn_goal", &qos::reliable(10))?;
     let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
     let plan_pub = node.publisher::<Path>("plan", &qos::reliable(10))?;
     let candidates_pub = node.publisher::<MarkerArray>("plan/candidates", &qos::reliable(10))?;
@@ -211,6 +218,10 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
             got = goal_path.async_take() => match got {
                 Ok((g, _)) => queue.push_other(Other::GoalPath(Box::new(g))),
                 Err(e) => bad_input.warn(format!("goal_path: {e}")),
+            },
+            got = turn_goal.async_take() => match got {
+                Ok((t, _)) => queue.push_other(Other::TurnGoal(Box::new(t))),
+                Err(e) => bad_input.warn(format!("topomap/turn_goal: {e}")),
             },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
             out = worker.next() => if let Some(result) = diagnostics.take(out?) { publish(result)? },

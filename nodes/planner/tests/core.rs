@@ -222,7 +222,56 @@ fn exact_goal_image_sync_waits_for_the_frames_subgoal() {
     early.extend(core.on_grid(&grid(1.0)).expect("grid"));
     assert!(early.is_empty(), "planned before its subgoal arrived");
     let released = core.on_goal_image(&image(1.0)).expect("goal image");
+    assert!(released.is_empty(), "the frame's turn goal has not come yet");
+    let released = core.on_turn_goal(&turn_goal(1.0, 0.0)).expect("turn goal");
     assert_eq!(released.len(), 1);
+}
+
+/// topomap_node's turn goal (the route's bearing where the map turns in place), in base_link.
+fn turn_goal(stamp_s: f64, bearing: f64) -> PoseStamped {
+    PoseStamped {
+        header: Header::new(Time::from_secs_f64(stamp_s), "base_link"),
+        pose: Pose::planar(0.0, 0.0, bearing),
+    }
+}
+
+/// A turn goal makes the plan a turn in place (a path straight to that side) until the robot's
+/// heading is within `turn_goal.tolerance_rad` of it, then the policy's paths come back; the
+/// same bearing repeated on every frame is the same turn, not a new one.
+#[test]
+fn a_turn_goal_turns_the_robot_in_place_before_the_policy_drives() {
+    let p = PlannerParams { goal_image_sync: GridSync::Exact, ..params(GoalMode::ImageGoal) };
+    let mut core = PlannerCore::new(p).expect("planner");
+    core.on_goal_image(&image(100.0)).expect("goal image");
+    let mut kinds = Vec::new();
+    for i in 0..20 {
+        let t = 10.0 + i as f64 * 0.1;
+        // The robot turns left at 0.1 rad per frame from yaw 0.
+        let yaw = 0.1 * i as f64;
+        let mut o = odom(t, 0.0);
+        o.pose.pose = Pose::planar(0.0, 0.0, yaw);
+        let mut results = core.on_image(&image(t));
+        results.extend(core.on_odom(&o));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        results.extend(core.on_turn_goal(&turn_goal(t, 1.25)).expect("turn goal"));
+        for r in results {
+            if let FrameResult::Plan(p) = r {
+                let pts: Vec<[f64; 2]> = p.path.poses.iter().map(|q| [q.pose.position.x, q.pose.position.y]).collect();
+                let sideways = pts.iter().all(|w| w[0] == 0.0 && w[1] > 0.0);
+                kinds.push((yaw, sideways));
+            }
+        }
+    }
+    assert!(!kinds.is_empty());
+    for (yaw, sideways) in &kinds {
+        // Asked at yaw 0 for +1.25 rad: turning while more than 0.2 rad short of it.
+        assert_eq!(*sideways, *yaw < 1.05, "yaw {yaw}: sideways {sideways} ({kinds:?})");
+    }
+    assert!(kinds.iter().any(|k| k.1) && kinds.iter().any(|k| !k.1), "{kinds:?}");
+    assert!(core.on_turn_goal(&turn_goal(12.0, f64::NAN)).is_err());
+    let mut wrong_frame = turn_goal(12.0, 1.0);
+    wrong_frame.header.frame_id = "odom".into();
+    assert!(core.on_turn_goal(&wrong_frame).is_err(), "a turn goal is in base_link");
 }
 
 /// A route (a `nav_msgs/Path` on goal_path) is followed point by point: the cycle status names

@@ -1,7 +1,9 @@
 //! The logic of `topomap_node`: a topological map (a route of goal images, see [`map`]), the
 //! observation context at the model's training rate, and per camera frame the policy's distance
 //! head on the nodes near the last closest one (navid_core's `Localiser`), giving the subgoal
-//! image for the planner, the closest node and whether the goal node is reached.
+//! image for the planner, the closest node and whether the goal node is reached. Where the map
+//! records a turn in place at the closest node (navid_core's `map_turn`), also the bearing of
+//! the route ahead for the planner (`topomap/turn_goal`).
 
 pub mod map;
 
@@ -9,6 +11,7 @@ use std::path::PathBuf;
 
 use candle_core::Device;
 use navid_core::context_queue::{ContextError, ContextQueue};
+pub use navid_core::map_turn::{map_turn_at, MapTurnConfig};
 use navid_core::topomap::{Localisation, Localiser, LocaliserConfig, OracleLocaliser};
 use navid_model::load_policy;
 use navid_model::planner::{Planner, PlannerConfig};
@@ -18,7 +21,7 @@ use navid_msgs::geometry_msgs::PoseStamped;
 use navid_msgs::sensor_msgs::Image;
 use navid_msgs::std_msgs::Header;
 use navid_ros::diagnostics::RejectionCounts;
-use navid_ros::params::require_period;
+use navid_ros::params::{require_frame, require_period};
 use navid_ros::qos::SubscriptionQos;
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
 use serde::{Deserialize, Serialize};
@@ -56,6 +59,13 @@ pub struct TopomapParams {
     /// What picks the closest node: the policy's distance head, or (an evaluation oracle) the
     /// simulator's true pose on sim/pose against the map poses of topomap.yaml.
     pub subgoal_source: SubgoalSource,
+    /// Publish `topomap/turn_goal` where the map turns in place at the closest node (needs the
+    /// nodes' odometry poses, which `navid topomap build` stores from a log with odometry).
+    pub turn_goals: bool,
+    /// What counts as a turn in place (`turn_goal.*`).
+    pub turn_goal: MapTurnConfig,
+    /// The frame of `topomap/turn_goal` (the robot's, at the camera frame's stamp).
+    pub base_frame: String,
 }
 
 /// See [`TopomapParams::subgoal_source`].
@@ -91,6 +101,9 @@ impl Default for TopomapParams {
             drop_frames: true,
             diagnostics_period_s: 1.0,
             subgoal_source: SubgoalSource::DistanceHead,
+            turn_goals: true,
+            turn_goal: MapTurnConfig::default(),
+            base_frame: "base_link".into(),
         }
     }
 }
@@ -131,6 +144,8 @@ impl NodeParameters for TopomapParams {
             "must be from 0.01 Hz to 1000 Hz (or 0: the model's rate)",
         )?;
         require_period("diagnostics_period_s", self.diagnostics_period_s)?;
+        self.turn_goal.validate().map_err(|e| e.within("turn_goal"))?;
+        require_frame("base_frame", &self.base_frame)?;
         Ok(())
     }
 }
@@ -180,6 +195,10 @@ pub struct TopomapOutput {
     pub subgoal_image: Option<Image>,
     /// True on the frame the goal node is first reached.
     pub goal_just_reached: bool,
+    /// The bearing of the route ahead where the map turns in place at the closest node (the
+    /// orientation, in `base_frame` at the frame's stamp; 0 where it does not): when it changed,
+    /// and with `publish_every_frame` on every frame, so a planner can wait for it by stamp.
+    pub turn_goal: Option<PoseStamped>,
     pub distances: Vec<(usize, f64)>,
 }
 
@@ -195,6 +214,11 @@ pub struct TopomapCore {
     small: Vec<Vec<u8>>,
     full: Vec<NodeImage>,
     last_subgoal: Option<usize>,
+    /// The nodes' poses that turn goals come from (odometry, else map); None: no turn goals.
+    turn_poses: Option<Vec<[f64; 3]>>,
+    last_bearing: Option<f64>,
+    turn_goals_sent: u64,
+    goal: usize,
     reached: bool,
     frames: u64,
     skipped: RejectionCounts,
@@ -232,6 +256,10 @@ impl TopomapCore {
         let planner = Planner::new(model, policy, PlannerConfig::default())
             .map_err(|e| TopomapNodeError::Model { path: path.display().to_string(), reason: e.to_string() })?;
         let localiser = Localiser::new(params.localiser(), params.start_node as usize, goal);
+        let turn_poses = params.turn_goals.then(|| map.turn_poses()).flatten();
+        if params.turn_goals && turn_poses.is_none() {
+            tracing::warn!("no turn goals: some node of the map has neither an odometry nor a map pose");
+        }
         let oracle = match params.subgoal_source {
             SubgoalSource::DistanceHead => None,
             SubgoalSource::TruePose => {
@@ -249,6 +277,10 @@ impl TopomapCore {
             small,
             full: images,
             last_subgoal: None,
+            turn_poses,
+            last_bearing: None,
+            turn_goals_sent: 0,
+            goal,
             reached: false,
             frames: 0,
             skipped: RejectionCounts::default(),
@@ -306,12 +338,40 @@ impl TopomapCore {
         });
         let goal_just_reached = localisation.reached && !self.reached;
         self.reached = localisation.reached;
+        let turn_goal = self.turn_goal(&localisation, image);
         self.last = Some(localisation);
         Ok(TopomapOutput {
             localisation,
             subgoal_image: subgoal_image.and_then(Result::ok),
             goal_just_reached,
+            turn_goal,
             distances,
+        })
+    }
+
+    /// This frame's turn goal (see [`TopomapOutput::turn_goal`]). A planner takes a changed
+    /// bearing as a new turn and a repeated one as the same, so it keeps its target while the
+    /// robot turns on one node. (Sending each node's turn on its first visit only, so that a
+    /// robot localised back at a turning node does not turn again, reached 7 of 24 quick image
+    /// runs against 8: README, Evaluation.)
+    fn turn_goal(&mut self, localisation: &Localisation, image: &ReceivedImage) -> Option<PoseStamped> {
+        let bearing = match &self.turn_poses {
+            Some(poses) if !localisation.reached => {
+                map_turn_at(poses, localisation.closest, self.goal, &self.params.turn_goal).unwrap_or(0.0)
+            }
+            _ => 0.0,
+        };
+        let changed = self.last_bearing != Some(bearing);
+        self.last_bearing = Some(bearing);
+        if !changed && !self.params.publish_every_frame {
+            return None;
+        }
+        if changed && bearing != 0.0 {
+            self.turn_goals_sent += 1;
+        }
+        Some(PoseStamped {
+            header: Header::new(image.header.stamp, self.params.base_frame.clone()),
+            pose: navid_msgs::geometry_msgs::Pose::planar(0.0, 0.0, bearing),
         })
     }
 
@@ -340,6 +400,8 @@ impl TopomapCore {
             KeyValue::new("frames", self.frames),
             KeyValue::new("frames_skipped", self.skipped.total()),
             KeyValue::new("subgoal_source", source),
+            KeyValue::new("turn_goals", if self.turn_poses.is_some() { "on" } else { "off" }),
+            KeyValue::new("turn_goals_sent", self.turn_goals_sent),
         ];
         values.extend(self.skipped.key_values("frames_skipped"));
         if let Some(l) = &self.last {

@@ -1,5 +1,6 @@
 //! `topomap_node`: camera frames → the closest node of a topological map and the subgoal image
-//! for the planner (/topomap/subgoal_image, latched), /topomap/closest_node and /goal_reached.
+//! for the planner (/topomap/subgoal_image, latched), the bearing of the route where the map turns
+//! in place (/topomap/turn_goal), /topomap/closest_node and /goal_reached.
 //! Glue only: navid_topomap_node's `TopomapCore` runs on a worker thread fed by a frame queue
 //! that drops stale camera frames.
 
@@ -65,6 +66,7 @@ async fn run(mut node: RosNode<TopomapParams>) -> anyhow::Result<()> {
     tracing::info!("{} nodes from {}, starting at node {}", core.nodes(), p.topomap, p.start_node);
     let images = ImageInput::subscribe(&mut node, "camera/image_raw", p.image_transport, &p.image_qos.profile(5))?;
     let subgoal_pub = node.publisher::<Image>("topomap/subgoal_image", &qos::latched())?;
+    let turn_pub = node.publisher::<PoseStamped>("topomap/turn_goal", &qos::reliable(10))?;
     let closest_pub = node.publisher::<UInt32>("topomap/closest_node", &qos::reliable(10))?;
     let reached_pub = node.publisher::<Bool>("goal_reached", &qos::latched())?;
     // Only the evaluation oracle reads the simulator's true pose.
@@ -77,6 +79,9 @@ async fn run(mut node: RosNode<TopomapParams>) -> anyhow::Result<()> {
     let mut worker = WorkerThread::spawn("topomap", Worker { core, name: node.fully_qualified_name() }, p.drop_frames)?;
     let queue = worker.queue();
     let publish = |out: TopomapOutput| -> anyhow::Result<()> {
+        if let Some(turn) = out.turn_goal {
+            turn_pub.publish(turn).map_err(|e| anyhow!("publishing topomap/turn_goal: {e:?}"))?;
+        }
         if let Some(img) = out.subgoal_image {
             subgoal_pub.publish(img).map_err(|e| anyhow!("publishing topomap/subgoal_image: {e:?}"))?;
         }

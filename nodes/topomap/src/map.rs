@@ -84,6 +84,13 @@ impl TopoMap {
         self.nodes.iter().enumerate().map(|(i, n)| n.map.ok_or(i)).collect()
     }
 
+    /// The poses turn goals are read from: every node's odometry pose (the drive's own
+    /// odometry, as on a robot), else every node's map pose; None when neither is complete.
+    pub fn turn_poses(&self) -> Option<Vec<[f64; 3]>> {
+        let odom: Option<Vec<[f64; 3]>> = self.nodes.iter().map(|n| n.odom).collect();
+        odom.or_else(|| self.map_poses().ok())
+    }
+
     /// Write the index and the images (one per node, in order) into `dir`.
     pub fn save(&self, dir: &Path, images: &[NodeImage]) -> Result<(), TopoMapError> {
         std::fs::create_dir_all(dir).map_err(|e| file_err(dir, e))?;
