@@ -735,7 +735,7 @@ impl Controller {
 }
 
 /// An angle wrapped to (−π, π].
-fn wrap_angle(a: f64) -> f64 {
+pub fn wrap_angle(a: f64) -> f64 {
     let w = a.rem_euclid(std::f64::consts::TAU);
     if w > std::f64::consts::PI {
         w - std::f64::consts::TAU
@@ -750,6 +750,14 @@ mod tests {
     use nalgebra::Vector2;
     use rand::{Rng, SeedableRng};
     use rand_chacha::ChaCha8Rng;
+
+    #[test]
+    fn angles_wrap_into_the_half_open_interval() {
+        use std::f64::consts::PI;
+        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
+        assert!((wrap_angle(0.5) - 0.5).abs() < 1e-12);
+    }
 
     fn ahead(n: usize, step: f64, lateral: f64) -> Vec<[f64; 2]> {
         (1..=n).map(|i| [step * i as f64, lateral * i as f64]).collect()

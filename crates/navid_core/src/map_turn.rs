@@ -12,8 +12,9 @@
 use serde::{Deserialize, Serialize};
 
 use crate::checks::{within, FieldError};
+use crate::control::wrap_angle;
 
-/// Where a map's nodes count as a turn in place (topomap_node's `turn_*` parameters).
+/// Where a map's nodes count as a turn in place (topomap_node's `turn_goal.*` parameters).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct MapTurnConfig {
@@ -40,16 +41,6 @@ impl MapTurnConfig {
     }
 }
 
-/// An angle wrapped to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
-    if w <= -std::f64::consts::PI {
-        w + std::f64::consts::TAU
-    } else {
-        w
-    }
-}
-
 /// When the drive turned in place at node `closest` of `poses` ([x, y, yaw] in one odometry
 /// frame, route order): the bearing (rad, + left) in that node's frame of the first node at
 /// least `ahead_m` from it, up to `goal`. None when the next node moved on, the bearing is
@@ -68,7 +59,7 @@ pub fn map_turn_at(poses: &[[f64; 3]], closest: usize, goal: usize, cfg: &MapTur
     (bearing.is_finite() && bearing.abs() >= cfg.min_rad).then_some(bearing)
 }
 
-/// How the planner turns toward a map turn (planner_node's `map_turn.*` parameters).
+/// How the planner turns toward a map turn (planner_node's `turn_goal.*` parameters).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct TurnAlignConfig {
@@ -231,12 +222,5 @@ mod tests {
         assert_eq!(p.len(), 3);
         assert!(p.iter().all(|w| w[0] == 0.0 && w[1] < 0.0));
         assert!((p[2][1] + 0.3).abs() < 1e-12);
-    }
-
-    #[test]
-    fn angles_wrap_into_the_half_open_interval() {
-        assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(-PI) - PI).abs() < 1e-12);
-        assert!((wrap_angle(0.5) - 0.5).abs() < 1e-12);
     }
 }
