@@ -195,7 +195,7 @@ pub const HEADING_WEIGHT_M_PER_RAD: f64 = 0.5;
 /// a tie), None when there are none.
 pub fn nearest_node(nodes: &[[f64; 3]], count: usize, pose: [f64; 3]) -> Option<usize> {
     let d = |n: &[f64; 3]| {
-        let turn = (n[2] - pose[2] + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI;
+        let turn = crate::control::wrap_angle(n[2] - pose[2]);
         (n[0] - pose[0]).hypot(n[1] - pose[1]) + HEADING_WEIGHT_M_PER_RAD * turn.abs()
     };
     nodes.iter().take(count).enumerate().min_by(|a, b| d(a.1).total_cmp(&d(b.1)).then(a.0.cmp(&b.0))).map(|(i, _)| i)

@@ -16,7 +16,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::expert::{plan_route, Perturbations, Tracker, TrackerConfig};
+use crate::expert::{perturbed_start, plan_route, Perturbations, Tracker, TrackerConfig};
 use crate::messages;
 use crate::planner::{path_length, PlanningGrid};
 use crate::pose::Pose2;
@@ -150,6 +150,12 @@ impl WorldContext {
             let s = self.free[rng.random_range(0..self.free.len())];
             let start = self.grid.centre(s.0, s.1);
             if let Some((goal, route)) = self.route_from(start, config, rng) {
+                if config.perturbations.start_offset_m > 0.0 {
+                    match perturbed_start(&self.grid, &route, self.clearance_m, &config.perturbations, rng) {
+                        Some((pose, rest)) => return Some((pose, goal, rest)),
+                        None => continue,
+                    }
+                }
                 let yaw = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
                 return Some((Pose2::new(start[0], start[1], yaw), goal, route));
             }

@@ -19,6 +19,12 @@ pub struct Perturbations {
     /// Heading disturbances per second of driving, each 0.5..2 s of extra turning.
     pub disturbance_rate_hz: f64,
     pub disturbance_rps: f64,
+    /// Episodes start beside their route, up to this far (m) sideways of a point 0.3–1.5 m along
+    /// it (0: at the route's start), so the data shows the expert returning to a route it is off.
+    pub start_offset_m: f64,
+    /// With `start_offset_m`, the start heading is the route's direction there up to this far
+    /// (rad) off either way.
+    pub start_heading_rad: f64,
 }
 
 impl Default for Perturbations {
@@ -28,6 +34,8 @@ impl Default for Perturbations {
             lateral_offset_m: 0.35,
             disturbance_rate_hz: 0.04,
             disturbance_rps: 0.3,
+            start_offset_m: 0.0,
+            start_heading_rad: 0.0,
         }
     }
 }
@@ -38,6 +46,8 @@ impl Perturbations {
         lateral_offset_m: 0.0,
         disturbance_rate_hz: 0.0,
         disturbance_rps: 0.0,
+        start_offset_m: 0.0,
+        start_heading_rad: 0.0,
     };
 }
 
@@ -92,6 +102,44 @@ pub fn plan_route(
         route = bend(grid, &route, clearance_m, perturb.lateral_offset_m, rng);
     }
     Some(route)
+}
+
+/// A start beside `route` (see [`Perturbations::start_offset_m`]) and the part of the route
+/// still ahead of it; `None` where the route is too short or no drawn offset is clear.
+pub fn perturbed_start(
+    grid: &PlanningGrid,
+    route: &[[f64; 2]],
+    clearance_m: f32,
+    perturb: &Perturbations,
+    rng: &mut ChaCha8Rng,
+) -> Option<(Pose2, Vec<[f64; 2]>)> {
+    let along = rng.random_range(0.3..1.5);
+    let mut s = 0.0;
+    let mut at = None;
+    for i in 1..route.len() {
+        s += ((route[i][0] - route[i - 1][0]).powi(2) + (route[i][1] - route[i - 1][1]).powi(2)).sqrt();
+        if s >= along {
+            at = Some(i);
+            break;
+        }
+    }
+    let i = at.filter(|&i| i + 1 < route.len() && path_length(&route[i..]) > 1.0)?;
+    let (a, b) = (route[i - 1], route[i + 1]);
+    let tangent = (b[1] - a[1]).atan2(b[0] - a[0]);
+    let side = if rng.random::<bool>() { 1.0 } else { -1.0 };
+    let offset = side * rng.random_range(0.3..=1.0) * perturb.start_offset_m;
+    let heading = tangent + rng.random_range(-1.0..=1.0) * perturb.start_heading_rad;
+    // Where the expert will head back to: the route point a metre on.
+    let rejoin = route[(i + 10).min(route.len() - 1)];
+    // Shrink the offset until the start and the way back to the route are clear.
+    for shrink in [1.0, 0.75, 0.5, 0.25] {
+        let d = offset * shrink;
+        let p = [route[i][0] - tangent.sin() * d, route[i][1] + tangent.cos() * d];
+        if grid.clearance_at(p) > clearance_m && grid.segment_clear(p, rejoin, clearance_m) {
+            return Some((Pose2::new(p[0], p[1], heading), route[i..].to_vec()));
+        }
+    }
+    None
 }
 
 /// Shift each point sideways by a smooth random profile, scaled down where clearance is short.

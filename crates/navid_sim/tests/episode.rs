@@ -36,3 +36,24 @@ fn an_expert_episode_reaches_its_goal_and_the_bag_is_byte_identical_for_a_seed()
     let c = run_episode(&world, &config, 0, 43, &dir.path().join("c.mcap")).unwrap();
     assert_ne!(c.start, a.start, "another seed, another task");
 }
+
+#[test]
+fn a_perturbed_start_lies_beside_its_route_and_the_expert_drives_back_onto_it() {
+    use rand::SeedableRng;
+    let mut config = EpisodeConfig { max_goal_distance_m: 7.0, ..EpisodeConfig::default() };
+    config.perturbations.start_offset_m = 0.8;
+    config.perturbations.start_heading_rad = 0.45;
+    let world = WorldContext::new(&generate(WorldKind::Indoor, 5, "indoor_test"), &config);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..10 {
+        let (start, _goal, route) = world.sample_task(&config, &mut rng).expect("a task");
+        let nearest = route.iter().map(|p| (p[0] - start.x).hypot(p[1] - start.y)).fold(f64::INFINITY, f64::min);
+        assert!(nearest > 0.05 && nearest < 0.81, "start {nearest:.3} m from its route");
+        let direction = (route[2][1] - route[0][1]).atan2(route[2][0] - route[0][0]);
+        let off = navid_sim::pose::wrap_angle(start.yaw - direction).abs();
+        assert!(off < 0.45 + 0.35, "start heading {off:.2} rad off the route's");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let summary = run_episode(&world, &config, 0, 42, &dir.path().join("p.mcap")).unwrap();
+    assert!(summary.success, "{summary:?}");
+}
