@@ -129,7 +129,8 @@ pub fn perturbed_start(
     let side = if rng.random::<bool>() { 1.0 } else { -1.0 };
     let offset = side * rng.random_range(0.3..=1.0) * perturb.start_offset_m;
     let heading = tangent + rng.random_range(-1.0..=1.0) * perturb.start_heading_rad;
-    // Where the expert will head back to: the route point a metre on.
+    // Where the expert will head back to: the route point a metre on (plan_route resamples
+    // every 0.1 m, so ten points).
     let rejoin = route[(i + 10).min(route.len() - 1)];
     // Shrink the offset until the start and the way back to the route are clear.
     for shrink in [1.0, 0.75, 0.5, 0.25] {
