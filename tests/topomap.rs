@@ -38,13 +38,18 @@ fn the_bundled_episode_localises_along_its_own_map() {
     assert!(map.nodes.len() >= 30, "{} nodes", map.nodes.len());
     assert!(map.nodes.iter().all(|n| n.odom.is_some() && n.map.is_some()));
     assert_eq!((images[0].width, images[0].height), (160, 120));
-    // Node stamps are dt apart (the camera runs at 4 Hz: within one frame period).
-    for w in map.nodes.windows(2) {
+    // Node stamps are dt apart (the camera runs at 4 Hz: within one frame period), and the last
+    // node is the log's last frame (the end of the drive), at most dt after the one before.
+    let frames = navid::topomap_tools::camera_frames(&Bag::open(&bag).unwrap(), "/camera/image_raw").unwrap();
+    let (ticks, last) = map.nodes.split_at(map.nodes.len() - 1);
+    for w in ticks.windows(2) {
         assert!((w[1].stamp_s - w[0].stamp_s - 1.0).abs() < 0.26, "{} -> {}", w[0].stamp_s, w[1].stamp_s);
     }
+    let end = frames.last().expect("frames").0;
+    assert_eq!(last[0].stamp_s, end);
+    assert!(end - ticks[ticks.len() - 1].stamp_s < 1.26);
 
     let mut core = TopomapCore::new(params).unwrap();
-    let frames = navid::topomap_tools::camera_frames(&Bag::open(&bag).unwrap(), "/camera/image_raw").unwrap();
     let last_node = map.nodes.len() - 1;
     let mut trace = Vec::new();
     let mut declared_at = None;

@@ -1,6 +1,7 @@
 //! `navid topomap build`: a topological map from a log — the first camera frame at or after
-//! every `dt` seconds of log time, with the robot's odometry pose (and the simulator's ground
-//! truth, when logged) at its stamp.
+//! every `dt` seconds of log time, and the log's last frame (where the drive ended: the goal
+//! image), with the robot's odometry pose (and the simulator's ground truth, when logged) at its
+//! stamp.
 
 use std::path::Path;
 
@@ -16,9 +17,15 @@ use navid_sim::expert::Perturbations;
 use navid_sim::{Pose2, World};
 use navid_topomap_node::map::{image_name, NodeImage, TopoMap, TopoNode};
 
+/// How close to its goal a mapped route drive ends (m). The map's goal image is taken there,
+/// so it must lie well inside the evaluation's 0.5 m success radius: with the expert's 0.3 m
+/// of the datasets, the last node of a 1 s map lay 0.27–0.70 m from the goal.
+pub const ROUTE_GOAL_TOLERANCE_M: f64 = 0.1;
+
 /// Drive `start` → `goal` in `world_path` with the expert, without perturbations or domain
-/// randomisation (a clean route to map), and record it to `bag` (JPEG camera, odometry,
-/// ground truth). Fails when the expert finds no route or does not arrive.
+/// randomisation (a clean route to map), to within `ROUTE_GOAL_TOLERANCE_M` of the goal, and
+/// record it to `bag` (JPEG camera, odometry, ground truth). Fails when the expert finds no
+/// route or does not arrive.
 pub fn record_expert_route(
     world_path: &Path,
     start: [f64; 3],
@@ -32,6 +39,7 @@ pub fn record_expert_route(
         image_format: ImageFormat::Jpeg,
         depth_every: 0,
         perturbations: Perturbations::NONE,
+        goal_tolerance_m: ROUTE_GOAL_TOLERANCE_M,
         ..Default::default()
     };
     let context = WorldContext::new(&world, &config);
@@ -99,11 +107,15 @@ pub fn camera_frames(bag: &Bag, topic: &str) -> Result<Vec<(f64, NodeImage)>> {
 }
 
 /// The frames that become nodes, by index into `stamps` (in time order): the first frame at or
-/// after every `dt_s` of log time from the first one.
+/// after every `dt_s` of log time from the first one, and the last frame (the end of the drive,
+/// which is the goal of a route; before, the goal image could lie up to `dt_s` of driving short
+/// of it).
 pub fn node_frames(stamps: impl Iterator<Item = f64>, dt_s: f64) -> Vec<usize> {
     let mut picked = Vec::new();
     let mut next_tick = f64::NEG_INFINITY;
+    let mut last = None;
     for (k, stamp) in stamps.enumerate() {
+        last = Some(k);
         if next_tick == f64::NEG_INFINITY {
             next_tick = stamp;
         }
@@ -111,6 +123,9 @@ pub fn node_frames(stamps: impl Iterator<Item = f64>, dt_s: f64) -> Vec<usize> {
             continue;
         }
         next_tick += dt_s * ((stamp - next_tick) / dt_s).floor().max(0.0) + dt_s;
+        picked.push(k);
+    }
+    if let Some(k) = last.filter(|k| picked.last() != Some(k)) {
         picked.push(k);
     }
     picked
@@ -166,13 +181,17 @@ mod tests {
     use super::*;
 
     #[test]
-    fn nodes_are_the_first_frames_at_or_after_each_tick() {
+    fn nodes_are_the_first_frames_at_or_after_each_tick_and_the_last_frame() {
         let every_quarter: Vec<f64> = (0..13).map(|k| 1.0 + 0.25 * k as f64).collect();
         assert_eq!(node_frames(every_quarter.iter().copied(), 1.0), [0, 4, 8, 12]);
         // The frame at 2.0 s is missing: the next one (2.25 s) stands in, and the grid stays on
         // whole seconds from the first frame (3.0 s is still a node).
         let gap = [1.0, 1.25, 1.5, 1.75, 2.25, 2.5, 2.75, 3.0];
         assert_eq!(node_frames(gap.iter().copied(), 1.0), [0, 4, 7]);
+        // A drive that ends between ticks: its last frame is the goal's node too.
+        let ends_early = [1.0, 1.25, 1.5, 1.75, 2.0, 2.25, 2.5];
+        assert_eq!(node_frames(ends_early.iter().copied(), 1.0), [0, 4, 6]);
+        assert_eq!(node_frames([5.0].into_iter(), 1.0), [0]);
         assert!(node_frames(std::iter::empty(), 1.0).is_empty());
     }
 }

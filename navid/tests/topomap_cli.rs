@@ -1,5 +1,6 @@
 //! `navid topomap build --from-sim` through the real binary: the expert's route is recorded and
-//! mapped; an unreachable goal and a missing source are clear errors.
+//! mapped, its last node (the goal image) at the goal; an unreachable goal and a missing source
+//! are clear errors.
 
 use std::process::Command;
 
@@ -32,6 +33,12 @@ fn a_map_is_built_from_an_expert_route_in_the_simulator() {
     // A 4 m route at up to 0.5 m/s, a node per second.
     assert!((6..=20).contains(&nodes), "{nodes} nodes\n{index:.400}");
     assert!(out.join("0000.png").is_file());
+    // The goal image is where the drive ended, within 0.1 m of the goal (and one 4 Hz frame of
+    // the slow final approach), not up to a node spacing short of it.
+    let last = &map["nodes"][nodes - 1]["map"];
+    let (x, y) = (last[0].as_f64().expect("x"), last[1].as_f64().expect("y"));
+    let to_goal = (x - 4.89).hypot(y - 7.04);
+    assert!(to_goal < 0.15, "the last node lies {to_goal:.2} m from the goal");
 
     let unreachable = navid()
         .args(["topomap", "build", "--from-sim", "--world"])

@@ -4,6 +4,7 @@
 pub mod actions;
 pub mod camera;
 pub mod checks;
+pub mod compass;
 pub mod context_queue;
 pub mod control;
 pub mod costgrid;

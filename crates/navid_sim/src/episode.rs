@@ -58,6 +58,14 @@ pub struct EpisodeConfig {
     /// Time limit: this many seconds per metre of route, plus 20 s.
     pub time_per_metre_s: f64,
     pub perturbations: Perturbations,
+    /// The drive ends (reached) this close to its goal (m). Absent from a config and its log's
+    /// metadata when it is the default.
+    #[serde(skip_serializing_if = "is_default_goal_tolerance")]
+    pub goal_tolerance_m: f64,
+}
+
+fn is_default_goal_tolerance(v: &f64) -> bool {
+    *v == TrackerConfig::default().goal_tolerance_m
 }
 
 impl Default for EpisodeConfig {
@@ -73,6 +81,7 @@ impl Default for EpisodeConfig {
             max_goal_distance_m: 18.0,
             time_per_metre_s: 4.0,
             perturbations: Perturbations::default(),
+            goal_tolerance_m: TrackerConfig::default().goal_tolerance_m,
         }
     }
 }
@@ -86,6 +95,9 @@ impl EpisodeConfig {
         }
         if self.time_per_metre_s.is_nan() || self.time_per_metre_s <= 0.0 || !(1..=100).contains(&self.jpeg_quality) {
             return Err("time_per_metre_s must be positive and jpeg_quality within 1..100".into());
+        }
+        if !(0.02..=2.0).contains(&self.goal_tolerance_m) {
+            return Err(format!("goal_tolerance_m {} must be from 0.02 to 2 m", self.goal_tolerance_m));
         }
         self.sim.validate()?;
         let step = self.sim.robot.step_s;
@@ -243,6 +255,7 @@ fn record_route(
     let tracker_config = TrackerConfig {
         max_linear_mps: config.sim.robot.max_linear_mps.min(0.5),
         max_angular_rps: config.sim.robot.max_angular_rps.min(0.4),
+        goal_tolerance_m: config.goal_tolerance_m,
         ..TrackerConfig::default()
     };
     let mut tracker = Tracker::new(route, tracker_config, config.perturbations, seed);

@@ -13,6 +13,7 @@ pub use navid_core::context_queue::{ContextError, ContextQueue};
 
 use candle_core::Device;
 use nalgebra::{Isometry2, Vector2};
+use navid_core::compass::{compass_point, relative_yaw, CompassConfig};
 use navid_core::grid_path::{plan_subgoal, GridPathConfig, GridSubgoal};
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
 use navid_core::map_turn::{turn_in_place_path, TurnAlignConfig, TurnAligner};
@@ -103,6 +104,10 @@ pub struct PlannerParams {
     /// where the map turns in place, instead of following the policy (`turn_goal.*`). With
     /// `goal_image_sync: exact` a frame also waits for the turn goal stamped at or after it.
     pub turn_goal: TurnAlignConfig,
+    /// Image goals: a visual compass reads the turn from the current view to the subgoal
+    /// image's, and the policy is given a point goal along that bearing (with the goal cost)
+    /// instead of the image, while the reading is sharp (`compass.*`).
+    pub compass: CompassConfig,
     /// Drop a waiting camera frame when a newer one arrives.
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
@@ -140,6 +145,7 @@ impl Default for PlannerParams {
             route: RouteConfig::default(),
             grid_path: GridPathConfig::default(),
             turn_goal: TurnAlignConfig::default(),
+            compass: CompassConfig::default(),
             drop_frames: true,
             diagnostics_period_s: 1.0,
         }
@@ -178,6 +184,7 @@ impl NodeParameters for PlannerParams {
         self.grid_path.validate().map_err(|e| e.within("grid_path"))?;
         self.route.validate().map_err(|e| e.within("route"))?;
         self.turn_goal.validate().map_err(|e| e.within("turn_goal"))?;
+        self.compass.validate().map_err(|e| e.within("compass"))?;
         require_frame("odom_frame", &self.odom_frame)?;
         require_frame("base_frame", &self.base_frame)?;
         require_frame("point_goal_frame", &self.point_goal_frame)?;
@@ -291,6 +298,8 @@ struct Chosen {
 struct Counters {
     frames: u64,
     plans: u64,
+    /// Image-goal cycles planned with the compass's point goal.
+    compass_used: u64,
     skipped: RejectionCounts,
 }
 
@@ -559,6 +568,16 @@ impl PlannerCore {
         }
     }
 
+    /// Image goals with `compass.enabled`: the compass reading of the newest frame against the
+    /// subgoal image (both at the model's size).
+    fn compass_reading(&self, observations: &[&[u8]]) -> Option<navid_core::compass::CompassEstimate> {
+        if self.params.mode != GoalMode::ImageGoal || !self.params.compass.enabled {
+            return None;
+        }
+        let [w, h] = self.planner.model.image_size;
+        relative_yaw(observations.last()?, self.goal_image.as_deref()?, w, h, &self.params.compass)
+    }
+
     fn odom_from_base(&self, pose: [f64; 3]) -> Isometry2<f64> {
         Isometry2::new(Vector2::new(pose[0], pose[1]), pose[2])
     }
@@ -734,9 +753,16 @@ impl PlannerCore {
             .as_ref()
             .filter(|p| stamp - p.stamp <= self.params.history_timeout_s && stamp >= p.stamp)
             .map(|p| transform_path(&p.path, &(base_from_odom * p.odom_from_base)));
+        let compass = self.compass_reading(&observations);
+        let compass_goal =
+            compass.filter(|c| c.usable(&self.params.compass)).map(|c| compass_point(&c, &self.params.compass));
+        let (mode, goal_in_base) = match compass_goal {
+            Some(point) => (GoalMode::PointGoal, Some(point)),
+            None => (self.params.mode, goal_in_base),
+        };
         let inputs = CycleInputs {
             observations: &observations,
-            mode: self.params.mode,
+            mode,
             goal_image: self.goal_image.as_deref(),
             goal_in_base,
             grid,
@@ -779,6 +805,12 @@ impl PlannerCore {
         if let Some(left) = turning {
             status.values.push(KeyValue::new("turn_goal_remaining_rad", format!("{left:.3}")));
         }
+        if let Some(c) = compass {
+            self.counters.compass_used += u64::from(compass_goal.is_some());
+            status.values.push(KeyValue::new("compass_yaw_rad", format!("{:.3}", c.yaw_rad)));
+            status.values.push(KeyValue::new("compass_match_ratio", format!("{:.3}", c.match_ratio)));
+            status.values.push(KeyValue::new("compass_used", compass_goal.is_some()));
+        }
         let odom_header = navid_msgs::std_msgs::Header::new(header.stamp, self.params.odom_frame.clone());
         FrameResult::Plan(Box::new(PlanOutput {
             path: path_msg(&chosen, header.clone()),
@@ -800,6 +832,7 @@ impl PlannerCore {
             KeyValue::new("goal_reached", self.goal_reached),
             KeyValue::new("turn_goals", self.turn.counts().0),
             KeyValue::new("turn_goals_given_up", self.turn.counts().1),
+            KeyValue::new("compass_cycles", c.compass_used),
         ];
         values.extend(c.skipped.key_values("frames_skipped"));
         if let Some(t) = &self.last_times {

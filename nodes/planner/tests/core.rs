@@ -426,3 +426,68 @@ fn a_near_point_goal_is_approached_along_the_grid_path() {
     }
     assert!(planned > 0);
 }
+
+/// A 160x120 view of a scene whose columns are bearings, looking `shift_px` columns to the
+/// right of the view at shift 0.
+fn scene(stamp_s: f64, shift_px: i32) -> ReceivedImage {
+    let (w, h) = (160u32, 120u32);
+    let data: Vec<u8> = (0..w * h)
+        .flat_map(|i| {
+            let (x, y) = (f64::from((i % w) as i32 + shift_px), f64::from(i / w));
+            let v = 120.0 + 50.0 * (0.21 * x).sin() + 40.0 * (0.053 * x + 0.02 * y).cos() + 20.0 * (0.5 * x).sin();
+            let g = v.clamp(0.0, 255.0) as u8;
+            [g, g, g.saturating_sub(10)]
+        })
+        .collect();
+    ReceivedImage {
+        header: Header::new(Time::from_secs_f64(stamp_s), "camera_optical_frame"),
+        pixels: PixelBuffer::new(w, h, PixelEncoding::Rgb8, data).expect("pixels"),
+    }
+}
+
+/// The cycle statuses of image-goal cycles whose subgoal image is the scene at shift 0 and
+/// whose frames look `shift_px` to its right.
+fn compass_cycles(enabled: bool, shift_px: i32) -> Vec<navid_planner_node::PlanOutput> {
+    let mut p = params(GoalMode::ImageGoal);
+    p.compass.enabled = enabled;
+    let mut core = PlannerCore::new(p).expect("planner");
+    core.on_goal_image(&scene(5.0, 0)).expect("goal image");
+    let mut plans = Vec::new();
+    for i in 0..12 {
+        let t = 10.0 + i as f64 * 0.25;
+        let mut results = core.on_image(&scene(t, shift_px));
+        results.extend(core.on_odom(&odom(t, 0.0)));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        plans.extend(results.into_iter().filter_map(|r| match r {
+            FrameResult::Plan(p) => Some(*p),
+            _ => None,
+        }));
+    }
+    plans
+}
+
+/// With `compass.enabled` a view turned off its subgoal image's is read as the turn back, and
+/// the policy gets a point goal along it: a view to the right of the subgoal's (the scene moved
+/// left) bends the plan left. Off, the image goes to the policy as before.
+#[test]
+fn the_compass_turns_an_image_goal_into_a_point_goal_along_the_subgoals_bearing() {
+    let end_y = |plans: &[navid_planner_node::PlanOutput]| {
+        let last = plans.last().expect("plans").path.poses.last().expect("a path").pose.position.y;
+        last
+    };
+    let right_of_it = compass_cycles(true, 20);
+    assert!(!right_of_it.is_empty());
+    for p in &right_of_it {
+        assert_eq!(status_value(&p.cycle, "goal_input").as_deref(), Some("point"));
+        assert_eq!(status_value(&p.cycle, "compass_used").as_deref(), Some("true"));
+        let yaw: f64 = status_value(&p.cycle, "compass_yaw_rad").expect("reading").parse().expect("a number");
+        // 20 of 160 px across 90°: atan(20 / 80) = 0.245 rad to the left.
+        assert!((yaw - 0.245).abs() < 0.05, "read {yaw}");
+    }
+    let left_of_it = compass_cycles(true, -20);
+    assert!(end_y(&right_of_it) > end_y(&left_of_it) + 0.1, "{} vs {}", end_y(&right_of_it), end_y(&left_of_it));
+    for p in compass_cycles(false, 20) {
+        assert_eq!(status_value(&p.cycle, "goal_input").as_deref(), Some("image"));
+        assert_eq!(status_value(&p.cycle, "compass_used"), None);
+    }
+}
