@@ -53,7 +53,12 @@ fn the_bundled_episode_localises_along_its_own_map() {
     let last_node = map.nodes.len() - 1;
     let mut trace = Vec::new();
     let mut declared_at = None;
-    for (stamp, img) in &frames {
+    // The log ends the moment the expert comes within its tolerance, on the map's last node (the
+    // goal image); a robot that arrives stands there, so its last view is seen for 2 s more.
+    let (last_stamp, last_image) = frames.last().cloned().expect("frames");
+    let standing = (1..=8).map(|k| (last_stamp + 0.25 * k as f64, last_image.clone()));
+    let replay: Vec<(f64, _)> = frames.iter().cloned().chain(standing).collect();
+    for (stamp, img) in &replay {
         let image = ReceivedImage {
             header: Header::new(navid_msgs::builtin_interfaces::Time::from_secs_f64(*stamp), "camera_optical_frame"),
             pixels: PixelBuffer::new(img.width, img.height, PixelEncoding::Rgb8, img.rgb.clone()).unwrap(),
@@ -69,6 +74,7 @@ fn the_bundled_episode_localises_along_its_own_map() {
     }
     // Arrival (the goal node closest for `arrival_frames` frames under `arrival_threshold`) is
     // declared at the end of the drive, not before.
+    eprintln!("closest node per frame (replay): {trace:?}");
     let declared_at = declared_at.expect("arrival declared at the end of the route");
     assert!(declared_at + 12 >= trace.len(), "declared at frame {declared_at} of {}", trace.len());
     eprintln!("closest node per frame: {trace:?}");
