@@ -57,11 +57,10 @@ fn the_bundled_episode_localises_along_its_own_map() {
     // goal image); a robot that arrives stands there, so its last view is seen for 2 s more.
     let (last_stamp, last_image) = frames.last().cloned().expect("frames");
     let standing = (1..=8).map(|k| (last_stamp + 0.25 * k as f64, last_image.clone()));
-    let replay: Vec<(f64, _)> = frames.iter().cloned().chain(standing).collect();
-    for (stamp, img) in &replay {
+    for (stamp, img) in frames.iter().cloned().chain(standing) {
         let image = ReceivedImage {
-            header: Header::new(navid_msgs::builtin_interfaces::Time::from_secs_f64(*stamp), "camera_optical_frame"),
-            pixels: PixelBuffer::new(img.width, img.height, PixelEncoding::Rgb8, img.rgb.clone()).unwrap(),
+            header: Header::new(navid_msgs::builtin_interfaces::Time::from_secs_f64(stamp), "camera_optical_frame"),
+            pixels: PixelBuffer::new(img.width, img.height, PixelEncoding::Rgb8, img.rgb).unwrap(),
         };
         if let Ok(out) = core.on_image(&image) {
             let l = out.localisation;
@@ -74,8 +73,7 @@ fn the_bundled_episode_localises_along_its_own_map() {
     }
     // Arrival (the goal node closest for `arrival_frames` frames under `arrival_threshold`) is
     // declared at the end of the drive, not before.
-    eprintln!("closest node per frame (replay): {trace:?}");
-    let declared_at = declared_at.expect("arrival declared at the end of the route");
+    let declared_at = declared_at.unwrap_or_else(|| panic!("arrival declared at the end of the route: {trace:?}"));
     assert!(declared_at + 12 >= trace.len(), "declared at frame {declared_at} of {}", trace.len());
     eprintln!("closest node per frame: {trace:?}");
     assert!(trace.len() + 10 >= frames.len(), "most frames localise");

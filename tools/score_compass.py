@@ -35,23 +35,20 @@ class Cdr:
     def align(self, n):
         self.o += (-(self.o - 4)) % n
 
-    def u32(self):
-        self.align(4)
-        v = struct.unpack_from("<I", self.b, self.o)[0]
-        self.o += 4
+    def scalar(self, fmt, size):
+        self.align(size)
+        v = struct.unpack_from("<" + fmt, self.b, self.o)[0]
+        self.o += size
         return v
+
+    def u32(self):
+        return self.scalar("I", 4)
 
     def i32(self):
-        self.align(4)
-        v = struct.unpack_from("<i", self.b, self.o)[0]
-        self.o += 4
-        return v
+        return self.scalar("i", 4)
 
     def f64(self):
-        self.align(8)
-        v = struct.unpack_from("<d", self.b, self.o)[0]
-        self.o += 8
-        return v
+        return self.scalar("d", 8)
 
     def string(self):
         n = self.u32()

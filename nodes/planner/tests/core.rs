@@ -472,8 +472,7 @@ fn compass_cycles(enabled: bool, shift_px: i32) -> Vec<navid_planner_node::PlanO
 #[test]
 fn the_compass_turns_an_image_goal_into_a_point_goal_along_the_subgoals_bearing() {
     let end_y = |plans: &[navid_planner_node::PlanOutput]| {
-        let last = plans.last().expect("plans").path.poses.last().expect("a path").pose.position.y;
-        last
+        plans.last().expect("plans").path.poses.last().expect("a path").pose.position.y
     };
     let right_of_it = compass_cycles(true, 20);
     assert!(!right_of_it.is_empty());
