@@ -15,7 +15,7 @@ fn repo() -> PathBuf {
 }
 
 /// The bundled episode, its map (one node a second) in a temporary folder, and the params of a
-/// topomap_node on that map with the bundled model.
+/// topomap_node on that map with the bundled model, localising by its distance head.
 fn bundled_map() -> (PathBuf, tempfile::TempDir, TopoMap, TopomapParams) {
     let root = repo();
     let bag = root.join("bags/sim_indoor_episode.mcap");
@@ -25,6 +25,7 @@ fn bundled_map() -> (PathBuf, tempfile::TempDir, TopoMap, TopomapParams) {
     let params = TopomapParams {
         topomap: dir.path().display().to_string(),
         model: root.join("models/navid_default").display().to_string(),
+        subgoal_source: navid_topomap_node::SubgoalSource::DistanceHead,
         ..Default::default()
     };
     (bag, dir, map, params)
@@ -236,4 +237,101 @@ fn turn_goals_give_the_routes_bearing_where_the_map_turns_in_place() {
     assert_eq!(changes.last().unwrap().1, 0.0, "the drive moves on: {changes:?}");
     assert!(changes.len() < 8, "{changes:?}");
     assert_eq!(walk(true).len(), frames.len(), "one per frame with publish_every_frame");
+}
+
+/// The odometry at each camera frame of the episode (the last /odom at or before it).
+fn odometry_at_frames(
+    bag: &Path,
+    frames: &[(ReceivedImage, navid_msgs::geometry_msgs::PoseStamped)],
+) -> Vec<navid_msgs::nav_msgs::Odometry> {
+    let mut odom: Vec<navid_msgs::nav_msgs::Odometry> = Vec::new();
+    Bag::open(bag).unwrap().scan(|channel, msg| {
+        if channel.topic == "/odom" {
+            odom.push(navid_msgs::cdr::from_cdr(msg.data).unwrap());
+        }
+    });
+    odom.sort_by(|a, b| a.header.stamp.to_secs_f64().total_cmp(&b.header.stamp.to_secs_f64()));
+    frames
+        .iter()
+        .map(|(image, _)| {
+            let t = image.header.stamp.to_secs_f64();
+            odom[odom.partition_point(|o| o.header.stamp.to_secs_f64() <= t).saturating_sub(1)].clone()
+        })
+        .collect()
+}
+
+/// `subgoal_source: odometry` on the bundled episode: no frame before odometry; then the closest
+/// node is the true one (the oracle's, by the map poses) within one node on every frame,
+/// arrival is declared on the drive's last frames, not before, and the goal node's odometry pose
+/// goes to the planner as a point subgoal (`odometry.point_subgoals: final`) within the last
+/// metre only.
+#[test]
+fn odometry_localisation_walks_the_route_with_the_true_pose_and_declares_arrival_at_its_end() {
+    use navid_topomap_node::{Skip, SubgoalSource};
+    let (bag, _dir, map, base) = bundled_map();
+    let last_node = map.nodes.len() - 1;
+    let frames = frames_with_poses(&bag);
+    let odometry = odometry_at_frames(&bag, &frames);
+    let mut oracle =
+        TopomapCore::new(TopomapParams { subgoal_source: SubgoalSource::TruePose, ..base.clone() }).unwrap();
+    // The distance head as a check (off by default): along a clean drive it never calls the robot lost.
+    let odometry_config = navid_topomap_node::OdometryLocaliserConfig { lost_distance: 10.0, ..Default::default() };
+    let params = TopomapParams { subgoal_source: SubgoalSource::Odometry, odometry: odometry_config, ..base };
+    let mut core = TopomapCore::new(params).unwrap();
+    assert!(matches!(core.on_image(&frames[0].0), Err(Skip::NoOdometry)));
+    let mut declared_at = None;
+    let goal_odom = map.nodes[last_node].odom.expect("odometry poses");
+    let mut sent: Vec<(usize, usize)> = Vec::new();
+    for (i, ((image, pose), odom)) in frames.iter().zip(&odometry).enumerate() {
+        oracle.on_true_pose(pose);
+        let truth = oracle.on_image(image).unwrap().localisation.closest;
+        core.on_odom(odom);
+        let out = core.on_image(image).unwrap();
+        let l = out.localisation;
+        assert!(l.closest.abs_diff(truth) <= 1, "frame {i}: node {} against the true {truth}", l.closest);
+        assert_eq!(l.subgoal, (l.closest + 1).min(last_node));
+        if out.goal_just_reached {
+            declared_at = Some(i);
+        }
+        if let Some(path) = &out.subgoal_path {
+            assert_eq!(path.header.frame_id, "odom");
+            for p in &path.poses {
+                let (x, y) = (p.pose.position.x, p.pose.position.y);
+                assert!(
+                    (x - goal_odom[0]).hypot(y - goal_odom[1]) < 1e-6,
+                    "frame {i}: ({x}, {y}) is not the goal node"
+                );
+                let here = &odom.pose.pose.position;
+                assert!((x - here.x).hypot(y - here.y) <= 1.0 + 1e-6, "frame {i}: sent farther than 1 m out");
+            }
+            sent.push((i, path.poses.len()));
+        }
+    }
+    assert_eq!(sent.first(), Some(&(0, 0)), "the first frame says: no point subgoal");
+    let point_frames: Vec<usize> = sent.iter().filter(|s| s.1 == 1).map(|s| s.0).collect();
+    assert!(!point_frames.is_empty() && point_frames[0] + 12 >= frames.len(), "sent on {point_frames:?}");
+    let declared_at = declared_at.expect("arrival declared at the end of the drive");
+    assert!(declared_at + 4 >= frames.len(), "declared at frame {declared_at} of {}", frames.len());
+    let relocalisations =
+        core.status("test").values.iter().find(|v| v.key == "relocalisations").map(|v| v.value.clone());
+    assert_eq!(relocalisations.as_deref(), Some("0"), "the distance head agrees with odometry along the drive");
+}
+
+/// A map without odometry poses (built from a log without /odom) is refused by the default
+/// odometry localisation with a message that names the way out, and loads with the distance head.
+#[test]
+fn a_map_without_odometry_needs_the_distance_head() {
+    use navid_topomap_node::SubgoalSource;
+    let (_bag, dir, mut map, base) = bundled_map();
+    let (_, images) = TopoMap::load(dir.path()).unwrap();
+    for node in &mut map.nodes {
+        node.odom = None;
+    }
+    let bare = tempfile::tempdir().unwrap();
+    map.save(bare.path(), &images).unwrap();
+    let params = TopomapParams { topomap: bare.path().display().to_string(), ..base };
+    let refused = TopomapCore::new(TopomapParams { subgoal_source: SubgoalSource::Odometry, ..params.clone() });
+    let message = refused.err().expect("refused").to_string();
+    assert!(message.contains("odometry pose") && message.contains("subgoal_source: distance_head"), "{message}");
+    assert!(TopomapCore::new(TopomapParams { subgoal_source: SubgoalSource::DistanceHead, ..params }).is_ok());
 }

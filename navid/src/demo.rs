@@ -42,6 +42,8 @@ pub struct ClosedLoop<'a> {
     pub duration_s: f64,
     /// e.g. "mode: point_goal, point_goal: [1, 2], point_goal_frame: map".
     pub planner_params: String,
+    /// Extra sim_node parameters as lines of its block mapping (e.g. "      odom_drift: 0.05\n").
+    pub sim_params: String,
     /// e.g. "depth_source: ground_truth"; empty for the defaults.
     pub costmap_params: String,
     /// e.g. "recovery.enabled: false"; empty for the defaults.
@@ -89,7 +91,7 @@ env:
       lockstep_timeout_s: 2.0
       wait_for_image_subscribers: {image_subscribers}
       duration_s: {duration_s:.1}
-{end_goal}  - kind: depth
+{sim_params}{end_goal}  - kind: depth
     name: depth
     params: {{model: models/navid_depth, image_qos: reliable, drop_frames: false}}
   - kind: costmap
@@ -106,7 +108,7 @@ env:
     params:
       output: {bag}
       topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions,
-               /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /topomap/turn_goal, /plan, /plan/candidates,
+               /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /topomap/turn_goal, /topomap/subgoal_path, /plan, /plan/candidates,
                /plan/grid_path, /plan/diagnostics, /cmd_vel, /controller/diagnostics, /goal_reached, /diagnostics]
 "#,
             launch = self.bag.with_extension("launch.yaml").display(),
@@ -115,6 +117,7 @@ env:
             sy = self.start[1],
             syaw = self.start[2],
             duration_s = self.duration_s,
+            sim_params = self.sim_params,
             end_goal = match self.end_at_goal {
                 Some((g, radius)) => format!(
                     "      end_goal: [{}, {}]\n      end_goal_radius_m: {radius}\n      end_on_goal_reached: true\n      end_settle_s: {END_SETTLE_S}\n",
@@ -224,6 +227,7 @@ pub fn run(opts: &DemoOptions) -> Result<DemoResult> {
             start: opts.start,
             duration_s,
             planner_params,
+            sim_params: String::new(),
             costmap_params: String::new(),
             controller_params: String::new(),
             extra_nodes,

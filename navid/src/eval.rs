@@ -181,6 +181,8 @@ pub struct Ablation {
     /// head (topomap_node's `subgoal_source: true_pose`), to measure goal following alone.
     pub oracle_localisation: bool,
     pub topomap_set: Vec<ParamOverride>,
+    /// The simulator's parameters (e.g. `odom_drift`), for runs under other conditions.
+    pub sim_set: Vec<ParamOverride>,
 }
 
 /// `KEY=VALUE` of `navid eval --planner-set` / `--controller-set`: one node parameter (a dotted
@@ -234,6 +236,7 @@ impl Default for Ablation {
             controller_set: Vec::new(),
             oracle_localisation: false,
             topomap_set: Vec::new(),
+            sim_set: Vec::new(),
         }
     }
 }
@@ -277,6 +280,11 @@ impl Ablation {
         } else {
             format!(", {s}")
         }
+    }
+
+    /// sim_node's extra parameters, as lines of its block mapping.
+    fn sim_params(&self) -> String {
+        self.sim_set.iter().map(|o| format!("      {}: {}\n", o.key, o.value)).collect()
     }
 
     fn costmap_params(&self) -> String {
@@ -472,6 +480,7 @@ fn run_trial(
         start: spec.start,
         duration_s: limit,
         planner_params: format!("{goal}{}{}", method.planner_params(), opts.ablation.planner_params()),
+        sim_params: opts.ablation.sim_params(),
         costmap_params: opts.ablation.costmap_params(),
         controller_params: opts.ablation.controller_params(),
         extra_nodes: prepared
@@ -1130,6 +1139,30 @@ mod tests {
         };
         assert_eq!(oracle.topomap_params(), ", subgoal_source: true_pose, radius: 6");
         assert_eq!(Ablation::default().topomap_params(), "");
+        // Simulator overrides land in sim_node's block mapping of the launch config.
+        let drift = Ablation { sim_set: vec!["odom_drift=0.05".parse().unwrap()], ..Ablation::default() };
+        let launch = ClosedLoop {
+            world: Path::new("w.yaml"),
+            start: [0.0; 3],
+            duration_s: 1.0,
+            planner_params: "mode: explore".into(),
+            sim_params: drift.sim_params(),
+            costmap_params: String::new(),
+            controller_params: String::new(),
+            extra_nodes: String::new(),
+            domain_id: None,
+            bag: Path::new("run.mcap"),
+            quiet: true,
+            end_at_goal: Some(([1.0, 2.0], 0.5)),
+        }
+        .launch_yaml();
+        let doc: serde_yaml::Value = serde_yaml::from_str(&launch).unwrap();
+        let sim = &doc["nodes"][0]["params"];
+        assert_eq!(
+            (sim["odom_drift"].as_f64(), sim["end_goal_radius_m"].as_f64()),
+            (Some(0.05), Some(0.5)),
+            "{launch}"
+        );
         for bad in ["no_equals", "=1", "a b=1", "k=", "k=1, x: 2", "k={}", "k=a:b"] {
             assert!(bad.parse::<ParamOverride>().is_err(), "{bad} was accepted");
         }

@@ -337,6 +337,13 @@ impl Stack {
                         .map_err(|e| anyhow!("planner refused topomap/turn_goal: {e}"))?;
                     plans.extend(released);
                 }
+                if let Some(path) = &out.subgoal_path {
+                    self.log.write("/topomap/subgoal_path", now_ns, false, path)?;
+                    let planner = &mut self.planner;
+                    let released = timed(&mut self.seconds.planner, || planner.on_subgoal_path(path))
+                        .map_err(|e| anyhow!("planner refused topomap/subgoal_path: {e}"))?;
+                    plans.extend(released);
+                }
                 if let Some(subgoal) = &out.subgoal_image {
                     self.log.write("/topomap/subgoal_image", now_ns, true, subgoal)?;
                     let subgoal = received(subgoal)?;
@@ -387,6 +394,7 @@ impl Stack {
             self.log.write("/sim/pose", t, false, &out.pose)?;
             if let Some(topomap) = &mut self.topomap {
                 topomap.on_true_pose(&out.pose);
+                topomap.on_odom(&out.odom);
             }
             self.log.write("/sim/collisions", t, true, &out.collisions)?;
             let mut plans = Vec::new();

@@ -462,6 +462,10 @@ struct EvalArgs {
     /// Ablation: set any topomap_node parameter (image goals), KEY=VALUE (repeatable).
     #[arg(long = "topomap-set", value_name = "KEY=VALUE")]
     topomap_set: Vec<navid::eval::ParamOverride>,
+    /// Ablation: set any sim_node parameter, KEY=VALUE (repeatable), e.g. `--sim-set
+    /// odom_drift=0.05` for odometry with a per-run scale error.
+    #[arg(long = "sim-set", value_name = "KEY=VALUE")]
+    sim_set: Vec<navid::eval::ParamOverride>,
     /// Ablation (image goals): the subgoal from the simulator's true pose (the node nearest it,
     /// then the next), not the distance head: the policy's goal following measured alone.
     #[arg(long)]
@@ -522,6 +526,7 @@ impl From<EvalArgs> for navid::eval::EvalOptions {
                 controller_set: a.controller_set,
                 oracle_localisation: a.oracle_localisation,
                 topomap_set: a.topomap_set,
+                sim_set: a.sim_set,
             },
         }
     }

@@ -17,6 +17,7 @@ fn recorded_topics() -> Vec<String> {
         start: [0.0; 3],
         duration_s: 1.0,
         planner_params: "mode: explore".into(),
+        sim_params: String::new(),
         costmap_params: String::new(),
         controller_params: String::new(),
         extra_nodes: String::new(),

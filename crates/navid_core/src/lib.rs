@@ -16,6 +16,7 @@ pub mod grid_path;
 pub mod guidance;
 pub mod local_map;
 pub mod map_turn;
+pub mod odometry_localiser;
 pub mod pose_track;
 pub mod resize;
 pub mod route;

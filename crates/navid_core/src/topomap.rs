@@ -85,6 +85,56 @@ pub struct Localisation {
     pub relocalised: bool,
 }
 
+/// The nodes searched around the closest one, and the lost rule that widens the search to the
+/// whole route: when the window's best distance stays above `lost_distance` (steps; 0: never)
+/// for `lost_frames` cycles, the next cycle ranks every node. Shared by both localisers.
+#[derive(Clone, Debug)]
+pub struct RouteWindow {
+    radius: usize,
+    goal: usize,
+    lost_distance: f64,
+    lost_frames: usize,
+    /// Consecutive cycles the window looked far off.
+    lost_run: usize,
+    relocalising: bool,
+    relocalisations: usize,
+}
+
+impl RouteWindow {
+    pub fn new(radius: usize, goal: usize, lost_distance: f64, lost_frames: usize) -> RouteWindow {
+        RouteWindow { radius, goal, lost_distance, lost_frames, lost_run: 0, relocalising: false, relocalisations: 0 }
+    }
+
+    /// The nodes to evaluate this cycle (inclusive): the whole route when relocalising.
+    pub fn around(&self, closest: usize) -> std::ops::RangeInclusive<usize> {
+        if self.relocalising {
+            return 0..=self.goal;
+        }
+        closest.saturating_sub(self.radius)..=(closest + self.radius).min(self.goal)
+    }
+
+    /// Whether this cycle ranks the whole route (it was lost); counted as a relocalisation.
+    pub fn begin_cycle(&mut self) -> bool {
+        let relocalising = std::mem::take(&mut self.relocalising);
+        self.relocalisations += usize::from(relocalising);
+        relocalising
+    }
+
+    /// The window's best distance this cycle (None: none seen), for the lost rule.
+    pub fn end_cycle(&mut self, best: Option<f64>) {
+        let lost = self.lost_distance > 0.0 && best.is_some_and(|d| d > self.lost_distance);
+        self.lost_run = if lost { self.lost_run + 1 } else { 0 };
+        if self.lost_run >= self.lost_frames {
+            self.lost_run = 0;
+            self.relocalising = true;
+        }
+    }
+
+    pub fn relocalisations(&self) -> usize {
+        self.relocalisations
+    }
+}
+
 #[derive(Clone, Debug)]
 pub struct Localiser {
     config: LocaliserConfig,
@@ -95,15 +145,13 @@ pub struct Localiser {
     reached: bool,
     /// Consecutive cycles the arrival rule held.
     arrival_run: usize,
-    /// Consecutive cycles the window looked far off.
-    lost_run: usize,
-    relocalising: bool,
-    relocalisations: usize,
+    window: RouteWindow,
 }
 
 impl Localiser {
     /// Start at `start` on a route whose last node to reach is `goal`.
     pub fn new(config: LocaliserConfig, start: usize, goal: usize) -> Localiser {
+        let window = RouteWindow::new(config.radius, goal, config.lost_distance, config.lost_frames);
         Localiser {
             config,
             goal,
@@ -112,23 +160,18 @@ impl Localiser {
             backward: None,
             reached: false,
             arrival_run: 0,
-            lost_run: 0,
-            relocalising: false,
-            relocalisations: 0,
+            window,
         }
     }
 
     /// The nodes to evaluate this cycle (inclusive range): the whole route when relocalising.
     pub fn window(&self) -> std::ops::RangeInclusive<usize> {
-        if self.relocalising {
-            return 0..=self.goal;
-        }
-        self.closest.saturating_sub(self.config.radius)..=(self.closest + self.config.radius).min(self.goal)
+        self.window.around(self.closest)
     }
 
     /// How often the robot was taken as lost and relocalised over the whole route.
     pub fn relocalisations(&self) -> usize {
-        self.relocalisations
+        self.window.relocalisations()
     }
 
     pub fn closest(&self) -> usize {
@@ -138,12 +181,11 @@ impl Localiser {
     /// One cycle: the predicted distance to each node of the window (non-finite ones ignored).
     pub fn update(&mut self, distances: &[(usize, f64)]) -> Localisation {
         let window = self.window();
-        let relocalised = std::mem::take(&mut self.relocalising);
+        let relocalised = self.window.begin_cycle();
         if relocalised {
             // Lost: start again from the route's best node, with nothing carried over.
             self.smoothed.clear();
             self.backward = None;
-            self.relocalisations += 1;
         }
         self.smoothed.retain(|k, _| window.contains(k));
         let a = self.config.smoothing;
@@ -169,12 +211,7 @@ impl Localiser {
                 }
             }
         }
-        let lost = self.config.lost_distance > 0.0 && best.is_some_and(|(_, d)| d > self.config.lost_distance);
-        self.lost_run = if lost { self.lost_run + 1 } else { 0 };
-        if self.lost_run >= self.config.lost_frames {
-            self.lost_run = 0;
-            self.relocalising = true;
-        }
+        self.window.end_cycle(best.map(|(_, d)| d));
         let closest_d = self.smoothed.get(&self.closest).copied();
         let near = closest_d.is_some_and(|d| d < self.config.close_threshold);
         let subgoal = (self.closest + usize::from(near)).min(self.goal);

@@ -108,6 +108,13 @@ pub struct PlannerParams {
     /// image's, and the policy is given a point goal along that bearing (with the goal cost)
     /// instead of the image, while the reading is sharp (`compass.*`).
     pub compass: CompassConfig,
+    /// Image goals: the map's poses that topomap_node sends on topomap/subgoal_path (where it
+    /// localises by odometry) are followed as point goals, with the grid path and its final
+    /// approach, instead of the image (the first one farther than `point_subgoal_lead_m`, else
+    /// the last). With `goal_image_sync: exact` a frame also waits for the path stamped at or
+    /// after it.
+    pub point_subgoals: bool,
+    pub point_subgoal_lead_m: f64,
     /// Drop a waiting camera frame when a newer one arrives.
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
@@ -146,6 +153,8 @@ impl Default for PlannerParams {
             grid_path: GridPathConfig::default(),
             turn_goal: TurnAlignConfig::default(),
             compass: CompassConfig::default(),
+            point_subgoals: true,
+            point_subgoal_lead_m: 1.5,
             drop_frames: true,
             diagnostics_period_s: 1.0,
         }
@@ -166,6 +175,7 @@ impl NodeParameters for PlannerParams {
         require_within("pose_tolerance_s", self.pose_tolerance_s, 0.0, 10.0)?;
         require_within("history_timeout_s", self.history_timeout_s, 0.001, 3600.0)?;
         require_within("goal_tolerance_m", self.goal_tolerance_m, 0.001, 100.0)?;
+        require_within("point_subgoal_lead_m", self.point_subgoal_lead_m, 0.0, 100.0)?;
         require_period("diagnostics_period_s", self.diagnostics_period_s)?;
         require(
             self.point_goal.is_empty()
@@ -300,6 +310,8 @@ struct Counters {
     plans: u64,
     /// Image-goal cycles planned with the compass's point goal.
     compass_used: u64,
+    /// Image-goal cycles planned toward a point subgoal of the map.
+    point_subgoal_used: u64,
     skipped: RejectionCounts,
 }
 
@@ -334,6 +346,9 @@ pub struct PlannerCore {
     turn_goal_stamp: f64,
     last_turn_bearing: Option<f64>,
     pending_turn: Option<(f64, f64)>,
+    /// topomap/subgoal_path: the map's poses ahead in odom (empty: follow the image), its stamp.
+    point_subgoals: Vec<[f64; 2]>,
+    point_subgoals_stamp: f64,
     tf: TfTree,
     previous: Option<Chosen>,
     waiting: Vec<Frame>,
@@ -376,6 +391,8 @@ impl PlannerCore {
             turn_goal_stamp: f64::NEG_INFINITY,
             last_turn_bearing: None,
             pending_turn: None,
+            point_subgoals: Vec::new(),
+            point_subgoals_stamp: f64::NEG_INFINITY,
             tf: TfTree::default(),
             previous: None,
             waiting: Vec::new(),
@@ -552,6 +569,36 @@ impl PlannerCore {
         Ok(self.release())
     }
 
+    /// topomap_node's point subgoals: the map's poses ahead in the odom frame, stamped like the
+    /// frame they were localised on (empty: follow the image); returns the frames it releases.
+    pub fn on_subgoal_path(&mut self, path: &Path) -> Result<Vec<FrameResult>, String> {
+        let frame = path.header.frame_id.trim_start_matches('/');
+        if frame != self.params.odom_frame.trim_start_matches('/') {
+            return Err(format!("subgoal path in '{frame}', not '{}'", self.params.odom_frame));
+        }
+        let stamp = path.header.stamp.to_secs_f64();
+        let points: Vec<[f64; 2]> = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
+        if !stamp.is_finite() || points.iter().flatten().any(|v| !v.is_finite() || v.abs() > MAX_GOAL_DISTANCE_M) {
+            return Err(format!(
+                "subgoal path at {stamp}: a stamp or point that is not finite or beyond ±{MAX_GOAL_DISTANCE_M} m"
+            ));
+        }
+        self.point_subgoals = points;
+        self.point_subgoals_stamp = self.point_subgoals_stamp.max(stamp);
+        Ok(self.release())
+    }
+
+    /// The point subgoal for a robot at `here` (odom), and whether it is the map's last.
+    fn point_subgoal(&self, here: [f64; 2]) -> Option<([f64; 2], bool)> {
+        if !self.params.point_subgoals || self.params.mode != GoalMode::ImageGoal {
+            return None;
+        }
+        let lead = self.params.point_subgoal_lead_m;
+        let last = self.point_subgoals.len().checked_sub(1)?;
+        let i = self.point_subgoals.iter().position(|p| (p[0] - here[0]).hypot(p[1] - here[1]) > lead).unwrap_or(last);
+        Some((self.point_subgoals[i], i == last))
+    }
+
     /// Applies a pending turn goal stamped at or before `stamp`, with the robot's yaw then.
     fn apply_turn_goal(&mut self, stamp: f64) {
         match self.pending_turn {
@@ -616,6 +663,7 @@ impl PlannerCore {
             if !self.grid_covers(frame.stamp)
                 || !self.goal_image_covers(frame.stamp)
                 || !self.turn_goal_covers(frame.stamp)
+                || !self.point_subgoals_cover(frame.stamp)
             {
                 break;
             }
@@ -649,6 +697,15 @@ impl PlannerCore {
             || self.params.mode != GoalMode::ImageGoal
             || self.params.goal_image_sync == GridSync::Latest
             || self.turn_goal_stamp >= stamp
+    }
+
+    /// Whether the point subgoals a frame needs are here (always, unless image goals with
+    /// `goal_image_sync:=exact` and `point_subgoals`).
+    fn point_subgoals_cover(&self, stamp: f64) -> bool {
+        !self.params.point_subgoals
+            || self.params.mode != GoalMode::ImageGoal
+            || self.params.goal_image_sync == GridSync::Latest
+            || self.point_subgoals_stamp >= stamp
     }
 
     /// Whether the grid a frame needs is here (always, unless `grid_sync:=exact` with guidance).
@@ -704,7 +761,12 @@ impl PlannerCore {
             self.goal_in_odom = Some(status.subgoal);
             self.route_status = Some(status);
         }
-        let on_last_point = self.route.as_ref().is_none_or(RouteFollower::on_last);
+        let here = [odom_from_base.translation.x, odom_from_base.translation.y];
+        let map_point = self.point_subgoal(here);
+        let on_last_point = match map_point {
+            Some((_, last)) => last,
+            None => self.route.as_ref().is_none_or(RouteFollower::on_last),
+        };
         let base_from_odom = odom_from_base.inverse();
         let to_base = |p: [f64; 2]| {
             let q = base_from_odom * nalgebra::Point2::new(p[0], p[1]);
@@ -739,26 +801,34 @@ impl PlannerCore {
             (Some((_, g)), true) => Some(GridInBase { grid: g, grid_from_base: odom_from_base }),
             _ => None,
         };
-        let grid_subgoal = match (self.params.mode, &grid, self.goal_in_odom) {
-            (GoalMode::PointGoal, Some(g), Some(goal)) if self.params.grid_path.enabled => {
+        let point_target = match self.params.mode {
+            GoalMode::PointGoal => self.goal_in_odom,
+            GoalMode::ImageGoal => map_point.map(|(p, _)| p),
+            GoalMode::Explore => None,
+        };
+        let grid_subgoal = match (&grid, point_target) {
+            (Some(g), Some(goal)) if self.params.grid_path.enabled => {
                 let here = odom_from_base.translation;
                 plan_subgoal(g.grid, [here.x, here.y], goal, self.grid_path.as_deref(), &self.params.grid_path)
             }
             _ => None,
         };
         self.grid_path = grid_subgoal.as_ref().map(|s| s.path.clone());
-        let goal_in_base = grid_subgoal.as_ref().map(|s| to_base(s.subgoal)).or(goal_in_base);
+        let goal_in_base =
+            grid_subgoal.as_ref().map(|s| to_base(s.subgoal)).or(point_target.map(to_base)).or(goal_in_base);
         let previous = self
             .previous
             .as_ref()
             .filter(|p| stamp - p.stamp <= self.params.history_timeout_s && stamp >= p.stamp)
             .map(|p| transform_path(&p.path, &(base_from_odom * p.odom_from_base)));
-        let compass = self.compass_reading(&observations);
+        // A point subgoal of the map replaces the compass and the image.
+        let compass = if map_point.is_some() { None } else { self.compass_reading(&observations) };
         let compass_goal =
             compass.filter(|c| c.usable(&self.params.compass)).map(|c| compass_point(&c, &self.params.compass));
-        let (mode, goal_in_base) = match compass_goal {
-            Some(point) => (GoalMode::PointGoal, Some(point)),
-            None => (self.params.mode, goal_in_base),
+        let (mode, goal_in_base) = match (compass_goal, map_point) {
+            (Some(point), _) => (GoalMode::PointGoal, Some(point)),
+            (None, Some(_)) => (GoalMode::PointGoal, goal_in_base),
+            (None, None) => (self.params.mode, goal_in_base),
         };
         let inputs = CycleInputs {
             observations: &observations,
@@ -805,6 +875,11 @@ impl PlannerCore {
         if let Some(left) = turning {
             status.values.push(KeyValue::new("turn_goal_remaining_rad", format!("{left:.3}")));
         }
+        if let Some((p, last)) = map_point {
+            self.counters.point_subgoal_used += 1;
+            status.values.push(KeyValue::new("point_subgoal", format!("[{:.3}, {:.3}]", p[0], p[1])));
+            status.values.push(KeyValue::new("point_subgoal_last", last));
+        }
         if let Some(c) = compass {
             self.counters.compass_used += u64::from(compass_goal.is_some());
             status.values.push(KeyValue::new("compass_yaw_rad", format!("{:.3}", c.yaw_rad)));
@@ -833,6 +908,7 @@ impl PlannerCore {
             KeyValue::new("turn_goals", self.turn.counts().0),
             KeyValue::new("turn_goals_given_up", self.turn.counts().1),
             KeyValue::new("compass_cycles", c.compass_used),
+            KeyValue::new("point_subgoal_cycles", c.point_subgoal_used),
         ];
         values.extend(c.skipped.key_values("frames_skipped"));
         if let Some(t) = &self.last_times {

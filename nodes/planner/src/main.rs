@@ -34,6 +34,7 @@ enum Other {
     GoalPath(Box<Path>),
     GoalImage(Box<ReceivedImage>),
     TurnGoal(Box<PoseStamped>),
+    SubgoalPath(Box<Path>),
     TfStatic(TFMessage),
 }
 
@@ -116,6 +117,10 @@ impl FrameWorker for Worker {
                 Ok(r) => r,
                 Err(e) => return vec![Output::Problem(format!("topomap/turn_goal ignored: {e}"))],
             },
+            Item::Other(Other::SubgoalPath(p)) => match self.core.on_subgoal_path(&p) {
+                Ok(r) => r,
+                Err(e) => return vec![Output::Problem(format!("topomap/subgoal_path ignored: {e}"))],
+            },
             Item::Other(Other::TfStatic(t)) => {
                 self.core.on_tf_static(&t);
                 Vec::new()
@@ -151,6 +156,7 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
     let goal = node.subscription::<PoseStamped>("goal_pose", &qos::reliable(10))?;
     let goal_path = node.subscription::<Path>("goal_path", &qos::reliable(10))?;
     let turn_goal = node.subscription::<PoseStamped>("topomap/turn_goal", &qos::reliable(10))?;
+    let subgoal_path = node.subscription::<Path>("topomap/subgoal_path", &qos::reliable(10))?;
     let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
     let plan_pub = node.publisher::<Path>("plan", &qos::reliable(10))?;
     let candidates_pub = node.publisher::<MarkerArray>("plan/candidates", &qos::reliable(10))?;
@@ -222,6 +228,10 @@ async fn run(mut node: RosNode<PlannerParams>) -> anyhow::Result<()> {
             got = turn_goal.async_take() => match got {
                 Ok((t, _)) => queue.push_other(Other::TurnGoal(Box::new(t))),
                 Err(e) => bad_input.warn(format!("topomap/turn_goal: {e}")),
+            },
+            got = subgoal_path.async_take() => match got {
+                Ok((p, _)) => queue.push_other(Other::SubgoalPath(Box::new(p))),
+                Err(e) => bad_input.warn(format!("topomap/subgoal_path: {e}")),
             },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },
             out = worker.next() => if let Some(result) = diagnostics.take(out?) { publish(result)? },

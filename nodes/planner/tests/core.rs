@@ -490,3 +490,57 @@ fn the_compass_turns_an_image_goal_into_a_point_goal_along_the_subgoals_bearing(
         assert_eq!(status_value(&p.cycle, "compass_used"), None);
     }
 }
+
+/// topomap_node's point subgoals (`topomap/subgoal_path`, odom) as image-goal cycles see them.
+fn subgoal_path(stamp_s: f64, points: &[[f64; 2]]) -> navid_msgs::nav_msgs::Path {
+    let header = Header::new(Time::from_secs_f64(stamp_s), "odom");
+    let poses =
+        points.iter().map(|p| PoseStamped { header: header.clone(), pose: Pose::planar(p[0], p[1], 0.0) }).collect();
+    navid_msgs::nav_msgs::Path { header, poses }
+}
+
+/// A map point 2 m to the left turns image-goal cycles into point goals toward it (the plan
+/// ends to the left, the compass is not read); the first point within `point_subgoal_lead_m` is
+/// passed over for the next; an empty path gives the image back; a path in another frame is
+/// refused; and with `goal_image_sync: exact` a frame waits for its path.
+#[test]
+fn the_maps_point_subgoals_replace_the_image_until_an_empty_path_comes() {
+    let mut p = params(GoalMode::ImageGoal);
+    p.goal_image_sync = GridSync::Exact;
+    let mut core = PlannerCore::new(p).expect("planner");
+    let mut plans = Vec::new();
+    for i in 0..12 {
+        let t = 10.0 + i as f64 * 0.25;
+        let mut results = core.on_image(&scene(t, 0));
+        results.extend(core.on_goal_image(&scene(t, 0)).expect("goal image"));
+        results.extend(core.on_turn_goal(&turn_goal(t, 0.0)).expect("turn goal"));
+        results.extend(core.on_odom(&odom(t, 0.0)));
+        results.extend(core.on_grid(&grid(t)).expect("grid"));
+        assert!(results.is_empty(), "frame {i} waits for its subgoal path: {} results", results.len());
+        // Frames 0-7 follow the map's points (the first, 0.3 m off, is within the lead); 8-11 the image.
+        let points: &[[f64; 2]] = if i < 8 { &[[0.0, 0.3], [0.0, 2.0]] } else { &[] };
+        results.extend(core.on_subgoal_path(&subgoal_path(t, points)).expect("subgoal path"));
+        plans.extend(results.into_iter().filter_map(|r| match r {
+            FrameResult::Plan(p) => Some((i, *p)),
+            _ => None,
+        }));
+    }
+    assert!(plans.iter().any(|(i, _)| *i < 8) && plans.iter().any(|(i, _)| *i >= 8), "{}", plans.len());
+    for (i, plan) in &plans {
+        let used = status_value(&plan.cycle, "point_subgoal");
+        if *i < 8 {
+            assert_eq!(used.as_deref(), Some("[0.000, 2.000]"), "frame {i}");
+            assert_eq!(status_value(&plan.cycle, "point_subgoal_last").as_deref(), Some("true"));
+            assert_eq!(status_value(&plan.cycle, "goal_input").as_deref(), Some("point"));
+            assert_eq!(status_value(&plan.cycle, "compass_used"), None);
+            let end = plan.path.poses.last().expect("a path").pose.position.y;
+            assert!(end > 0.2, "frame {i}: the plan bends toward the point on the left, ends at y = {end}");
+        } else {
+            assert_eq!(used, None, "frame {i}: an empty path gives the image back");
+        }
+    }
+    let mut wrong = subgoal_path(20.0, &[[1.0, 0.0]]);
+    wrong.header.frame_id = "map".into();
+    assert!(core.on_subgoal_path(&wrong).is_err(), "only odom is taken");
+    assert!(core.on_subgoal_path(&subgoal_path(20.0, &[[f64::NAN, 0.0]])).is_err());
+}

@@ -12,12 +12,15 @@ use std::path::PathBuf;
 use candle_core::Device;
 use navid_core::context_queue::{ContextError, ContextQueue};
 pub use navid_core::map_turn::{map_turn_at, MapTurnConfig};
+use navid_core::odometry_localiser::OdometryLocaliser;
+pub use navid_core::odometry_localiser::{OdometryLocaliserConfig, PointSubgoals};
 use navid_core::topomap::{Localisation, Localiser, LocaliserConfig, OracleLocaliser};
 use navid_model::load_policy;
 use navid_model::planner::{Planner, PlannerConfig};
 use navid_model::preprocess::resize_rgb;
 use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
 use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::nav_msgs::{Odometry, Path};
 use navid_msgs::sensor_msgs::Image;
 use navid_msgs::std_msgs::Header;
 use navid_ros::diagnostics::RejectionCounts;
@@ -56,9 +59,12 @@ pub struct TopomapParams {
     /// lockstep run needs).
     pub drop_frames: bool,
     pub diagnostics_period_s: f64,
-    /// What picks the closest node: the policy's distance head, or (an evaluation oracle) the
-    /// simulator's true pose on sim/pose against the map poses of topomap.yaml.
+    /// What picks the closest node: the policy's distance head; the robot's odometry against the
+    /// nodes' odometry poses, the distance head as a check (`odometry.*`); or (an evaluation
+    /// oracle) the simulator's true pose on sim/pose against the map poses of topomap.yaml.
     pub subgoal_source: SubgoalSource,
+    /// With `subgoal_source: odometry`: its window, arrival and relocalisation rules.
+    pub odometry: OdometryLocaliserConfig,
     /// Publish `topomap/turn_goal` where the map turns in place at the closest node (needs the
     /// nodes' odometry poses, which `navid topomap build` stores from a log with odometry).
     pub turn_goals: bool,
@@ -66,14 +72,21 @@ pub struct TopomapParams {
     pub turn_goal: MapTurnConfig,
     /// The frame of `topomap/turn_goal` (the robot's, at the camera frame's stamp).
     pub base_frame: String,
+    /// The frame of `topomap/subgoal_path` (the robot's odometry frame).
+    pub odom_frame: String,
 }
 
 /// See [`TopomapParams::subgoal_source`].
 #[derive(Serialize, Deserialize, Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum SubgoalSource {
-    #[default]
+    /// NoMaD's: the policy's distance head on the window's nodes.
     DistanceHead,
+    /// The node nearest the robot's odometry pose (on `odom`, anchored at `start_node` on the
+    /// first frame), the subgoal the next one (with the goal's final approach, 35 of 48 quick
+    /// image runs reached against 15 with the distance head: README, Evaluation).
+    #[default]
+    Odometry,
     /// The node nearest the true pose, the subgoal the next one (`navid eval --oracle-localisation`).
     TruePose,
 }
@@ -100,10 +113,12 @@ impl Default for TopomapParams {
             publish_every_frame: false,
             drop_frames: true,
             diagnostics_period_s: 1.0,
-            subgoal_source: SubgoalSource::DistanceHead,
+            subgoal_source: SubgoalSource::default(),
+            odometry: OdometryLocaliserConfig::default(),
             turn_goals: true,
             turn_goal: MapTurnConfig::default(),
             base_frame: "base_link".into(),
+            odom_frame: "odom".into(),
         }
     }
 }
@@ -145,7 +160,9 @@ impl NodeParameters for TopomapParams {
         )?;
         require_period("diagnostics_period_s", self.diagnostics_period_s)?;
         self.turn_goal.validate().map_err(|e| e.within("turn_goal"))?;
+        self.odometry.validate().map_err(|e| e.within("odometry"))?;
         require_frame("base_frame", &self.base_frame)?;
+        require_frame("odom_frame", &self.odom_frame)?;
         Ok(())
     }
 }
@@ -162,6 +179,8 @@ pub enum TopomapNodeError {
     Image { index: usize, reason: String },
     #[error("subgoal_source true_pose needs every node's map pose; node {0} has none (a map built from a simulator log has them)")]
     NoMapPose(usize),
+    #[error("subgoal_source odometry (the default) needs every node's odometry pose; some node has none (build the map from a log with /odom, or set subgoal_source: distance_head)")]
+    NoOdometryPose,
 }
 
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -174,6 +193,8 @@ pub enum Skip {
     Model(String),
     #[error("no true pose on sim/pose yet (subgoal_source: true_pose)")]
     NoTruePose,
+    #[error("no odometry on odom yet (subgoal_source: odometry)")]
+    NoOdometry,
 }
 
 impl Skip {
@@ -184,6 +205,7 @@ impl Skip {
             Skip::Context(_) => "context",
             Skip::Model(_) => "distance_head",
             Skip::NoTruePose => "no_true_pose",
+            Skip::NoOdometry => "no_odometry",
         }
     }
 }
@@ -199,6 +221,10 @@ pub struct TopomapOutput {
     /// orientation, in `base_frame` at the frame's stamp; 0 where it does not): when it changed,
     /// and with `publish_every_frame` on every frame, so a planner can wait for it by stamp.
     pub turn_goal: Option<PoseStamped>,
+    /// The map's poses ahead as point goals for the planner (`subgoal_source: odometry` with
+    /// `odometry.point_subgoals`), in `odom_frame` at the frame's stamp; empty: follow the
+    /// image. Sent when it changes, and with `publish_every_frame` on every frame.
+    pub subgoal_path: Option<Path>,
     pub distances: Vec<(usize, f64)>,
 }
 
@@ -210,6 +236,10 @@ pub struct TopomapCore {
     /// With `subgoal_source: true_pose`, the oracle in place of `localiser`, and the last true pose.
     oracle: Option<OracleLocaliser>,
     true_pose: Option<[f64; 3]>,
+    /// With `subgoal_source: odometry`, the odometry localiser in place of `localiser`, and the
+    /// last odometry pose.
+    by_odometry: Option<OdometryLocaliser>,
+    odom_pose: Option<[f64; 3]>,
     /// Node images at the model's input size, and at full size (published).
     small: Vec<Vec<u8>>,
     full: Vec<NodeImage>,
@@ -218,6 +248,11 @@ pub struct TopomapCore {
     turn_poses: Option<Vec<[f64; 3]>>,
     last_bearing: Option<f64>,
     turn_goals_sent: u64,
+    /// The last points sent on subgoal_path, and how many frames had some.
+    last_points: Option<Vec<[f64; 2]>>,
+    point_subgoal_frames: u64,
+    /// Frames on which the robot was off the route and led back (`odometry.rejoin_off_route_m`).
+    rejoin_frames: u64,
     goal: usize,
     reached: bool,
     frames: u64,
@@ -261,11 +296,18 @@ impl TopomapCore {
             tracing::warn!("no turn goals: some node of the map has neither an odometry nor a map pose");
         }
         let oracle = match params.subgoal_source {
-            SubgoalSource::DistanceHead => None,
             SubgoalSource::TruePose => {
                 let poses = map.map_poses().map_err(TopomapNodeError::NoMapPose)?;
                 Some(OracleLocaliser::new(poses, goal))
             }
+            _ => None,
+        };
+        let by_odometry = match params.subgoal_source {
+            SubgoalSource::Odometry => {
+                let poses = map.odom_poses().ok_or(TopomapNodeError::NoOdometryPose)?;
+                Some(OdometryLocaliser::new(params.odometry.clone(), poses, params.start_node as usize, goal))
+            }
+            _ => None,
         };
         Ok(TopomapCore {
             params,
@@ -274,12 +316,17 @@ impl TopomapCore {
             localiser,
             oracle,
             true_pose: None,
+            by_odometry,
+            odom_pose: None,
             small,
             full: images,
             last_subgoal: None,
             turn_poses,
             last_bearing: None,
             turn_goals_sent: 0,
+            last_points: None,
+            point_subgoal_frames: 0,
+            rejoin_frames: 0,
             goal,
             reached: false,
             frames: 0,
@@ -309,6 +356,18 @@ impl TopomapCore {
         self.oracle.is_some()
     }
 
+    /// The robot's odometry (odom frame); only `subgoal_source: odometry` reads it.
+    pub fn on_odom(&mut self, odom: &Odometry) {
+        let (p, yaw) = (&odom.pose.pose.position, odom.pose.pose.orientation.yaw());
+        if p.x.is_finite() && p.y.is_finite() && yaw.is_finite() {
+            self.odom_pose = Some([p.x, p.y, yaw]);
+        }
+    }
+
+    pub fn needs_odometry(&self) -> bool {
+        self.by_odometry.is_some()
+    }
+
     pub fn on_image(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
         self.frames += 1;
         let result = self.localise(image);
@@ -322,6 +381,7 @@ impl TopomapCore {
     fn localise(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
         let (localisation, distances) = match &mut self.oracle {
             Some(oracle) => (oracle.update(self.true_pose.ok_or(Skip::NoTruePose)?), Vec::new()),
+            None if self.by_odometry.is_some() => self.localise_by_odometry(image)?,
             None => self.localise_by_distance_head(image)?,
         };
         let changed = self.last_subgoal != Some(localisation.subgoal);
@@ -339,14 +399,40 @@ impl TopomapCore {
         let goal_just_reached = localisation.reached && !self.reached;
         self.reached = localisation.reached;
         let turn_goal = self.turn_goal(&localisation, image);
+        let subgoal_path = self.subgoal_path(&localisation, image);
         self.last = Some(localisation);
         Ok(TopomapOutput {
             localisation,
             subgoal_image: subgoal_image.and_then(Result::ok),
             goal_just_reached,
             turn_goal,
+            subgoal_path,
             distances,
         })
+    }
+
+    /// This frame's point subgoals (see [`TopomapOutput::subgoal_path`]).
+    fn subgoal_path(&mut self, localisation: &Localisation, image: &ReceivedImage) -> Option<Path> {
+        let points = match (&self.by_odometry, self.odom_pose) {
+            (Some(l), Some(odom)) => l.point_subgoals(odom, localisation),
+            _ => Vec::new(),
+        };
+        self.point_subgoal_frames += u64::from(!points.is_empty());
+        self.rejoin_frames += u64::from(self.by_odometry.as_ref().is_some_and(OdometryLocaliser::rejoining));
+        let changed = self.last_points.as_ref() != Some(&points);
+        if !changed && !self.params.publish_every_frame {
+            return None;
+        }
+        self.last_points = Some(points.clone());
+        let header = Header::new(image.header.stamp, self.params.odom_frame.clone());
+        let poses = points
+            .iter()
+            .map(|p| PoseStamped {
+                header: header.clone(),
+                pose: navid_msgs::geometry_msgs::Pose::planar(p[0], p[1], 0.0),
+            })
+            .collect();
+        Some(Path { header, poses })
     }
 
     /// This frame's turn goal (see [`TopomapOutput::turn_goal`]). A planner takes a changed
@@ -377,22 +463,53 @@ impl TopomapCore {
 
     /// NoMaD's localisation: the distance head on the window's nodes.
     fn localise_by_distance_head(&mut self, image: &ReceivedImage) -> Result<(Localisation, Vec<(usize, f64)>), Skip> {
+        let distances = self.window_distances(image, self.localiser.window())?;
+        Ok((self.localiser.update(&distances), distances))
+    }
+
+    /// Odometry against the nodes' odometry poses, the distance head on the window as a check.
+    fn localise_by_odometry(&mut self, image: &ReceivedImage) -> Result<(Localisation, Vec<(usize, f64)>), Skip> {
+        let odom = self.odom_pose.ok_or(Skip::NoOdometry)?;
+        let window = self.by_odometry.as_ref().map_or(0..=0, OdometryLocaliser::window);
+        // The distance head only serves re-anchoring: skipped when that is off, and odometry
+        // alone while the context fills.
+        let distances = if self.params.odometry.lost_distance <= 0.0 {
+            Vec::new()
+        } else {
+            match self.window_distances(image, window) {
+                Err(Skip::Context(_)) => Vec::new(),
+                other => other?,
+            }
+        };
+        let localisation = match &mut self.by_odometry {
+            Some(l) => l.update(odom, &distances),
+            None => return Err(Skip::NoOdometry),
+        };
+        Ok((localisation, distances))
+    }
+
+    /// The distance head's predicted distance from this frame's context to each node of `window`.
+    fn window_distances(
+        &mut self,
+        image: &ReceivedImage,
+        window: std::ops::RangeInclusive<usize>,
+    ) -> Result<Vec<(usize, f64)>, Skip> {
         let rgb = image.pixels.to_rgb8().map_err(|e| Skip::Image(e.to_string()))?;
         let [w, h] = self.planner.model.image_size;
         let small = resize_rgb(&rgb, image.pixels.width as usize, image.pixels.height as usize, w, h)
             .map_err(|e| Skip::Image(e.to_string()))?;
         self.context.push(image.header.stamp.to_secs_f64(), small);
         let observations = self.context.frames()?;
-        let window: Vec<usize> = self.localiser.window().collect();
+        let window: Vec<usize> = window.collect();
         let goals: Vec<&[u8]> = window.iter().map(|&i| self.small[i].as_slice()).collect();
         let d = self.planner.goal_distances(&observations, &goals).map_err(|e| Skip::Model(e.to_string()))?;
-        let distances: Vec<(usize, f64)> = window.iter().zip(d).map(|(&i, d)| (i, d as f64)).collect();
-        Ok((self.localiser.update(&distances), distances))
+        Ok(window.iter().zip(d).map(|(&i, d)| (i, d as f64)).collect())
     }
 
     pub fn status(&self, node_name: &str) -> DiagnosticStatus {
         let source = match self.params.subgoal_source {
             SubgoalSource::DistanceHead => "distance_head",
+            SubgoalSource::Odometry => "odometry",
             SubgoalSource::TruePose => "true_pose",
         };
         let mut values = vec![
@@ -402,13 +519,17 @@ impl TopomapCore {
             KeyValue::new("subgoal_source", source),
             KeyValue::new("turn_goals", if self.turn_poses.is_some() { "on" } else { "off" }),
             KeyValue::new("turn_goals_sent", self.turn_goals_sent),
+            KeyValue::new("point_subgoal_frames", self.point_subgoal_frames),
+            KeyValue::new("rejoin_frames", self.rejoin_frames),
         ];
         values.extend(self.skipped.key_values("frames_skipped"));
         if let Some(l) = &self.last {
             values.push(KeyValue::new("closest_node", l.closest));
             values.push(KeyValue::new("subgoal_node", l.subgoal));
             values.push(KeyValue::new("goal_reached", l.reached));
-            values.push(KeyValue::new("relocalisations", self.localiser.relocalisations()));
+            let relocalisations =
+                self.by_odometry.as_ref().map_or(self.localiser.relocalisations(), OdometryLocaliser::relocalisations);
+            values.push(KeyValue::new("relocalisations", relocalisations));
         }
         let (level, message) = match (&self.last_skip, &self.last) {
             (Some(why), _) => (DiagnosticStatus::WARN, why.clone()),

@@ -84,11 +84,15 @@ impl TopoMap {
         self.nodes.iter().enumerate().map(|(i, n)| n.map.ok_or(i)).collect()
     }
 
+    /// Every node's odometry pose (the mapping drive's odometry), None when some node has none.
+    pub fn odom_poses(&self) -> Option<Vec<[f64; 3]>> {
+        self.nodes.iter().map(|n| n.odom).collect()
+    }
+
     /// The poses turn goals are read from: every node's odometry pose (the drive's own
     /// odometry, as on a robot), else every node's map pose; None when neither is complete.
     pub fn turn_poses(&self) -> Option<Vec<[f64; 3]>> {
-        let odom: Option<Vec<[f64; 3]>> = self.nodes.iter().map(|n| n.odom).collect();
-        odom.or_else(|| self.map_poses().ok())
+        self.odom_poses().or_else(|| self.map_poses().ok())
     }
 
     /// Write the index and the images (one per node, in order) into `dir`.
