@@ -350,7 +350,7 @@ mod tests {
         let (rejoining, points, subgoal) = at(0.9, 0.9);
         assert!(rejoining);
         assert_eq!(points, 19 - subgoal + 1, "the poses from the subgoal to the goal");
-        assert_eq!(at(1.2, 0.5).0, true, "0.5 m is not yet back within 0.4 m");
+        assert!(at(1.2, 0.5).0, "0.5 m is not yet back within 0.4 m");
         assert_eq!(at(1.5, 0.3), (false, 0, 6));
     }
 
