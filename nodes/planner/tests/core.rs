@@ -211,7 +211,8 @@ fn exact_sync_waits_for_odometry_even_behind_a_newer_frame() {
 }
 
 /// With `goal_image_sync:=exact` an image-goal frame waits for the subgoal image stamped at or
-/// after it (topomap_node's answer for that frame), not the one that happened to be there.
+/// after it (topomap_node's answer for that frame), not the one that happened to be there, and
+/// for the frame's turn goal and subgoal path.
 #[test]
 fn exact_goal_image_sync_waits_for_the_frames_subgoal() {
     let p = PlannerParams { goal_image_sync: GridSync::Exact, ..params(GoalMode::ImageGoal) };
@@ -224,6 +225,8 @@ fn exact_goal_image_sync_waits_for_the_frames_subgoal() {
     let released = core.on_goal_image(&image(1.0)).expect("goal image");
     assert!(released.is_empty(), "the frame's turn goal has not come yet");
     let released = core.on_turn_goal(&turn_goal(1.0, 0.0)).expect("turn goal");
+    assert!(released.is_empty(), "the frame's subgoal path has not come yet");
+    let released = core.on_subgoal_path(&subgoal_path(1.0, &[])).expect("subgoal path");
     assert_eq!(released.len(), 1);
 }
 
@@ -240,7 +243,8 @@ fn turn_goal(stamp_s: f64, bearing: f64) -> PoseStamped {
 /// same bearing repeated on every frame is the same turn, not a new one.
 #[test]
 fn a_turn_goal_turns_the_robot_in_place_before_the_policy_drives() {
-    let p = PlannerParams { goal_image_sync: GridSync::Exact, ..params(GoalMode::ImageGoal) };
+    // Without the map's point subgoals, so that a frame waits for its turn goal alone.
+    let p = PlannerParams { goal_image_sync: GridSync::Exact, point_subgoals: false, ..params(GoalMode::ImageGoal) };
     let mut core = PlannerCore::new(p).expect("planner");
     core.on_goal_image(&image(100.0)).expect("goal image");
     let mut kinds = Vec::new();
