@@ -164,25 +164,23 @@ impl OdometryLocaliser {
             [p.x, p.y]
         };
         let goal = self.nodes[self.goal];
+        let ahead = || self.nodes[localisation.subgoal.min(self.goal)..=self.goal].iter().map(in_odom).collect();
+        if localisation.reached {
+            return Vec::new();
+        }
         match self.config.point_subgoals {
             PointSubgoals::Off => Vec::new(),
             PointSubgoals::Final => {
                 let here = self.map_pose(odom).unwrap_or(goal);
-                let near = (goal[0] - here[0]).hypot(goal[1] - here[1]) <= self.config.final_approach_m;
-                if localisation.reached {
-                    Vec::new()
-                } else if near {
+                if (goal[0] - here[0]).hypot(goal[1] - here[1]) <= self.config.final_approach_m {
                     vec![in_odom(&goal)]
                 } else if self.rejoining {
-                    self.nodes[localisation.subgoal.min(self.goal)..=self.goal].iter().map(in_odom).collect()
+                    ahead()
                 } else {
                     Vec::new()
                 }
             }
-            PointSubgoals::All if localisation.reached => Vec::new(),
-            PointSubgoals::All => {
-                self.nodes[localisation.subgoal.min(self.goal)..=self.goal].iter().map(in_odom).collect()
-            }
+            PointSubgoals::All => ahead(),
         }
     }
 
@@ -221,8 +219,8 @@ impl OdometryLocaliser {
             }
         }
         let pose = self.map_pose(odom).unwrap_or(self.nodes[self.start]);
-        let lo = self.closest.saturating_sub(self.config.radius);
-        let hi = (self.closest + self.config.radius).min(self.goal);
+        // The pose is searched near the last closest node even while relocalising.
+        let (lo, hi) = self.window.near(self.closest).into_inner();
         if let Some(i) = nearest_node(&self.nodes[lo..=hi], hi - lo + 1, pose) {
             self.closest = lo + i;
         }

@@ -110,6 +110,11 @@ impl RouteWindow {
         if self.relocalising {
             return 0..=self.goal;
         }
+        self.near(closest)
+    }
+
+    /// The nodes within `radius` of `closest` (inclusive), whether relocalising or not.
+    pub fn near(&self, closest: usize) -> std::ops::RangeInclusive<usize> {
         closest.saturating_sub(self.radius)..=(closest + self.radius).min(self.goal)
     }
 
