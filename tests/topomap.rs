@@ -63,7 +63,7 @@ fn the_bundled_episode_localises_along_its_own_map() {
             header: Header::new(navid_msgs::builtin_interfaces::Time::from_secs_f64(stamp), "camera_optical_frame"),
             pixels: PixelBuffer::new(img.width, img.height, PixelEncoding::Rgb8, img.rgb).unwrap(),
         };
-        if let Ok(out) = core.on_image(&image) {
+        for out in core.on_image(&image).into_iter().flatten() {
             let l = out.localisation;
             assert!(l.subgoal >= l.closest && l.subgoal <= l.closest + 1, "{l:?}");
             if out.goal_just_reached {
@@ -109,6 +109,82 @@ fn frames_with_poses(bag: &Path) -> Vec<(ReceivedImage, navid_msgs::geometry_msg
         .collect()
 }
 
+/// What a topomap_node receives from the episode: camera frames, the true pose and odometry.
+#[derive(Clone)]
+enum Input {
+    Frame(ReceivedImage),
+    TruePose(navid_msgs::geometry_msgs::PoseStamped),
+    Odometry(Box<navid_msgs::nav_msgs::Odometry>),
+}
+
+impl Input {
+    fn stamp(&self) -> f64 {
+        match self {
+            Input::Frame(i) => i.header.stamp.to_secs_f64(),
+            Input::TruePose(p) => p.header.stamp.to_secs_f64(),
+            Input::Odometry(o) => o.header.stamp.to_secs_f64(),
+        }
+    }
+}
+
+/// The episode's frames, true poses and odometry in stamp order, each pose before a frame of
+/// the same stamp; poses arrive `pose_delay_s` late (after the frames of that time).
+fn episode_inputs(bag: &Path, pose_delay_s: f64) -> Vec<Input> {
+    let opened = Bag::open(bag).unwrap();
+    let mut inputs: Vec<(f64, Input)> = Vec::new();
+    opened.scan(|channel, msg| {
+        let input = match channel.topic.as_str() {
+            "/sim/pose" => Input::TruePose(navid_msgs::cdr::from_cdr(msg.data).unwrap()),
+            "/odom" => Input::Odometry(Box::new(navid_msgs::cdr::from_cdr(msg.data).unwrap())),
+            _ => return,
+        };
+        inputs.push((input.stamp() + pose_delay_s, input));
+    });
+    for (image, _) in frames_with_poses(bag) {
+        // A frame sorts after a pose of its own time: the sort is stable and frames come last.
+        inputs.push((image.header.stamp.to_secs_f64(), Input::Frame(image)));
+    }
+    inputs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    inputs.into_iter().map(|(_, i)| i).collect()
+}
+
+/// Feeds the inputs to a core; each result with the index of its frame (by stamp order).
+fn localise_inputs(
+    core: &mut TopomapCore,
+    inputs: &[Input],
+) -> Vec<(usize, Result<navid_topomap_node::TopomapOutput, navid_topomap_node::Skip>)> {
+    let mut frame_stamps: Vec<i64> = inputs
+        .iter()
+        .filter_map(|i| match i {
+            Input::Frame(image) => Some(image.header.stamp.to_nanos()),
+            _ => None,
+        })
+        .collect();
+    frame_stamps.sort_unstable();
+    let mut results = Vec::new();
+    let mut frames_in = 0;
+    for input in inputs {
+        let released = match input {
+            Input::Frame(image) => {
+                frames_in += 1;
+                core.on_image(image)
+            }
+            Input::TruePose(p) => core.on_true_pose(p),
+            Input::Odometry(o) => core.on_odom(o),
+        };
+        for r in released {
+            // A result carries its frame's stamp; a skip belongs to the oldest frame not yet out.
+            let index = match &r {
+                Ok(out) => frame_stamps.binary_search(&out.stamp_ns).expect("a frame's stamp"),
+                Err(_) => results.len(),
+            };
+            results.push((index, r));
+        }
+        assert!(results.len() <= frames_in, "a result without its frame");
+    }
+    results
+}
+
 #[test]
 fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises() {
     let (bag, _dir, map, base) = bundled_map();
@@ -116,14 +192,18 @@ fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises(
     let frames = frames_with_poses(&bag);
 
     // The oracle: the node nearest the true pose, the next as subgoal; no frame before a pose.
-    let mut oracle =
-        TopomapCore::new(TopomapParams { subgoal_source: navid_topomap_node::SubgoalSource::TruePose, ..base.clone() })
-            .unwrap();
-    assert!(matches!(oracle.on_image(&frames[0].0), Err(navid_topomap_node::Skip::NoTruePose)));
+    let oracle_params = TopomapParams { subgoal_source: navid_topomap_node::SubgoalSource::TruePose, ..base.clone() };
+    // Frames wait for a pose at their stamp; with none at all, the oldest is skipped once three wait.
+    let mut blind = TopomapCore::new(oracle_params.clone()).unwrap();
+    assert!(blind.on_image(&frames[0].0).is_empty() && blind.on_image(&frames[1].0).is_empty());
+    assert!(matches!(blind.on_image(&frames[2].0)[..], [Err(navid_topomap_node::Skip::NoTruePose)]));
+    let mut oracle = TopomapCore::new(oracle_params).unwrap();
+    let results = localise_inputs(&mut oracle, &episode_inputs(&bag, 0.0));
+    assert_eq!(results.len(), frames.len(), "every frame localised once");
     let mut trace = Vec::new();
-    for (image, pose) in &frames {
-        oracle.on_true_pose(pose);
-        let l = oracle.on_image(image).unwrap().localisation;
+    for (i, (index, result)) in results.into_iter().enumerate() {
+        assert_eq!(index, i, "in stamp order");
+        let l = result.unwrap().localisation;
         assert_eq!(l.subgoal, (l.closest + 1).min(last_node), "{l:?}");
         trace.push(l.closest);
     }
@@ -156,7 +236,8 @@ fn the_true_pose_oracle_walks_the_route_and_a_robot_started_far_off_relocalises(
         let mut core = TopomapCore::new(params).unwrap();
         let closest: Vec<usize> = frames[from..from + 16]
             .iter()
-            .filter_map(|(image, _)| core.on_image(image).ok())
+            .flat_map(|(image, _)| core.on_image(image))
+            .filter_map(Result::ok)
             .map(|o| o.localisation.closest)
             .collect();
         (closest, core.status("test").values.iter().find(|v| v.key == "relocalisations").map(|v| v.value.clone()))
@@ -203,6 +284,7 @@ fn turn_goals_give_the_routes_bearing_where_the_map_turns_in_place() {
     use navid_topomap_node::{map_turn_at, MapTurnConfig};
     let (bag, _dir, map, base) = bundled_map();
     let frames = frames_with_poses(&bag);
+    let inputs = episode_inputs(&bag, 0.0);
     let odom: Vec<[f64; 3]> = map.nodes.iter().map(|n| n.odom.expect("odometry poses")).collect();
     let last = odom.len() - 1;
     let start_turn = map_turn_at(&odom, 0, last, &MapTurnConfig::default()).expect("the drive starts turning in place");
@@ -216,12 +298,11 @@ fn turn_goals_give_the_routes_bearing_where_the_map_turns_in_place() {
         };
         let mut core = TopomapCore::new(params).unwrap();
         let mut sent = Vec::new();
-        for (image, pose) in &frames {
-            core.on_true_pose(pose);
-            let out = core.on_image(image).unwrap();
+        for (index, out) in localise_inputs(&mut core, &inputs) {
+            let out = out.unwrap();
             if let Some(turn) = out.turn_goal {
                 assert_eq!(turn.header.frame_id, "base_link");
-                assert_eq!(turn.header.stamp, image.header.stamp);
+                assert_eq!(turn.header.stamp, frames[index].0.header.stamp);
                 sent.push((out.localisation.closest, turn.pose.orientation.yaw()));
             }
         }
@@ -277,16 +358,21 @@ fn odometry_localisation_walks_the_route_with_the_true_pose_and_declares_arrival
     // The distance head as a check (off by default): along a clean drive it never calls the robot lost.
     let odometry_config = navid_topomap_node::OdometryLocaliserConfig { lost_distance: 10.0, ..Default::default() };
     let params = TopomapParams { subgoal_source: SubgoalSource::Odometry, odometry: odometry_config, ..base };
+    let mut blind = TopomapCore::new(params.clone()).unwrap();
+    let _ = (blind.on_image(&frames[0].0), blind.on_image(&frames[1].0));
+    assert!(matches!(blind.on_image(&frames[2].0)[..], [Err(Skip::NoOdometry)]), "no odometry, no localisation");
+    let inputs = episode_inputs(&bag, 0.0);
+    let truths: Vec<usize> =
+        localise_inputs(&mut oracle, &inputs).into_iter().map(|(_, out)| out.unwrap().localisation.closest).collect();
     let mut core = TopomapCore::new(params).unwrap();
-    assert!(matches!(core.on_image(&frames[0].0), Err(Skip::NoOdometry)));
     let mut declared_at = None;
     let goal_odom = map.nodes[last_node].odom.expect("odometry poses");
     let mut sent: Vec<(usize, usize)> = Vec::new();
-    for (i, ((image, pose), odom)) in frames.iter().zip(&odometry).enumerate() {
-        oracle.on_true_pose(pose);
-        let truth = oracle.on_image(image).unwrap().localisation.closest;
-        core.on_odom(odom);
-        let out = core.on_image(image).unwrap();
+    let results = localise_inputs(&mut core, &inputs);
+    assert_eq!(results.len(), frames.len(), "every frame localised once");
+    for (i, out) in results {
+        let (truth, odom) = (truths[i], &odometry[i]);
+        let out = out.unwrap();
         let l = out.localisation;
         assert!(l.closest.abs_diff(truth) <= 1, "frame {i}: node {} against the true {truth}", l.closest);
         assert_eq!(l.subgoal, (l.closest + 1).min(last_node));
@@ -302,7 +388,8 @@ fn odometry_localisation_walks_the_route_with_the_true_pose_and_declares_arrival
                     "frame {i}: ({x}, {y}) is not the goal node"
                 );
                 let here = &odom.pose.pose.position;
-                assert!((x - here.x).hypot(y - here.y) <= 1.0 + 1e-6, "frame {i}: sent farther than 1 m out");
+                // (`here` is the odometry at or before the frame, up to 0.1 s older than its own.)
+                assert!((x - here.x).hypot(y - here.y) <= 1.05, "frame {i}: sent farther than 1 m out");
             }
             sent.push((i, path.poses.len()));
         }
@@ -334,4 +421,42 @@ fn a_map_without_odometry_needs_the_distance_head() {
     let message = refused.err().expect("refused").to_string();
     assert!(message.contains("odometry pose") && message.contains("subgoal_source: distance_head"), "{message}");
     assert!(TopomapCore::new(TopomapParams { subgoal_source: SubgoalSource::DistanceHead, ..params }).is_ok());
+}
+
+/// Frames and odometry travel on separate topics, so which arrives first differs from run to
+/// run: a frame is localised with the odometry at its own stamp, waiting for it, and the results
+/// are the same whether odometry comes before its frames or 0.3 s after them. Odometry that
+/// lags by more than two frames is used late (and counted) rather than holding frames forever.
+#[test]
+fn localisation_does_not_depend_on_whether_odometry_or_the_frame_arrives_first() {
+    use navid_topomap_node::SubgoalSource;
+    let (bag, _dir, _map, base) = bundled_map();
+    let params = TopomapParams { subgoal_source: SubgoalSource::Odometry, ..base };
+    let run = |delay: f64| {
+        let mut core = TopomapCore::new(params.clone()).unwrap();
+        let outputs: Vec<(usize, usize, usize, Vec<[f64; 2]>)> =
+            localise_inputs(&mut core, &episode_inputs(&bag, delay))
+                .into_iter()
+                .filter_map(|(i, out)| {
+                    // Odometry three frames behind: the first frames go out before any arrives.
+                    let out = out.map_err(|e| assert!(delay > 0.5, "frame {i}: {e}")).ok()?;
+                    let path = out
+                        .subgoal_path
+                        .map(|p| p.poses.iter().map(|q| [q.pose.position.x, q.pose.position.y]).collect());
+                    Some((i, out.localisation.closest, out.localisation.subgoal, path.unwrap_or_default()))
+                })
+                .collect();
+        let late =
+            core.status("test").values.iter().find(|v| v.key == "frames_with_late_pose").map(|v| v.value.clone());
+        (outputs, late)
+    };
+    let (first, late) = run(0.0);
+    assert_eq!(late.as_deref(), Some("0"));
+    let (after, late) = run(0.3);
+    assert_eq!(late.as_deref(), Some("0"), "two frames may wait");
+    assert_eq!(first.len(), after.len());
+    assert!(first == after, "odometry 0.3 s late changed the localisation");
+    let (_, late) = run(0.8);
+    let late: usize = late.expect("counted").parse().unwrap();
+    assert!(late > 100, "odometry three frames behind: frames go out with the newest pose ({late})");
 }

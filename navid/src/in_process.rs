@@ -296,6 +296,48 @@ impl Stack {
         self.on_costmap(fused, plans)
     }
 
+    /// The frames topomap localised (an image or a pose can release several): their topics to
+    /// the log and to the planner; a frame it cannot localise publishes nothing.
+    fn on_localised(
+        &mut self,
+        localised: Vec<Result<navid_topomap_node::TopomapOutput, navid_topomap_node::Skip>>,
+        plans: &mut Vec<FrameResult>,
+    ) -> Result<()> {
+        for out in localised.into_iter().flatten() {
+            let t = out.stamp_ns;
+            if let Some(turn) = &out.turn_goal {
+                self.log.write("/topomap/turn_goal", t, false, turn)?;
+                let planner = &mut self.planner;
+                // The same process's topomap core made it: a refusal is a bug, not bad input.
+                let released = timed(&mut self.seconds.planner, || planner.on_turn_goal(turn))
+                    .map_err(|e| anyhow!("planner refused topomap/turn_goal: {e}"))?;
+                plans.extend(released);
+            }
+            if let Some(path) = &out.subgoal_path {
+                self.log.write("/topomap/subgoal_path", t, false, path)?;
+                let planner = &mut self.planner;
+                let released = timed(&mut self.seconds.planner, || planner.on_subgoal_path(path))
+                    .map_err(|e| anyhow!("planner refused topomap/subgoal_path: {e}"))?;
+                plans.extend(released);
+            }
+            if let Some(subgoal) = &out.subgoal_image {
+                self.log.write("/topomap/subgoal_image", t, true, subgoal)?;
+                let subgoal = received(subgoal)?;
+                let planner = &mut self.planner;
+                if let Ok(released) = timed(&mut self.seconds.planner, || planner.on_goal_image(&subgoal)) {
+                    plans.extend(released);
+                }
+            }
+            self.log.write("/topomap/closest_node", t, false, &UInt32 { data: out.localisation.closest as u32 })?;
+            if out.goal_just_reached {
+                self.log.write("/goal_reached", t, true, &Bool { data: true })?;
+                self.controller.on_goal_reached(true);
+                self.sim.goal_declared();
+            }
+        }
+        Ok(())
+    }
+
     /// One camera frame through depth → costmap, topomap and planner → controller.
     fn on_frame(
         &mut self,
@@ -327,43 +369,8 @@ impl Stack {
             }
         }
         if let Some(topomap) = &mut self.topomap {
-            // A frame it cannot localise publishes nothing.
-            if let Ok(out) = timed(&mut self.seconds.topomap, || topomap.on_image(&rgb)) {
-                if let Some(turn) = &out.turn_goal {
-                    self.log.write("/topomap/turn_goal", now_ns, false, turn)?;
-                    let planner = &mut self.planner;
-                    // The same process's topomap core made it: a refusal is a bug, not bad input.
-                    let released = timed(&mut self.seconds.planner, || planner.on_turn_goal(turn))
-                        .map_err(|e| anyhow!("planner refused topomap/turn_goal: {e}"))?;
-                    plans.extend(released);
-                }
-                if let Some(path) = &out.subgoal_path {
-                    self.log.write("/topomap/subgoal_path", now_ns, false, path)?;
-                    let planner = &mut self.planner;
-                    let released = timed(&mut self.seconds.planner, || planner.on_subgoal_path(path))
-                        .map_err(|e| anyhow!("planner refused topomap/subgoal_path: {e}"))?;
-                    plans.extend(released);
-                }
-                if let Some(subgoal) = &out.subgoal_image {
-                    self.log.write("/topomap/subgoal_image", now_ns, true, subgoal)?;
-                    let subgoal = received(subgoal)?;
-                    let planner = &mut self.planner;
-                    if let Ok(released) = timed(&mut self.seconds.planner, || planner.on_goal_image(&subgoal)) {
-                        plans.extend(released);
-                    }
-                }
-                self.log.write(
-                    "/topomap/closest_node",
-                    now_ns,
-                    false,
-                    &UInt32 { data: out.localisation.closest as u32 },
-                )?;
-                if out.goal_just_reached {
-                    self.log.write("/goal_reached", now_ns, true, &Bool { data: true })?;
-                    self.controller.on_goal_reached(true);
-                    self.sim.goal_declared();
-                }
-            }
+            let localised = timed(&mut self.seconds.topomap, || topomap.on_image(&rgb));
+            self.on_localised(localised, &mut plans)?;
         }
         let planner = &mut self.planner;
         plans.extend(timed(&mut self.seconds.planner, || planner.on_image(&rgb)));
@@ -392,12 +399,13 @@ impl Stack {
             self.log.write("/odom", t, false, &out.odom)?;
             self.log.write("/tf", t, false, &out.tf)?;
             self.log.write("/sim/pose", t, false, &out.pose)?;
-            if let Some(topomap) = &mut self.topomap {
-                topomap.on_true_pose(&out.pose);
-                topomap.on_odom(&out.odom);
-            }
             self.log.write("/sim/collisions", t, true, &out.collisions)?;
             let mut plans = Vec::new();
+            if let Some(topomap) = &mut self.topomap {
+                let mut localised = topomap.on_true_pose(&out.pose);
+                localised.extend(topomap.on_odom(&out.odom));
+                self.on_localised(localised, &mut plans)?;
+            }
             for r in self.costmap.on_odom(&out.odom).into_iter().chain(self.costmap.on_tf(&out.tf)) {
                 self.on_costmap(r, &mut plans)?;
             }

@@ -6,7 +6,9 @@
 //! the route ahead for the planner (`topomap/turn_goal`).
 
 pub mod map;
+pub mod pose_sync;
 
+use std::collections::VecDeque;
 use std::path::PathBuf;
 
 use candle_core::Device;
@@ -30,6 +32,7 @@ use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedIma
 use serde::{Deserialize, Serialize};
 
 pub use map::{NodeImage, TopoMap, TopoNode};
+use pose_sync::{StampedPoses, MAX_WAITING_FRAMES};
 
 #[derive(Serialize, Deserialize, Clone, Debug, PartialEq)]
 #[serde(default, deny_unknown_fields)]
@@ -212,6 +215,8 @@ impl Skip {
 
 /// One frame's localisation, with what to publish.
 pub struct TopomapOutput {
+    /// The camera frame's stamp (nanoseconds); every message below carries it.
+    pub stamp_ns: i64,
     pub localisation: Localisation,
     /// The subgoal image when the subgoal changed (and on the first frame).
     pub subgoal_image: Option<Image>,
@@ -233,13 +238,15 @@ pub struct TopomapCore {
     planner: Planner,
     context: ContextQueue,
     localiser: Localiser,
-    /// With `subgoal_source: true_pose`, the oracle in place of `localiser`, and the last true pose.
+    /// With `subgoal_source: true_pose`, the oracle in place of `localiser`.
     oracle: Option<OracleLocaliser>,
-    true_pose: Option<[f64; 3]>,
-    /// With `subgoal_source: odometry`, the odometry localiser in place of `localiser`, and the
-    /// last odometry pose.
+    /// With `subgoal_source: odometry`, the odometry localiser in place of `localiser`.
     by_odometry: Option<OdometryLocaliser>,
-    odom_pose: Option<[f64; 3]>,
+    /// The poses the source reads (the true pose or odometry), and the frames waiting for a pose
+    /// at their stamp; frames localised with a later pose because too many waited.
+    poses: StampedPoses,
+    waiting: VecDeque<ReceivedImage>,
+    late_pose_frames: u64,
     /// Node images at the model's input size, and at full size (published).
     small: Vec<Vec<u8>>,
     full: Vec<NodeImage>,
@@ -315,9 +322,10 @@ impl TopomapCore {
             context,
             localiser,
             oracle,
-            true_pose: None,
             by_odometry,
-            odom_pose: None,
+            poses: StampedPoses::default(),
+            waiting: VecDeque::new(),
+            late_pose_frames: 0,
             small,
             full: images,
             last_subgoal: None,
@@ -344,33 +352,77 @@ impl TopomapCore {
         self.small.len()
     }
 
-    /// The simulator's true pose (map frame); only `subgoal_source: true_pose` reads it.
-    pub fn on_true_pose(&mut self, pose: &PoseStamped) {
-        let (p, yaw) = (&pose.pose.position, pose.pose.orientation.yaw());
-        if p.x.is_finite() && p.y.is_finite() && yaw.is_finite() {
-            self.true_pose = Some([p.x, p.y, yaw]);
+    /// The simulator's true pose (map frame); only `subgoal_source: true_pose` reads it. Returns
+    /// the frames it lets through (see [`TopomapCore::on_image`]).
+    pub fn on_true_pose(&mut self, pose: &PoseStamped) -> Vec<Result<TopomapOutput, Skip>> {
+        if !self.needs_true_pose() {
+            return Vec::new();
         }
+        let (p, yaw) = (&pose.pose.position, pose.pose.orientation.yaw());
+        self.poses.push(pose.header.stamp.to_secs_f64(), [p.x, p.y, yaw]);
+        self.release()
     }
 
     pub fn needs_true_pose(&self) -> bool {
         self.oracle.is_some()
     }
 
-    /// The robot's odometry (odom frame); only `subgoal_source: odometry` reads it.
-    pub fn on_odom(&mut self, odom: &Odometry) {
-        let (p, yaw) = (&odom.pose.pose.position, odom.pose.pose.orientation.yaw());
-        if p.x.is_finite() && p.y.is_finite() && yaw.is_finite() {
-            self.odom_pose = Some([p.x, p.y, yaw]);
+    /// The robot's odometry (odom frame); only `subgoal_source: odometry` reads it. Returns the
+    /// frames it lets through (see [`TopomapCore::on_image`]).
+    pub fn on_odom(&mut self, odom: &Odometry) -> Vec<Result<TopomapOutput, Skip>> {
+        if !self.needs_odometry() {
+            return Vec::new();
         }
+        let (p, yaw) = (&odom.pose.pose.position, odom.pose.pose.orientation.yaw());
+        self.poses.push(odom.header.stamp.to_secs_f64(), [p.x, p.y, yaw]);
+        self.release()
     }
 
     pub fn needs_odometry(&self) -> bool {
         self.by_odometry.is_some()
     }
 
-    pub fn on_image(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
+    /// A camera frame; returns the frames localised now, in stamp order. With a pose source
+    /// (odometry, the true pose) a frame is localised with the pose at its stamp, so it waits
+    /// until a pose at or after its stamp has arrived: which of the two topics arrives first
+    /// must not decide where the robot is. When more than `MAX_WAITING_FRAMES` wait, the oldest
+    /// is localised with the newest pose (counted as `frames_with_late_pose`).
+    pub fn on_image(&mut self, image: &ReceivedImage) -> Vec<Result<TopomapOutput, Skip>> {
+        if !self.needs_true_pose() && !self.needs_odometry() {
+            return vec![self.localise_frame(image, None)];
+        }
+        self.waiting.push_back(image.clone());
+        let mut out = Vec::new();
+        if self.waiting.len() > MAX_WAITING_FRAMES {
+            if let Some(oldest) = self.waiting.pop_front() {
+                self.late_pose_frames += 1;
+                let pose = self.poses.at(oldest.header.stamp.to_secs_f64());
+                out.push(self.localise_frame(&oldest, pose));
+            }
+        }
+        out.extend(self.release());
+        out
+    }
+
+    /// The waiting frames whose pose has arrived, localised in stamp order.
+    fn release(&mut self) -> Vec<Result<TopomapOutput, Skip>> {
+        let mut out = Vec::new();
+        while let Some(image) = self.waiting.pop_front() {
+            let stamp = image.header.stamp.to_secs_f64();
+            if !self.poses.covers(stamp) {
+                self.waiting.push_front(image);
+                break;
+            }
+            let pose = self.poses.at(stamp);
+            out.push(self.localise_frame(&image, pose));
+        }
+        out
+    }
+
+    /// One frame with the pose at its stamp (None: no pose source, or no pose yet).
+    fn localise_frame(&mut self, image: &ReceivedImage, pose: Option<[f64; 3]>) -> Result<TopomapOutput, Skip> {
         self.frames += 1;
-        let result = self.localise(image);
+        let result = self.localise(image, pose);
         if let Err(why) = &result {
             self.skipped.add(why.reason());
         }
@@ -378,10 +430,10 @@ impl TopomapCore {
         result
     }
 
-    fn localise(&mut self, image: &ReceivedImage) -> Result<TopomapOutput, Skip> {
+    fn localise(&mut self, image: &ReceivedImage, pose: Option<[f64; 3]>) -> Result<TopomapOutput, Skip> {
         let (localisation, distances) = match &mut self.oracle {
-            Some(oracle) => (oracle.update(self.true_pose.ok_or(Skip::NoTruePose)?), Vec::new()),
-            None if self.by_odometry.is_some() => self.localise_by_odometry(image)?,
+            Some(oracle) => (oracle.update(pose.ok_or(Skip::NoTruePose)?), Vec::new()),
+            None if self.by_odometry.is_some() => self.localise_by_odometry(image, pose.ok_or(Skip::NoOdometry)?)?,
             None => self.localise_by_distance_head(image)?,
         };
         let changed = self.last_subgoal != Some(localisation.subgoal);
@@ -399,9 +451,10 @@ impl TopomapCore {
         let goal_just_reached = localisation.reached && !self.reached;
         self.reached = localisation.reached;
         let turn_goal = self.turn_goal(&localisation, image);
-        let subgoal_path = self.subgoal_path(&localisation, image);
+        let subgoal_path = self.subgoal_path(&localisation, image, pose);
         self.last = Some(localisation);
         Ok(TopomapOutput {
+            stamp_ns: image.header.stamp.to_nanos(),
             localisation,
             subgoal_image: subgoal_image.and_then(Result::ok),
             goal_just_reached,
@@ -412,8 +465,13 @@ impl TopomapCore {
     }
 
     /// This frame's point subgoals (see [`TopomapOutput::subgoal_path`]).
-    fn subgoal_path(&mut self, localisation: &Localisation, image: &ReceivedImage) -> Option<Path> {
-        let points = match (&self.by_odometry, self.odom_pose) {
+    fn subgoal_path(
+        &mut self,
+        localisation: &Localisation,
+        image: &ReceivedImage,
+        odom: Option<[f64; 3]>,
+    ) -> Option<Path> {
+        let points = match (&self.by_odometry, odom) {
             (Some(l), Some(odom)) => l.point_subgoals(odom, localisation),
             _ => Vec::new(),
         };
@@ -468,8 +526,11 @@ impl TopomapCore {
     }
 
     /// Odometry against the nodes' odometry poses, the distance head on the window as a check.
-    fn localise_by_odometry(&mut self, image: &ReceivedImage) -> Result<(Localisation, Vec<(usize, f64)>), Skip> {
-        let odom = self.odom_pose.ok_or(Skip::NoOdometry)?;
+    fn localise_by_odometry(
+        &mut self,
+        image: &ReceivedImage,
+        odom: [f64; 3],
+    ) -> Result<(Localisation, Vec<(usize, f64)>), Skip> {
         let window = self.by_odometry.as_ref().map_or(0..=0, OdometryLocaliser::window);
         // The distance head only serves re-anchoring: skipped when that is off, and odometry
         // alone while the context fills.
@@ -521,6 +582,8 @@ impl TopomapCore {
             KeyValue::new("turn_goals_sent", self.turn_goals_sent),
             KeyValue::new("point_subgoal_frames", self.point_subgoal_frames),
             KeyValue::new("rejoin_frames", self.rejoin_frames),
+            KeyValue::new("frames_waiting_for_pose", self.waiting.len()),
+            KeyValue::new("frames_with_late_pose", self.late_pose_frames),
         ];
         values.extend(self.skipped.key_values("frames_skipped"));
         if let Some(l) = &self.last {

@@ -36,20 +36,18 @@ impl FrameWorker for Worker {
     type Output = TopomapOutput;
 
     fn handle(&mut self, item: Item<ReceivedImage, Pose>) -> Vec<WorkerOutput<TopomapOutput>> {
-        match item {
-            Item::Frame(image) => match self.core.on_image(&image) {
-                Ok(out) => vec![WorkerOutput::Result(Box::new(out))],
-                Err(e) => vec![WorkerOutput::Problem(format!("not localised: {e}"))],
-            },
-            Item::Other(Pose::True(pose)) => {
-                self.core.on_true_pose(&pose);
-                Vec::new()
-            }
-            Item::Other(Pose::Odometry(odom)) => {
-                self.core.on_odom(&odom);
-                Vec::new()
-            }
-        }
+        let localised = match item {
+            Item::Frame(image) => self.core.on_image(&image),
+            Item::Other(Pose::True(pose)) => self.core.on_true_pose(&pose),
+            Item::Other(Pose::Odometry(odom)) => self.core.on_odom(&odom),
+        };
+        localised
+            .into_iter()
+            .map(|r| match r {
+                Ok(out) => WorkerOutput::Result(Box::new(out)),
+                Err(e) => WorkerOutput::Problem(format!("not localised: {e}")),
+            })
+            .collect()
     }
 
     fn status(&self, _dropped: u64) -> DiagnosticStatus {
