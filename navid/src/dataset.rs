@@ -186,6 +186,11 @@ pub fn print_report(r: &DatasetReport) {
         r.wall_s,
         r.threads
     );
+    if r.driven_km == 0.0 && r.images > 0 {
+        // `close_views` episodes: views, no drive.
+        println!("{} close-up views with their depth, {}", r.images, navid_bag::info::human_bytes(r.bytes));
+        return;
+    }
     println!(
         "expert success {:.1} %, {} collision events, {} images, {:.2} km driven, {:.2} h of robot time, {}",
         100.0 * r.successes as f64 / r.episodes.max(1) as f64,

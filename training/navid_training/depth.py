@@ -15,6 +15,7 @@ import argparse
 import io
 import json
 import math
+import re
 import shlex
 import sys
 import time
@@ -261,7 +262,7 @@ def export_onnx(net, out: Path, height: int, width: int, info: dict):
     (out / "depth_model.yaml").write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None))
 
 
-def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Path | None, eval_dataset_json: Path | None):
+def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: list[Path] | None, eval_dataset_json: Path | None):
     """MODEL_CARD.md of a depth model directory from its depth_model.yaml, log and an evaluation."""
     import yaml
 
@@ -279,10 +280,11 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
              "ImageNet mean/std; output `depth`: (1, 1, H, W) metres (`metric_depth`), 0.05-20 m.",
              f"- model.onnx: {size:.1f} MB, opset 17 (torch.onnx, TorchScript exporter).", ""]
     lines += ["## Training", ""]
-    if dataset_json and dataset_json.exists():
-        ds = json.loads(dataset_json.read_text())
-        lines.append(f"- Data: `{dataset_command(ds)}` ({ds['episodes']} episodes, "
-                     f"{len(ds['worlds'])} training worlds); every {ordinal(tr.get('every', 8))} frame with its /sim/depth: "
+    sets = [json.loads(d.read_text()) for d in dataset_json or [] if d.exists()]
+    if sets:
+        described = "; ".join(f"`{dataset_command(ds)}` ({ds['episodes']} episodes, {len(ds['worlds'])} training worlds)"
+                              for ds in sets)
+        lines.append(f"- Data: {described}; every {ordinal(tr.get('every', 8))} frame with its /sim/depth: "
                      f"{tr['frames']['train']} training and {tr['frames']['validation']} validation frames (logs held out by name hash).")
     loss = "L1 of log depth on pixels with true depth above 0.05 m (sky clamped to 12 m)"
     if tr.get("grad_weight"):
@@ -311,16 +313,34 @@ def write_card(out: Path, eval_result: dict, eval_command: str, dataset_json: Pa
     if eval_dataset_json and eval_dataset_json.exists():
         eds = json.loads(eval_dataset_json.read_text())
         lines.append(f"Logs: `{dataset_command(eds)}` ({', '.join(eds['worlds'])}, never seen in training).")
-    kept = "kept_share" in eval_result
-    lines += [f"Command: `{eval_command}`", "",
-              "| frames | pixels (true depth 0.05-10 m) | AbsRel | δ<1.25 |" + (" kept share | kept AbsRel |" if kept else ""),
-              "|---|---|---|---|" + ("---|---|" if kept else ""),
-              f"| {eval_result['frames']} | {eval_result['pixels']:,} | {eval_result['abs_rel']:.4f} | {eval_result['delta_1_25']:.4f} |"
-              + (f" {eval_result['kept_share']:.3f} | {eval_result['kept_abs_rel']:.4f} |" if kept else ""),
+    lines += [f"Command: `{eval_command}`", "", *eval_table(eval_result),
               "", "## Limits", "",
               "- Simulated images only; expect a domain gap on real cameras. For real robots use a Depth Anything V2 "
               "ONNX model (relative, with the ground-plane scale fit) or train on your own logs with depth.", ""]
     (out / "MODEL_CARD.md").write_text(repo_relative("\n".join(lines)))
+
+
+def eval_table(eval_result: dict) -> list[str]:
+    kept = "kept_share" in eval_result
+    return ["| frames | pixels (true depth 0.05-10 m) | AbsRel | δ<1.25 |" + (" kept share | kept AbsRel |" if kept else ""),
+            "|---|---|---|---|" + ("---|---|" if kept else ""),
+            f"| {eval_result['frames']} | {eval_result['pixels']:,} | {eval_result['abs_rel']:.4f} | {eval_result['delta_1_25']:.4f} |"
+            + (f" {eval_result['kept_share']:.3f} | {eval_result['kept_abs_rel']:.4f} |" if kept else "")]
+
+
+def append_card_section(card_dir: Path, title: str, eval_result: dict, eval_command: str, eval_dataset_json: Path | None):
+    """Add (or replace) a `## title` section with one more evaluation before the card's Limits."""
+    card = card_dir / "MODEL_CARD.md"
+    text = card.read_text()
+    section = [f"## {title}", ""]
+    if eval_dataset_json and eval_dataset_json.exists():
+        section.append(f"Logs: `{dataset_command(json.loads(eval_dataset_json.read_text()))}`.")
+    section += [f"Command: `{eval_command}`", "", *eval_table(eval_result), "", ""]
+    parts = re.split(r"(?m)^(?=## )", text)
+    parts = [q for q in parts if not q.startswith(f"## {title}\n")]
+    limits = next((i for i, q in enumerate(parts) if q.startswith("## Limits")), len(parts))
+    parts.insert(limits, "\n".join(section))
+    card.write_text(repo_relative("".join(parts)))
 
 
 def ordinal(n: int) -> str:
@@ -349,7 +369,9 @@ def main(argv=None):
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--evaluate-only", action="store_true", help="score <out>/checkpoint.pt on --data and exit")
     p.add_argument("--card", type=Path, help="with --evaluate-only: write this model directory's MODEL_CARD.md")
-    p.add_argument("--dataset-json", type=Path, help="dataset.json of the training data (for the card)")
+    p.add_argument("--dataset-json", type=Path, nargs="+", help="dataset.json of each training set (for the card)")
+    p.add_argument("--card-section", help="with --card: add this evaluation to the card as a section of this title "
+                                          "instead of writing the card")
     args = p.parse_args(argv)
     command = "python -m navid_training.depth " + shlex.join(sys.argv[1:] if argv is None else argv)
     torch.set_flush_denormal(True)
@@ -367,8 +389,10 @@ def main(argv=None):
         print(json.dumps(result))
         if args.card:
             data_json = next((d / "dataset.json" for d in args.data if (d / "dataset.json").exists()), None)
-            write_card(args.card, result, command,
-                       args.dataset_json, data_json)
+            if args.card_section:
+                append_card_section(args.card, args.card_section, result, command, data_json)
+            else:
+                write_card(args.card, result, command, args.dataset_json, data_json)
         return
     name = lambda q: q.name.rsplit("-", 2)[0]  # noqa: E731
     train_paths = [q for q in paths if not is_validation(name(q), args.val_fraction)]

@@ -309,6 +309,23 @@ class DepthModel(unittest.TestCase):
         self.assertEqual(pred.shape, t.shape)
         self.assertLess(abs_rel, 0.2, f"AbsRel {abs_rel:.3f} on the bundled episode")
 
+    def test_a_card_section_goes_before_the_limits_and_replaces_one_of_its_title(self):
+        from navid_training.depth import append_card_section
+
+        result = {"frames": 3, "pixels": 1200, "abs_rel": 0.25, "delta_1_25": 0.5, "kept_share": 0.4, "kept_abs_rel": 0.1}
+        with tempfile.TemporaryDirectory() as d:
+            card = Path(d) / "MODEL_CARD.md"
+            card.write_text("# Model card: x\n\n## Evaluation worlds\n\nrow\n\n## Limits\n\n- sim only\n")
+            append_card_section(Path(d), "Close-up views", result, "cmd one", None)
+            append_card_section(Path(d), "Close-up views", {**result, "abs_rel": 0.125}, "cmd two", None)
+            text = card.read_text()
+        self.assertEqual(text.count("## Close-up views"), 1, text)
+        self.assertIn("cmd two", text)
+        self.assertNotIn("cmd one", text)
+        self.assertIn("| 3 | 1,200 | 0.1250 | 0.5000 | 0.400 | 0.1000 |", text)
+        self.assertLess(text.index("## Evaluation worlds"), text.index("## Close-up views"))
+        self.assertLess(text.index("## Close-up views"), text.index("## Limits"))
+
 
 if __name__ == "__main__":
     unittest.main()

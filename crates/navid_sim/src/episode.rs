@@ -22,6 +22,7 @@ use crate::planner::{path_length, PlanningGrid};
 use crate::pose::Pose2;
 use crate::scene::SceneGeometry;
 use crate::sim::{SimConfig, Simulator};
+use crate::views::CloseViews;
 use crate::world::World;
 
 #[derive(Debug, thiserror::Error)]
@@ -62,6 +63,10 @@ pub struct EpisodeConfig {
     /// metadata when it is the default.
     #[serde(skip_serializing_if = "is_default_goal_tolerance")]
     pub goal_tolerance_m: f64,
+    /// Views of the world's solids from close up instead of a drive (depth training data, see
+    /// [`crate::views`]); off (`views: 0`) by default, and then absent from a config.
+    #[serde(skip_serializing_if = "CloseViews::is_off")]
+    pub close_views: CloseViews,
 }
 
 fn is_default_goal_tolerance(v: &f64) -> bool {
@@ -82,6 +87,7 @@ impl Default for EpisodeConfig {
             time_per_metre_s: 4.0,
             perturbations: Perturbations::default(),
             goal_tolerance_m: TrackerConfig::default().goal_tolerance_m,
+            close_views: CloseViews::default(),
         }
     }
 }
@@ -115,6 +121,7 @@ impl EpisodeConfig {
 /// A world prepared for episodes: geometry and planning grid, built once and shared.
 pub struct WorldContext {
     pub name: String,
+    world: World,
     pub geometry: Arc<SceneGeometry>,
     pub grid: PlanningGrid,
     /// Cells a robot centre can start or end on.
@@ -128,7 +135,12 @@ impl WorldContext {
         let grid = PlanningGrid::new(&geometry, 0.1);
         let clearance_m = config.sim.robot.footprint.outer_radius_m() + 0.15;
         let free = grid.free_cells(clearance_m + 0.2);
-        WorldContext { name: world.name.clone(), geometry, grid, free, clearance_m }
+        WorldContext { name: world.name.clone(), world: world.clone(), geometry, grid, free, clearance_m }
+    }
+
+    /// The world it was built from.
+    pub fn world(&self) -> &World {
+        &self.world
     }
 
     /// A free goal `min..max` metres from `start` (one draw) and the expert's route to it.
@@ -214,6 +226,9 @@ pub fn run_episode(
     out: &Path,
 ) -> Result<EpisodeSummary, EpisodeError> {
     let setup = |what: String| EpisodeError::Setup { world: world.name.clone(), what };
+    if !config.close_views.is_off() {
+        return crate::views::record_close_views(world, config, index, seed, out);
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (start, goal, route) =
         world.sample_task(config, &mut rng).ok_or_else(|| setup("no reachable start/goal pair found".into()))?;

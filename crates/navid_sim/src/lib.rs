@@ -21,6 +21,7 @@ pub mod robot;
 pub mod scene;
 pub mod sim;
 pub mod topdown;
+pub mod views;
 pub mod world;
 
 pub use appearance::{Appearance, Lighting, Randomisation};
