@@ -205,9 +205,73 @@ pub struct EpisodeSummary {
     pub bytes: u64,
 }
 
-struct Channels {
+/// The camera's channels of an episode log: the image (JPEG or rgb8, by the config) and its
+/// CameraInfo.
+pub(crate) struct CameraChannels {
     image: u16,
     info: u16,
+    intrinsics: navid_core::PinholeCamera,
+}
+
+impl CameraChannels {
+    pub(crate) fn add(bag: &mut BagWriter, config: &EpisodeConfig, sim: &Simulator) -> Result<Self, EpisodeError> {
+        let sensor = [OfferedQos::sensor_data()];
+        let image = match config.image_format {
+            ImageFormat::Jpeg => bag.add_channel_for::<CompressedImage>("/camera/image_raw/compressed", &sensor)?,
+            ImageFormat::Raw => bag.add_channel_for::<Image>("/camera/image_raw", &sensor)?,
+        };
+        let info = bag.add_channel_for::<CameraInfo>("/camera/camera_info", &sensor)?;
+        Ok(CameraChannels { image, info, intrinsics: sim.renderer().intrinsics() })
+    }
+
+    /// One rendered frame and its CameraInfo at the simulator's time now.
+    pub(crate) fn write(
+        &self,
+        bag: &mut BagWriter,
+        config: &EpisodeConfig,
+        sim: &Simulator,
+        frame: &crate::render::Frame,
+    ) -> Result<(), EpisodeError> {
+        let (now, stamp) = (sim.time_ns() as u64, sim.stamp());
+        match config.image_format {
+            ImageFormat::Jpeg => {
+                bag.write(self.image, now, now, &messages::jpeg_image(stamp, frame, config.jpeg_quality)?)?
+            }
+            ImageFormat::Raw => bag.write(self.image, now, now, &messages::rgb_image(stamp, frame))?,
+        }
+        let info = crate::camera::camera_info(&self.intrinsics, Header::new(stamp, messages::OPTICAL_FRAME));
+        bag.write(self.info, now, now, &info)?;
+        Ok(())
+    }
+}
+
+/// Ends an episode log: the `navid_episode` metadata record (the summary's index, world, kind
+/// and seed, then `meta`, then the config as JSON), the file renamed from its `.partial` name,
+/// and the summary given the file's size.
+pub(crate) fn finish_log(
+    mut bag: BagWriter,
+    mut meta: Vec<(&str, String)>,
+    config: &EpisodeConfig,
+    out: &Path,
+    summary: EpisodeSummary,
+) -> Result<EpisodeSummary, EpisodeError> {
+    meta.extend([
+        ("index", summary.index.to_string()),
+        ("world", summary.world.clone()),
+        ("kind", summary.kind.clone()),
+        ("seed", summary.seed.to_string()),
+        ("config", serde_json::to_string(config).unwrap_or_default()),
+    ]);
+    bag.write_metadata("navid_episode", meta.into_iter().map(|(k, v)| (k.to_string(), v)).collect::<BTreeMap<_, _>>())?;
+    bag.finish()?;
+    std::fs::rename(out.with_extension("mcap.partial"), out)
+        .map_err(|e| EpisodeError::Setup { world: summary.world.clone(), what: format!("{}: {e}", out.display()) })?;
+    let bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
+    Ok(EpisodeSummary { bytes, ..summary })
+}
+
+struct Channels {
+    camera: CameraChannels,
     odom: u16,
     tf: u16,
     tf_static: u16,
@@ -281,11 +345,7 @@ fn record_route(
     let reliable = [OfferedQos::default()];
     let latched = [OfferedQos::latched()];
     let ch = Channels {
-        image: match config.image_format {
-            ImageFormat::Jpeg => bag.add_channel_for::<CompressedImage>("/camera/image_raw/compressed", &sensor)?,
-            ImageFormat::Raw => bag.add_channel_for::<Image>("/camera/image_raw", &sensor)?,
-        },
-        info: bag.add_channel_for::<CameraInfo>("/camera/camera_info", &sensor)?,
+        camera: CameraChannels::add(&mut bag, config, &sim)?,
         odom: bag.add_channel_for::<Odometry>("/odom", &reliable)?,
         tf: bag.add_channel_for::<TFMessage>("/tf", &reliable)?,
         tf_static: bag.add_channel_for::<TFMessage>("/tf_static", &latched)?,
@@ -293,7 +353,6 @@ fn record_route(
         pose: bag.add_channel_for::<PoseStamped>("/sim/pose", &reliable)?,
         cmd: bag.add_channel_for::<Twist>("/cmd_vel", &reliable)?,
     };
-    let intrinsics = sim.renderer().intrinsics();
     let t0 = sim.time_ns() as u64;
     let mut fixed = vec![messages::map_to_odom(sim.stamp(), start)];
     fixed.extend(messages::camera_transforms(sim.stamp(), &config.sim.camera));
@@ -312,18 +371,7 @@ fn record_route(
         let stamp = sim.stamp();
         if steps % image_every == 0 {
             let frame = sim.render();
-            match config.image_format {
-                ImageFormat::Jpeg => {
-                    bag.write(ch.image, now, now, &messages::jpeg_image(stamp, &frame, config.jpeg_quality)?)?
-                }
-                ImageFormat::Raw => bag.write(ch.image, now, now, &messages::rgb_image(stamp, &frame))?,
-            }
-            bag.write(
-                ch.info,
-                now,
-                now,
-                &crate::camera::camera_info(&intrinsics, Header::new(stamp, messages::OPTICAL_FRAME)),
-            )?;
+            ch.camera.write(&mut bag, config, &sim, &frame)?;
             if config.depth_every > 0 && images % config.depth_every as u64 == 0 {
                 bag.write(ch.depth, now, now, &messages::depth_image(stamp, &frame))?;
             }
@@ -370,12 +418,7 @@ fn record_route(
         images,
         bytes: 0,
     };
-    let mut meta = BTreeMap::new();
-    for (k, v) in [
-        ("index", index.to_string()),
-        ("world", summary.world.clone()),
-        ("kind", summary.kind.clone()),
-        ("seed", seed.to_string()),
+    let meta = vec![
         ("start", format!("{:?}", summary.start)),
         ("goal", format!("{:?}", summary.goal)),
         ("success", success.to_string()),
@@ -383,13 +426,6 @@ fn record_route(
         ("duration_s", format!("{:.2}", summary.duration_s)),
         ("route_length_m", format!("{route_length_m:.3}")),
         ("image_rate_hz", config.image_rate_hz.to_string()),
-        ("config", serde_json::to_string(config).unwrap_or_default()),
-    ] {
-        meta.insert(k.to_string(), v);
-    }
-    bag.write_metadata("navid_episode", meta)?;
-    bag.finish()?;
-    std::fs::rename(&partial, out).map_err(|e| setup(format!("{}: {e}", out.display())))?;
-    let bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
-    Ok(EpisodeSummary { bytes, ..summary })
+    ];
+    finish_log(bag, meta, config, out, summary)
 }

@@ -7,19 +7,17 @@
 //! ground-truth depth (`/camera/image_raw[/compressed]`, `/camera/camera_info`, `/sim/depth`,
 //! `/sim/pose`; no drive, no odometry).
 
-use std::collections::BTreeMap;
 use std::path::Path;
 
 use navid_bag::{BagWriter, OfferedQos, WriterOptions};
 use navid_msgs::geometry_msgs::PoseStamped;
-use navid_msgs::sensor_msgs::{CameraInfo, CompressedImage, Image};
-use navid_msgs::std_msgs::Header;
+use navid_msgs::sensor_msgs::Image;
 use navid_msgs::tf2_msgs::TFMessage;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::episode::{EpisodeConfig, EpisodeError, EpisodeSummary, ImageFormat, WorldContext};
+use crate::episode::{finish_log, CameraChannels, EpisodeConfig, EpisodeError, EpisodeSummary, WorldContext};
 use crate::inject::{inject_obstacles, InjectionConfig};
 use crate::messages;
 use crate::pose::Pose2;
@@ -143,16 +141,10 @@ pub fn record_close_views(
 
     let partial = out.with_extension("mcap.partial");
     let mut bag = BagWriter::create(&partial, &WriterOptions::default())?;
-    let sensor = [OfferedQos::sensor_data()];
-    let image_ch = match config.image_format {
-        ImageFormat::Jpeg => bag.add_channel_for::<CompressedImage>("/camera/image_raw/compressed", &sensor)?,
-        ImageFormat::Raw => bag.add_channel_for::<Image>("/camera/image_raw", &sensor)?,
-    };
-    let info_ch = bag.add_channel_for::<CameraInfo>("/camera/camera_info", &sensor)?;
-    let depth_ch = bag.add_channel_for::<Image>("/sim/depth", &sensor)?;
+    let camera = CameraChannels::add(&mut bag, config, &sim)?;
+    let depth_ch = bag.add_channel_for::<Image>("/sim/depth", &[OfferedQos::sensor_data()])?;
     let pose_ch = bag.add_channel_for::<PoseStamped>("/sim/pose", &[OfferedQos::default()])?;
     let tf_static_ch = bag.add_channel_for::<TFMessage>("/tf_static", &[OfferedQos::latched()])?;
-    let intrinsics = sim.renderer().intrinsics();
     let t0 = sim.time_ns() as u64;
     let fixed = messages::camera_transforms(sim.stamp(), &config.sim.camera);
     bag.write(tf_static_ch, t0, t0, &TFMessage { transforms: fixed })?;
@@ -161,15 +153,8 @@ pub fn record_close_views(
         sim.robot.pose = *pose;
         sim.robot.odom = *pose;
         let frame = sim.render();
+        camera.write(&mut bag, config, &sim, &frame)?;
         let (now, stamp) = (sim.time_ns() as u64, sim.stamp());
-        match config.image_format {
-            ImageFormat::Jpeg => {
-                bag.write(image_ch, now, now, &messages::jpeg_image(stamp, &frame, config.jpeg_quality)?)?
-            }
-            ImageFormat::Raw => bag.write(image_ch, now, now, &messages::rgb_image(stamp, &frame))?,
-        }
-        let info = crate::camera::camera_info(&intrinsics, Header::new(stamp, messages::OPTICAL_FRAME));
-        bag.write(info_ch, now, now, &info)?;
         bag.write(depth_ch, now, now, &messages::depth_image(stamp, &frame))?;
         bag.write(pose_ch, now, now, &messages::ground_truth(stamp, *pose))?;
         for _ in 0..image_every {
@@ -191,26 +176,14 @@ pub fn record_close_views(
         images: poses.len() as u64,
         bytes: 0,
     };
-    let mut meta = BTreeMap::new();
-    for (k, v) in [
-        ("index", index.to_string()),
-        ("world", summary.world.clone()),
-        ("kind", summary.kind.clone()),
-        ("seed", seed.to_string()),
-        ("close_views", poses.len().to_string()),
-        ("config", serde_json::to_string(config).unwrap_or_default()),
-    ] {
-        meta.insert(k.to_string(), v);
-    }
-    bag.write_metadata("navid_episode", meta)?;
-    bag.finish()?;
-    std::fs::rename(&partial, out).map_err(|e| setup(format!("{}: {e}", out.display())))?;
-    let bytes = std::fs::metadata(out).map(|m| m.len()).unwrap_or(0);
-    Ok(EpisodeSummary { bytes, ..summary })
+    let meta = vec![("close_views", poses.len().to_string())];
+    finish_log(bag, meta, config, out, summary)
 }
 
 #[cfg(test)]
 mod tests {
+    use std::collections::BTreeMap;
+
     use super::*;
     use crate::world::WorldKind;
 

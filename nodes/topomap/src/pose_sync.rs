@@ -106,6 +106,6 @@ mod tests {
             poses.push(k as f64 * 0.05, [k as f64, 0.0, 0.0]);
         }
         assert!(poses.samples.len() <= (HISTORY_S / 0.05) as usize + 2, "{}", poses.samples.len());
-        assert_eq!(poses.at(9.95), Some([199.0, 0.0, 0.0]));
+        assert_eq!(poses.at(199.0 * 0.05), Some([199.0, 0.0, 0.0]));
     }
 }
