@@ -18,7 +18,7 @@ use navid_core::grid_path::{plan_subgoal, GridPathConfig, GridSubgoal};
 use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
 use navid_core::map_turn::{turn_in_place_path, TurnAlignConfig, TurnAligner};
 use navid_core::pose_track::PoseTrack;
-use navid_core::route::{RouteConfig, RouteFollower, RouteStatus};
+use navid_core::route::{RouteConfig, RouteError, RouteFollower, RouteStatus};
 use navid_core::selection::{transform_path, SelectionConfig};
 use navid_core::CostGrid;
 use navid_model::planner::{CycleInputs, CycleOutput, GoalMode, PlanError, Planner, PlannerConfig, PointGoalInput};
@@ -227,6 +227,26 @@ pub enum PlannerNodeError {
     Model { path: String, reason: String },
     #[error(transparent)]
     Plan(#[from] PlanError),
+}
+
+/// Why planner_node refused a goal, a route, a turn goal or a subgoal path (the node logs it and
+/// keeps what it had).
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum InputError {
+    #[error("goal ({x}, {y}) is not finite")]
+    GoalNotFinite { x: f64, y: f64 },
+    #[error("a goal in {base_frame} needs odometry first")]
+    NoOdometry { base_frame: String },
+    #[error("no transform {odom_frame} → {frame} on /tf_static for the goal")]
+    NoTransform { odom_frame: String, frame: String },
+    #[error("route: {0}")]
+    Route(#[from] RouteError),
+    #[error("{what} in '{got}', not '{expected}'")]
+    WrongFrame { what: &'static str, got: String, expected: String },
+    #[error("turn goal bearing {bearing} at {stamp} is not finite")]
+    TurnNotFinite { bearing: f64, stamp: f64 },
+    #[error("subgoal path at {stamp}: a stamp or point that is not finite or beyond ±{MAX_GOAL_DISTANCE_M} m")]
+    SubgoalOutOfRange { stamp: f64 },
 }
 
 /// Why a camera frame produced no plan (logged at most once a second by the node).
@@ -438,7 +458,7 @@ impl PlannerCore {
     }
 
     /// A route as a `nav_msgs/Path` (Nav2's waypoint follower's input) in any frame `on_goal` takes.
-    pub fn on_goal_path(&mut self, path: &Path) -> Result<usize, String> {
+    pub fn on_goal_path(&mut self, path: &Path) -> Result<usize, InputError> {
         let points: Vec<[f64; 2]> = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
         self.set_route(&path.header.frame_id, path.header.stamp, &points)
     }
@@ -448,10 +468,10 @@ impl PlannerCore {
         frame: &str,
         stamp: navid_msgs::builtin_interfaces::Time,
         points: &[[f64; 2]],
-    ) -> Result<usize, String> {
+    ) -> Result<usize, InputError> {
         let in_odom =
             points.iter().map(|p| self.to_odom(frame, stamp, p[0], p[1], 0.0)).collect::<Result<Vec<_>, _>>()?;
-        let follower = RouteFollower::new(in_odom, self.params.route.clone()).map_err(|e| e.to_string())?;
+        let follower = RouteFollower::new(in_odom, self.params.route.clone())?;
         self.set_goal(follower.points()[0], Some(follower));
         Ok(points.len())
     }
@@ -493,7 +513,7 @@ impl PlannerCore {
     /// A point goal in any frame: odom, base_link (at its stamp) or one /tf_static relates to odom.
     /// A point goal in any frame: odom, base_link (at its stamp) or one /tf_static relates to
     /// odom. It replaces a route.
-    pub fn on_goal(&mut self, goal: &PoseStamped) -> Result<[f64; 2], String> {
+    pub fn on_goal(&mut self, goal: &PoseStamped) -> Result<[f64; 2], InputError> {
         let p = &goal.pose.position;
         let in_odom = self.to_odom(&goal.header.frame_id, goal.header.stamp, p.x, p.y, p.z)?;
         self.set_goal(in_odom, None);
@@ -519,23 +539,24 @@ impl PlannerCore {
         x: f64,
         y: f64,
         z: f64,
-    ) -> Result<[f64; 2], String> {
+    ) -> Result<[f64; 2], InputError> {
         if !(x.is_finite() && y.is_finite()) {
-            return Err(format!("goal ({x}, {y}) is not finite"));
+            return Err(InputError::GoalNotFinite { x, y });
         }
         let frame = frame.trim_start_matches('/');
         if frame == self.params.odom_frame.trim_start_matches('/') {
             Ok([x, y])
         } else if frame == self.params.base_frame.trim_start_matches('/') {
             if self.poses.is_empty() {
-                return Err("a goal in base_link needs odometry first".into());
+                return Err(InputError::NoOdometry { base_frame: self.params.base_frame.clone() });
             }
             let p = self.odom_from_base(self.poses.at_clamped(stamp.to_secs_f64()));
             let q = p * nalgebra::Point2::new(x, y);
             Ok([q.x, q.y])
         } else {
-            let t = self.tf.transform(&self.params.odom_frame, frame).ok_or_else(|| {
-                format!("no transform {} → {frame} on /tf_static for the goal", self.params.odom_frame)
+            let t = self.tf.transform(&self.params.odom_frame, frame).ok_or_else(|| InputError::NoTransform {
+                odom_frame: self.params.odom_frame.clone(),
+                frame: frame.to_string(),
             })?;
             let q = t * nalgebra::Point3::new(x, y, z);
             Ok([q.x, q.y])
@@ -552,14 +573,18 @@ impl PlannerCore {
     /// topomap_node's turn goal: the bearing (rad, + left) of the route in base_link at its
     /// stamp, 0 where the map does not turn in place. A changed non-zero bearing is a new turn,
     /// applied to the first frame at or after its stamp; returns the results of frames it releases.
-    pub fn on_turn_goal(&mut self, goal: &PoseStamped) -> Result<Vec<FrameResult>, String> {
+    pub fn on_turn_goal(&mut self, goal: &PoseStamped) -> Result<Vec<FrameResult>, InputError> {
         let frame = goal.header.frame_id.trim_start_matches('/');
         if frame != self.params.base_frame.trim_start_matches('/') {
-            return Err(format!("turn goal in '{frame}', not '{}'", self.params.base_frame));
+            return Err(InputError::WrongFrame {
+                what: "turn goal",
+                got: frame.to_string(),
+                expected: self.params.base_frame.clone(),
+            });
         }
         let (stamp, bearing) = (goal.header.stamp.to_secs_f64(), goal.pose.orientation.yaw());
         if !(stamp.is_finite() && bearing.is_finite()) {
-            return Err(format!("turn goal bearing {bearing} at {stamp} is not finite"));
+            return Err(InputError::TurnNotFinite { bearing, stamp });
         }
         if self.last_turn_bearing != Some(bearing) {
             self.last_turn_bearing = Some(bearing);
@@ -571,17 +596,19 @@ impl PlannerCore {
 
     /// topomap_node's point subgoals: the map's poses ahead in the odom frame, stamped like the
     /// frame they were localised on (empty: follow the image); returns the frames it releases.
-    pub fn on_subgoal_path(&mut self, path: &Path) -> Result<Vec<FrameResult>, String> {
+    pub fn on_subgoal_path(&mut self, path: &Path) -> Result<Vec<FrameResult>, InputError> {
         let frame = path.header.frame_id.trim_start_matches('/');
         if frame != self.params.odom_frame.trim_start_matches('/') {
-            return Err(format!("subgoal path in '{frame}', not '{}'", self.params.odom_frame));
+            return Err(InputError::WrongFrame {
+                what: "subgoal path",
+                got: frame.to_string(),
+                expected: self.params.odom_frame.clone(),
+            });
         }
         let stamp = path.header.stamp.to_secs_f64();
         let points: Vec<[f64; 2]> = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
         if !stamp.is_finite() || points.iter().flatten().any(|v| !v.is_finite() || v.abs() > MAX_GOAL_DISTANCE_M) {
-            return Err(format!(
-                "subgoal path at {stamp}: a stamp or point that is not finite or beyond ±{MAX_GOAL_DISTANCE_M} m"
-            ));
+            return Err(InputError::SubgoalOutOfRange { stamp });
         }
         self.point_subgoals = points;
         self.point_subgoals_stamp = self.point_subgoals_stamp.max(stamp);

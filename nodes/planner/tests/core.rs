@@ -9,7 +9,7 @@ use navid_msgs::geometry_msgs::{Pose, PoseStamped};
 use navid_msgs::image::{PixelBuffer, PixelEncoding};
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::std_msgs::Header;
-use navid_planner_node::{FrameResult, GridSync, PlannerCore, PlannerParams, Skip};
+use navid_planner_node::{FrameResult, GridSync, InputError, PlannerCore, PlannerParams, Skip};
 use navid_ros::cost_grid::cost_grid_msg;
 use navid_ros::ReceivedImage;
 
@@ -115,7 +115,9 @@ fn a_point_goal_is_planned_toward_then_reached_once() {
     assert!(core.on_goal(&goal).is_ok());
     let mut rel = goal.clone();
     rel.header.frame_id = "base_link".into();
-    assert!(core.on_goal(&rel).is_err());
+    assert!(matches!(core.on_goal(&rel), Err(InputError::NoOdometry { .. })));
+    rel.header.frame_id = "map".into();
+    assert!(matches!(core.on_goal(&rel), Err(InputError::NoTransform { .. })), "map needs /tf_static");
     let (plans, _) = drive(&mut core, 10);
     assert!(!plans.is_empty());
     // A goal right under the robot is reached: the first frame says so, every frame after it
@@ -272,10 +274,11 @@ fn a_turn_goal_turns_the_robot_in_place_before_the_policy_drives() {
         assert_eq!(*sideways, *yaw < 1.05, "yaw {yaw}: sideways {sideways} ({kinds:?})");
     }
     assert!(kinds.iter().any(|k| k.1) && kinds.iter().any(|k| !k.1), "{kinds:?}");
-    assert!(core.on_turn_goal(&turn_goal(12.0, f64::NAN)).is_err());
+    assert!(matches!(core.on_turn_goal(&turn_goal(12.0, f64::NAN)), Err(InputError::TurnNotFinite { .. })));
     let mut wrong_frame = turn_goal(12.0, 1.0);
     wrong_frame.header.frame_id = "odom".into();
-    assert!(core.on_turn_goal(&wrong_frame).is_err(), "a turn goal is in base_link");
+    let refused = core.on_turn_goal(&wrong_frame);
+    assert!(matches!(refused, Err(InputError::WrongFrame { what: "turn goal", .. })), "a turn goal is in base_link");
 }
 
 /// A route (a `nav_msgs/Path` on goal_path) is followed point by point: the cycle status names
@@ -295,7 +298,10 @@ fn a_route_advances_its_points_in_order_and_only_the_last_is_reached() {
     };
     assert_eq!(core.on_goal_path(&route), Ok(2));
     let empty = Path { header: route.header.clone(), poses: Vec::new() };
-    assert!(core.on_goal_path(&empty).is_err(), "an empty route is refused");
+    assert!(
+        matches!(core.on_goal_path(&empty), Err(InputError::Route(navid_core::route::RouteError::Empty))),
+        "an empty route is refused"
+    );
     let value = |status: &navid_msgs::diagnostic_msgs::DiagnosticStatus, key: &str| {
         status.values.iter().find(|v| v.key == key).map(|v| v.value.clone())
     };
@@ -545,6 +551,7 @@ fn the_maps_point_subgoals_replace_the_image_until_an_empty_path_comes() {
     }
     let mut wrong = subgoal_path(20.0, &[[1.0, 0.0]]);
     wrong.header.frame_id = "map".into();
-    assert!(core.on_subgoal_path(&wrong).is_err(), "only odom is taken");
-    assert!(core.on_subgoal_path(&subgoal_path(20.0, &[[f64::NAN, 0.0]])).is_err());
+    assert!(matches!(core.on_subgoal_path(&wrong), Err(InputError::WrongFrame { .. })), "only odom is taken");
+    let nan = core.on_subgoal_path(&subgoal_path(20.0, &[[f64::NAN, 0.0]]));
+    assert_eq!(nan.err(), Some(InputError::SubgoalOutOfRange { stamp: 20.0 }));
 }
