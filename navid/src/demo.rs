@@ -66,7 +66,27 @@ pub struct ClosedLoop<'a> {
 /// pose is where the robot came to rest.
 pub const END_SETTLE_S: f64 = 1.0;
 
-impl ClosedLoop<'_> {
+impl<'a> ClosedLoop<'a> {
+    /// A run in `world` logged to `bag` with every node's defaults: no extra parameters or
+    /// nodes, the start at the origin, no end goal, the caller's ROS domain, output shown;
+    /// callers set what differs (`ClosedLoop { duration_s: 30.0, ..ClosedLoop::new(w, b) }`).
+    pub fn new(world: &'a Path, bag: &'a Path) -> Self {
+        ClosedLoop {
+            world,
+            start: [0.0; 3],
+            duration_s: 0.0,
+            planner_params: String::new(),
+            sim_params: String::new(),
+            costmap_params: String::new(),
+            controller_params: String::new(),
+            extra_nodes: String::new(),
+            domain_id: None,
+            bag,
+            quiet: false,
+            end_at_goal: None,
+        }
+    }
+
     /// The launch config (YAML text).
     pub fn launch_yaml(&self) -> String {
         let domain = self.domain_id.map(|d| format!("  ROS_DOMAIN_ID: \"{d}\"\n")).unwrap_or_default();

@@ -1142,18 +1142,12 @@ mod tests {
         // Simulator overrides land in sim_node's block mapping of the launch config.
         let drift = Ablation { sim_set: vec!["odom_drift=0.05".parse().unwrap()], ..Ablation::default() };
         let launch = ClosedLoop {
-            world: Path::new("w.yaml"),
-            start: [0.0; 3],
             duration_s: 1.0,
             planner_params: "mode: explore".into(),
             sim_params: drift.sim_params(),
-            costmap_params: String::new(),
-            controller_params: String::new(),
-            extra_nodes: String::new(),
-            domain_id: None,
-            bag: Path::new("run.mcap"),
             quiet: true,
             end_at_goal: Some(([1.0, 2.0], 0.5)),
+            ..ClosedLoop::new(Path::new("w.yaml"), Path::new("run.mcap"))
         }
         .launch_yaml();
         let doc: serde_yaml::Value = serde_yaml::from_str(&launch).unwrap();

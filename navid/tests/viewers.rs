@@ -13,18 +13,10 @@ fn repo() -> &'static Path {
 /// The recorder's topics of a closed-loop run.
 fn recorded_topics() -> Vec<String> {
     let yaml = ClosedLoop {
-        world: Path::new("w.yaml"),
-        start: [0.0; 3],
         duration_s: 1.0,
         planner_params: "mode: explore".into(),
-        sim_params: String::new(),
-        costmap_params: String::new(),
-        controller_params: String::new(),
-        extra_nodes: String::new(),
-        domain_id: None,
-        bag: Path::new("run.mcap"),
         quiet: true,
-        end_at_goal: None,
+        ..ClosedLoop::new(Path::new("w.yaml"), Path::new("run.mcap"))
     }
     .launch_yaml();
     let doc: serde_yaml::Value = serde_yaml::from_str(&yaml).unwrap();

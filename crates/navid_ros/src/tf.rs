@@ -6,6 +6,11 @@ use std::collections::HashMap;
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use navid_msgs::geometry_msgs::{Transform, TransformStamped};
 
+/// Whether two frame ids name the same frame (a leading '/', as ROS 1 wrote them, is ignored).
+pub fn same_frame(a: &str, b: &str) -> bool {
+    a.trim_start_matches('/') == b.trim_start_matches('/')
+}
+
 /// `parent_from_child` of a `geometry_msgs/Transform`.
 pub fn isometry(t: &Transform) -> Isometry3<f64> {
     let q = UnitQuaternion::from_quaternion(Quaternion::new(t.rotation.w, t.rotation.x, t.rotation.y, t.rotation.z));
@@ -78,6 +83,12 @@ mod tests {
     use super::*;
     use navid_msgs::geometry_msgs::{Quaternion as Q, Vector3};
     use navid_msgs::std_msgs::Header;
+
+    #[test]
+    fn a_leading_slash_names_the_same_frame() {
+        assert!(same_frame("/odom", "odom") && same_frame("odom", "odom"));
+        assert!(!same_frame("odom", "map") && !same_frame("base_link", "/base"));
+    }
 
     fn edge(parent: &str, child: &str, x: f64, yaw: f64) -> TransformStamped {
         TransformStamped {

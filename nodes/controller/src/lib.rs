@@ -16,6 +16,7 @@ use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::std_msgs::Header;
 use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_frame, require_period};
+use navid_ros::tf::same_frame;
 use navid_ros::{NodeParameters, ParamError};
 use serde::{Deserialize, Serialize};
 
@@ -167,10 +168,6 @@ pub struct ControllerCore {
     /// commands however fast the messages came.
     poses: VecDeque<(i64, Isometry2<f64>)>,
     grids: VecDeque<(i64, Arc<CostGrid>)>,
-}
-
-fn same_frame(a: &str, b: &str) -> bool {
-    a.trim_start_matches('/') == b.trim_start_matches('/')
 }
 
 impl ControllerCore {

@@ -20,7 +20,7 @@ use navid_msgs::tf2_msgs::TFMessage;
 use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_frame, require_period, require_pose_or_empty, require_within};
 use navid_ros::qos::SubscriptionQos;
-use navid_ros::tf::TfTree;
+use navid_ros::tf::{same_frame, TfTree};
 use navid_ros::{NodeParameters, ParamError};
 use serde::{Deserialize, Serialize};
 
@@ -374,10 +374,6 @@ impl CostmapCore {
         };
         DiagnosticStatus { level, name: format!("{node_name}: costmap"), message, hardware_id: String::new(), values }
     }
-}
-
-fn same_frame(a: &str, b: &str) -> bool {
-    a.trim_start_matches('/') == b.trim_start_matches('/')
 }
 
 fn planar_of_transform(t: &TransformStamped) -> [f64; 3] {

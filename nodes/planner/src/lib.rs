@@ -33,7 +33,7 @@ use navid_msgs::visualization_msgs::MarkerArray;
 use navid_ros::diagnostics::RejectionCounts;
 use navid_ros::params::{require_frame, require_period, require_within};
 use navid_ros::qos::SubscriptionQos;
-use navid_ros::tf::TfTree;
+use navid_ros::tf::{same_frame, TfTree};
 use navid_ros::{require, ImageTransport, NodeParameters, ParamError, ReceivedImage};
 use serde::{Deserialize, Serialize};
 
@@ -247,6 +247,15 @@ pub enum InputError {
     TurnNotFinite { bearing: f64, stamp: f64 },
     #[error("subgoal path at {stamp}: a stamp or point that is not finite or beyond ±{MAX_GOAL_DISTANCE_M} m")]
     SubgoalOutOfRange { stamp: f64 },
+}
+
+/// `what` must be in `expected` (topomap_node's inputs come in one fixed frame each).
+fn expect_frame(what: &'static str, got: &str, expected: &str) -> Result<(), InputError> {
+    if same_frame(got, expected) {
+        return Ok(());
+    }
+    let got = got.trim_start_matches('/').to_string();
+    Err(InputError::WrongFrame { what, got, expected: expected.to_string() })
 }
 
 /// Why a camera frame produced no plan (logged at most once a second by the node).
@@ -502,7 +511,7 @@ impl PlannerCore {
 
     /// The cost grid (must be in the odom frame); returns the results of frames it releases.
     pub fn on_grid(&mut self, msg: &CostGridMsg) -> Result<Vec<FrameResult>, Skip> {
-        if msg.header.frame_id.trim_start_matches('/') != self.params.odom_frame.trim_start_matches('/') {
+        if !same_frame(&msg.header.frame_id, &self.params.odom_frame) {
             return Err(Skip::GridFrame { got: msg.header.frame_id.clone(), odom: self.params.odom_frame.clone() });
         }
         let grid = navid_ros::cost_grid::cost_grid_from_msg(msg).map_err(|e| Skip::Plan(e.to_string()))?;
@@ -544,9 +553,9 @@ impl PlannerCore {
             return Err(InputError::GoalNotFinite { x, y });
         }
         let frame = frame.trim_start_matches('/');
-        if frame == self.params.odom_frame.trim_start_matches('/') {
+        if same_frame(frame, &self.params.odom_frame) {
             Ok([x, y])
-        } else if frame == self.params.base_frame.trim_start_matches('/') {
+        } else if same_frame(frame, &self.params.base_frame) {
             if self.poses.is_empty() {
                 return Err(InputError::NoOdometry { base_frame: self.params.base_frame.clone() });
             }
@@ -574,14 +583,7 @@ impl PlannerCore {
     /// stamp, 0 where the map does not turn in place. A changed non-zero bearing is a new turn,
     /// applied to the first frame at or after its stamp; returns the results of frames it releases.
     pub fn on_turn_goal(&mut self, goal: &PoseStamped) -> Result<Vec<FrameResult>, InputError> {
-        let frame = goal.header.frame_id.trim_start_matches('/');
-        if frame != self.params.base_frame.trim_start_matches('/') {
-            return Err(InputError::WrongFrame {
-                what: "turn goal",
-                got: frame.to_string(),
-                expected: self.params.base_frame.clone(),
-            });
-        }
+        expect_frame("turn goal", &goal.header.frame_id, &self.params.base_frame)?;
         let (stamp, bearing) = (goal.header.stamp.to_secs_f64(), goal.pose.orientation.yaw());
         if !(stamp.is_finite() && bearing.is_finite()) {
             return Err(InputError::TurnNotFinite { bearing, stamp });
@@ -597,14 +599,7 @@ impl PlannerCore {
     /// topomap_node's point subgoals: the map's poses ahead in the odom frame, stamped like the
     /// frame they were localised on (empty: follow the image); returns the frames it releases.
     pub fn on_subgoal_path(&mut self, path: &Path) -> Result<Vec<FrameResult>, InputError> {
-        let frame = path.header.frame_id.trim_start_matches('/');
-        if frame != self.params.odom_frame.trim_start_matches('/') {
-            return Err(InputError::WrongFrame {
-                what: "subgoal path",
-                got: frame.to_string(),
-                expected: self.params.odom_frame.clone(),
-            });
-        }
+        expect_frame("subgoal path", &path.header.frame_id, &self.params.odom_frame)?;
         let stamp = path.header.stamp.to_secs_f64();
         let points: Vec<[f64; 2]> = path.poses.iter().map(|p| [p.pose.position.x, p.pose.position.y]).collect();
         if !stamp.is_finite() || points.iter().flatten().any(|v| !v.is_finite() || v.abs() > MAX_GOAL_DISTANCE_M) {
@@ -709,30 +704,28 @@ impl PlannerCore {
         out
     }
 
-    /// Whether the subgoal image a frame needs is here (always, unless image goals with
-    /// `goal_image_sync:=exact`).
+    /// Whether an input from topomap_node, last stamped `input_stamp`, is here for a frame at
+    /// `stamp`: always, unless image goals with `goal_image_sync:=exact` and the input in use.
+    fn topomap_input_covers(&self, in_use: bool, input_stamp: f64, stamp: f64) -> bool {
+        !in_use
+            || self.params.mode != GoalMode::ImageGoal
+            || self.params.goal_image_sync == GridSync::Latest
+            || input_stamp >= stamp
+    }
+
+    /// The subgoal image a frame needs.
     fn goal_image_covers(&self, stamp: f64) -> bool {
-        self.params.mode != GoalMode::ImageGoal
-            || self.params.goal_image_sync == GridSync::Latest
-            || self.goal_image_stamp >= stamp
+        self.topomap_input_covers(true, self.goal_image_stamp, stamp)
     }
 
-    /// Whether the turn goal a frame needs is here (always, unless image goals with
-    /// `goal_image_sync:=exact` and `turn_goal.enabled`).
+    /// The turn goal a frame needs (with `turn_goal.enabled`).
     fn turn_goal_covers(&self, stamp: f64) -> bool {
-        !self.params.turn_goal.enabled
-            || self.params.mode != GoalMode::ImageGoal
-            || self.params.goal_image_sync == GridSync::Latest
-            || self.turn_goal_stamp >= stamp
+        self.topomap_input_covers(self.params.turn_goal.enabled, self.turn_goal_stamp, stamp)
     }
 
-    /// Whether the point subgoals a frame needs are here (always, unless image goals with
-    /// `goal_image_sync:=exact` and `point_subgoals`).
+    /// The point subgoals a frame needs (with `point_subgoals`).
     fn point_subgoals_cover(&self, stamp: f64) -> bool {
-        !self.params.point_subgoals
-            || self.params.mode != GoalMode::ImageGoal
-            || self.params.goal_image_sync == GridSync::Latest
-            || self.point_subgoals_stamp >= stamp
+        self.topomap_input_covers(self.params.point_subgoals, self.point_subgoals_stamp, stamp)
     }
 
     /// Whether the grid a frame needs is here (always, unless `grid_sync:=exact` with guidance).

@@ -391,6 +391,12 @@ impl TopomapCore {
         if !self.needs_true_pose() && !self.needs_odometry() {
             return vec![self.localise_frame(image, None)];
         }
+        // Its pose is here and no older frame waits (as in lockstep): no copy into the queue.
+        let stamp = image.header.stamp.to_secs_f64();
+        if self.waiting.is_empty() && self.poses.covers(stamp) {
+            let pose = self.poses.at(stamp);
+            return vec![self.localise_frame(image, pose)];
+        }
         self.waiting.push_back(image.clone());
         let mut out = Vec::new();
         if self.waiting.len() > MAX_WAITING_FRAMES {

@@ -13,7 +13,9 @@ pub const MAX_WAITING_FRAMES: usize = 2;
 /// Seconds of poses kept (far more than a frame waits).
 const HISTORY_S: f64 = 5.0;
 
-/// Planar poses `[x, y, yaw]` by stamp (seconds), oldest first.
+/// Planar poses `[x, y, yaw]` by stamp (seconds), oldest first. Not navid_core's `PoseTrack`:
+/// that one unwraps yaw and always interpolates, so a frame would get a pose a rounding away
+/// from the odometry message of its own stamp; this returns that message's pose as it came.
 #[derive(Default)]
 pub struct StampedPoses {
     samples: VecDeque<(f64, [f64; 3])>,
