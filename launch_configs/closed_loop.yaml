@@ -54,6 +54,6 @@ nodes:
     name: recorder
     params:
       output: demo_output/closed_loop.mcap
-      topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions, /clock,
+      topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions, /bumper, /clock,
                /depth/image, /costmap, /costmap/grid, /plan, /plan/candidates, /plan/grid_path, /plan/diagnostics, /cmd_vel, /controller/diagnostics,
                /goal_reached, /diagnostics]

@@ -127,7 +127,7 @@ env:
     name: recorder
     params:
       output: {bag}
-      topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions,
+      topics: [/camera/image_raw, /camera/camera_info, /odom, /tf, /tf_static, /sim/pose, /sim/collisions, /bumper,
                /sim/world, /depth/image, /costmap, /costmap/grid, /topomap/closest_node, /topomap/turn_goal, /topomap/subgoal_path, /plan, /plan/candidates,
                /plan/grid_path, /plan/diagnostics, /cmd_vel, /controller/diagnostics, /goal_reached, /diagnostics]
 "#,

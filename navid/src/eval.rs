@@ -575,13 +575,17 @@ fn outcome(r: &RunReport) -> (bool, bool, u32, f64, Option<f64>, usize) {
 /// `OUT/build_check`) and must give the same outcome to the last bit of its path length.
 /// Runs are deterministic (seeded, lockstep), so a change that alters behaviour shows here, and
 /// an evaluation can be built up across sessions and commits without mixing behaviours.
-fn check_build(opts: &EvalOptions, done: &[TrialResult]) -> Result<()> {
+/// The trial is taken from `specs` (as this run derives it), not from the stored result: a goal
+/// read back from JSON was one unit in the last place off before serde_json's
+/// `float_roundtrip`, and the expert's route to it drifted apart by 1e-14 m within seconds.
+fn check_build(opts: &EvalOptions, specs: &[TrialSpec], done: &[TrialResult]) -> Result<()> {
     let mut checked = Vec::new();
     for r in done.iter().filter(|r| r.build.as_deref() != Some(opts.build.as_str())) {
         if checked.contains(&r.trial.goal_type) {
             continue;
         }
         checked.push(r.trial.goal_type);
+        let trial = specs.iter().find(|s| s.id == r.trial.id).unwrap_or(&r.trial);
         eprintln!(
             "[eval] {} {} was made by {}; checking that {} drives it the same ...",
             r.trial.id,
@@ -590,8 +594,8 @@ fn check_build(opts: &EvalOptions, done: &[TrialResult]) -> Result<()> {
             opts.build
         );
         let dir = opts.out.join("build_check").join(&r.trial.id);
-        let prepared = prepare(&r.trial, &dir, opts)?;
-        let again = run_trial(&r.trial, r.method, &prepared, &dir, opts, opts.first_domain)?;
+        let prepared = prepare(trial, &dir, opts)?;
+        let again = run_trial(trial, r.method, &prepared, &dir, opts, opts.first_domain)?;
         if outcome(&again.report) != outcome(&r.report) {
             bail!(
                 "{} holds runs this build drives differently: {} {} gave {:?} then, {:?} now (goal reached, declared, collisions, path length, final distance, plans); use another --out",
@@ -620,7 +624,7 @@ pub fn run(opts: &EvalOptions) -> Result<Vec<TrialResult>> {
     std::fs::create_dir_all(&opts.out).with_context(|| format!("creating {}", opts.out.display()))?;
     check_settings(&opts.out, &Settings::of(opts))?;
     let specs = trial_specs(opts)?;
-    check_build(opts, &load_results(opts, &specs)?)?;
+    check_build(opts, &specs, &load_results(opts, &specs)?)?;
     let todo: Vec<&TrialSpec> =
         specs.iter().filter(|s| methods_for(opts, s).any(|m| !result_path(&opts.out, s, m).is_file())).collect();
     let runs: usize = specs.iter().map(|s| methods_for(opts, s).count()).sum();
@@ -1093,6 +1097,19 @@ mod tests {
 
     fn result(method: Method, reached: bool, collisions: u32, length: f64) -> TrialResult {
         sample_result(Task::Obstacle, method, reached, collisions, length)
+    }
+
+    /// Resuming compares a rerun's outcome with the stored one to the last bit: that needs JSON
+    /// that reads back exactly (serde_json's `float_roundtrip`; its default parser is one unit
+    /// in the last place off for these three numbers).
+    #[test]
+    fn results_read_back_from_json_to_the_last_bit() {
+        let mut r = sample_result(Task::Basic, Method::Guided, true, 0, 6.041457291302884);
+        r.report.final_goal_distance_m = Some(0.10863401388756701);
+        r.trial.goal = [9.514982647359119, 46.695676872737444];
+        let back: TrialResult = serde_json::from_str(&serde_json::to_string(&r).unwrap()).unwrap();
+        assert_eq!(outcome(&back.report), outcome(&r.report));
+        assert_eq!(back.trial.goal.map(f64::to_bits), r.trial.goal.map(f64::to_bits));
     }
 
     #[test]

@@ -409,6 +409,10 @@ impl Stack {
             for r in self.costmap.on_odom(&out.odom).into_iter().chain(self.costmap.on_tf(&out.tf)) {
                 self.on_costmap(r, &mut plans)?;
             }
+            if let Some(contact) = &out.bumper {
+                self.log.write("/bumper", t, false, contact)?;
+                self.costmap.on_bumper(contact);
+            }
             plans.extend(self.planner.on_odom(&out.odom));
             self.controller.on_odom(&out.odom);
             let mut answer = self.on_plans(plans, t)?;

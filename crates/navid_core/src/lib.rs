@@ -5,6 +5,7 @@ pub mod actions;
 pub mod camera;
 pub mod checks;
 pub mod compass;
+pub mod contacts;
 pub mod context_queue;
 pub mod control;
 pub mod costgrid;

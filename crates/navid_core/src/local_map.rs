@@ -5,6 +5,7 @@
 use nalgebra::Isometry3;
 use serde::{Deserialize, Serialize};
 
+use crate::contacts::ContactMarks;
 use crate::costmap::{cost_from_occupancy, occupancy, CostmapConfig, Occupancy};
 use crate::{CostGrid, IntegrationStats, PinholeCamera, Tsdf, TsdfConfig};
 
@@ -64,7 +65,14 @@ impl LocalMap {
 
     /// The cost grid centred on `robot`, with the occupancy it came from.
     pub fn grid(&self, robot: [f64; 2]) -> (CostGrid, Occupancy) {
-        let (origin, n, occ) = occupancy(&self.tsdf, robot, &self.costmap);
+        self.grid_with_contacts(robot, &ContactMarks::default())
+    }
+
+    /// [`LocalMap::grid`] with bumper contacts marked as obstacles before the costs are derived
+    /// (so they get the same safety distance as what the camera saw).
+    pub fn grid_with_contacts(&self, robot: [f64; 2], contacts: &ContactMarks) -> (CostGrid, Occupancy) {
+        let (origin, n, mut occ) = occupancy(&self.tsdf, robot, &self.costmap);
+        contacts.mark(&mut occ, origin, n, self.tsdf.config().voxel_m);
         let grid = cost_from_occupancy(&occ, origin, n, self.tsdf.config().voxel_m, &self.costmap);
         (grid, occ)
     }

@@ -5,8 +5,8 @@
 
 use navid_msgs::builtin_interfaces::Time;
 use navid_msgs::geometry_msgs::{
-    Point, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform, TransformStamped, Twist, TwistWithCovariance,
-    Vector3,
+    Point, PointStamped, Pose, PoseStamped, PoseWithCovariance, Quaternion, Transform, TransformStamped, Twist,
+    TwistWithCovariance, Vector3,
 };
 use navid_msgs::image::PixelBuffer;
 use navid_msgs::nav_msgs::Odometry;
@@ -38,6 +38,13 @@ pub fn odometry(stamp: Time, odom: Pose2, v: f64, w: f64) -> Odometry {
 
 pub fn ground_truth(stamp: Time, pose: Pose2) -> PoseStamped {
     PoseStamped { header: Header::new(stamp, MAP_FRAME), pose: Pose::planar(pose.x, pose.y, pose.yaw) }
+}
+
+/// A bumper contact: the touched point of a solid (world frame) in `base_link` of the robot at
+/// `pose`, at floor height.
+pub fn bumper_contact(stamp: Time, pose: Pose2, contact_world: [f64; 2]) -> PointStamped {
+    let local = pose.inverse_compose(Pose2::new(contact_world[0], contact_world[1], pose.yaw));
+    PointStamped { header: Header::new(stamp, BASE_FRAME), point: Point { x: local.x, y: local.y, z: 0.0 } }
 }
 
 pub fn odom_transform(stamp: Time, odom: Pose2) -> TransformStamped {

@@ -113,6 +113,8 @@ pub struct Robot {
     pub w: f64,
     pub collisions: u32,
     pub in_contact: bool,
+    /// While in contact, the touched point of the solid (world frame): what a bumper reports.
+    pub contact_point: Option<[f64; 2]>,
     /// Time integrated so far.
     pub elapsed_s: f64,
     odom_scale: (f64, f64),
@@ -140,6 +142,7 @@ impl Robot {
             w: 0.0,
             collisions: 0,
             in_contact: false,
+            contact_point: None,
             elapsed_s: 0.0,
             odom_scale,
             odom_bias_rps,
@@ -230,6 +233,18 @@ impl Robot {
             self.collisions += 1;
         }
         self.in_contact = touching;
+        self.contact_point = touching
+            .then(|| {
+                scene.contact_point(
+                    self.shape.as_ref(),
+                    moved.x as f32,
+                    moved.y as f32,
+                    moved.yaw as f32,
+                    2.0 * CONTACT_MARGIN_M,
+                )
+            })
+            .flatten()
+            .map(|p| [p[0] as f64, p[1] as f64]);
     }
 }
 

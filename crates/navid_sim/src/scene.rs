@@ -257,6 +257,18 @@ impl SceneGeometry {
         }
     }
 
+    /// The point of the nearest solid within `margin_m` of the footprint at this pose (world
+    /// frame): where a bumper touching it would report the contact. `None` when nothing is that
+    /// close, or when the footprint already overlaps a solid (no single closest point).
+    pub fn contact_point(&self, footprint: &dyn Shape, x: f32, y: f32, yaw: f32, margin_m: f32) -> Option<[f32; 2]> {
+        let solids = self.obstacles.as_ref()?;
+        let at = Isometry::new(nalgebra::Vector2::new(x, y), yaw);
+        match query::closest_points(&at, footprint, &Isometry::identity(), solids, margin_m) {
+            Ok(query::ClosestPoints::WithinMargin(_, on_solid)) => Some([on_solid.x, on_solid.y]),
+            _ => None,
+        }
+    }
+
     /// Distance from a point to the nearest solid the robot can hit (or the bounds).
     pub fn clearance(&self, x: f32, y: f32) -> f32 {
         let b = &self.world.bounds;

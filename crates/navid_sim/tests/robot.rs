@@ -72,8 +72,15 @@ fn driving_into_a_wall_stops_and_counts_one_collision_per_contact() {
     assert_eq!(robot.collisions, 1, "one contact, one event, however long it pushes");
     assert!(robot.in_contact);
     // Drive away, come back: a second event.
+    // The bumper reports the touched point of the wall's face, straight ahead.
+    let touched = robot.contact_point.expect("a contact point while touching");
+    assert!((touched[0] - 1.9).abs() < 0.005 && touched[1].abs() < 0.005, "{touched:?}");
+    let in_base = messages::bumper_contact(Default::default(), robot.pose, touched);
+    assert_eq!(in_base.header.frame_id, "base_link");
+    assert!((in_base.point.x - 0.2).abs() < 0.005 && in_base.point.y.abs() < 0.005, "{:?}", in_base.point);
     robot.advance(&scene, -0.5, 0.0, 2.0);
     assert!(!robot.in_contact && robot.pose.x < 1.2);
+    assert_eq!(robot.contact_point, None, "no contact, no bumper point");
     robot.advance(&scene, 0.5, 0.0, 4.0);
     assert_eq!(robot.collisions, 2);
     // Turning in place while touching is allowed and does not add events.

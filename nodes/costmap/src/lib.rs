@@ -6,12 +6,13 @@
 
 use nalgebra::Isometry3;
 use navid_core::camera::{optical_mount, planar};
+use navid_core::contacts::{BumperConfig, ContactMarks};
 use navid_core::costmap::Occupancy;
 use navid_core::local_map::{Fusion, LocalMap};
 use navid_core::pose_track::PoseTrack;
 use navid_core::{CostGrid, CostmapConfig, IntegrationStats, PinholeCamera, TsdfConfig};
 use navid_msgs::diagnostic_msgs::{DiagnosticStatus, KeyValue};
-use navid_msgs::geometry_msgs::TransformStamped;
+use navid_msgs::geometry_msgs::{PointStamped, TransformStamped};
 use navid_msgs::nav_msgs::{MapMetaData, OccupancyGrid, Odometry};
 use navid_msgs::navid::CostGrid as CostGridMsg;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
@@ -77,6 +78,8 @@ pub struct CostmapParams {
     pub diagnostics_period_s: f64,
     pub tsdf: TsdfConfig,
     pub costmap: CostmapConfig,
+    /// Contact points on `bumper` (geometry_msgs/PointStamped in base_frame) become obstacles.
+    pub bumper: BumperConfig,
 }
 
 impl Default for CostmapParams {
@@ -96,6 +99,7 @@ impl Default for CostmapParams {
             // far ones. Ground truth needs no falloff (`tsdf.weight_falloff_m:=0.0`).
             tsdf: TsdfConfig { weight_falloff_m: 2.0, ..TsdfConfig::default() },
             costmap: CostmapConfig::default(),
+            bumper: BumperConfig::default(),
         }
     }
 }
@@ -109,6 +113,9 @@ impl NodeParameters for CostmapParams {
         require_frame("base_frame", &self.base_frame)?;
         self.tsdf.validate().map_err(|e| ParamError::from(e.within("tsdf")))?;
         self.costmap.validate_at(self.tsdf.voxel_m).map_err(|e| ParamError::from(e.within("costmap")))?;
+        require_within("bumper.radius_m", self.bumper.radius_m, 0.0, 1.0)?;
+        require_within("bumper.behind_m", self.bumper.behind_m, 0.0, 1.0)?;
+        require_within("bumper.keep_s", self.bumper.keep_s, 0.0, 3600.0)?;
         Ok(())
     }
 }
@@ -167,10 +174,15 @@ struct Counters {
     rejected: RejectionCounts,
     invalid_pixels: u64,
     used_pixels: u64,
+    bumper_contacts: u64,
+    bumper_rejected: u64,
 }
 
 /// Depth frames kept while waiting for odometry; beyond this the oldest is dropped.
 pub const MAX_WAITING_FRAMES: usize = 8;
+
+/// How much newer than the newest pose a bumper contact may be and still use it.
+pub const CONTACT_POSE_TOLERANCE_S: f64 = 0.5;
 
 pub struct CostmapCore {
     params: CostmapParams,
@@ -181,6 +193,7 @@ pub struct CostmapCore {
     waiting_for_pose: Vec<Image>,
     tf: TfTree,
     poses: PoseTrack,
+    contacts: ContactMarks,
     counters: Counters,
     last_error: Option<String>,
     last_integrate_ms: f64,
@@ -190,7 +203,9 @@ pub struct CostmapCore {
 impl CostmapCore {
     pub fn new(params: CostmapParams) -> Result<Self, String> {
         let map = LocalMap::new(params.tsdf.clone(), params.costmap.clone(), params.fusion)?;
+        let contacts = ContactMarks::new(params.bumper.clone());
         Ok(CostmapCore {
+            contacts,
             params,
             map,
             camera_info: None,
@@ -244,6 +259,36 @@ impl CostmapCore {
         let p = &odom.pose.pose;
         self.add_pose(odom.header.stamp.to_secs_f64(), [p.position.x, p.position.y, p.orientation.yaw()]);
         self.release_covered_frames()
+    }
+
+    /// A bumper contact (a point of base_frame): marked in odom at the robot's pose for its
+    /// stamp, it is an obstacle in every map until `bumper.keep_s` after it was last reported.
+    /// Rejected (counted on diagnostics) in another frame or without a pose near its stamp.
+    pub fn on_bumper(&mut self, contact: &PointStamped) -> bool {
+        let stamp = contact.header.stamp.to_secs_f64();
+        let pose =
+            if same_frame(&contact.header.frame_id, &self.params.base_frame) { self.contact_pose(stamp) } else { None };
+        let taken = pose.is_some_and(|[x, y, yaw]| {
+            let (s, c) = yaw.sin_cos();
+            let p = &contact.point;
+            self.contacts.add_touch(stamp, [x, y], [x + c * p.x - s * p.y, y + s * p.x + c * p.y])
+        });
+        if taken {
+            self.counters.bumper_contacts += 1;
+        } else if self.params.bumper.enabled {
+            self.counters.bumper_rejected += 1;
+        }
+        taken
+    }
+
+    /// The pose for a contact: interpolated, or the newest one when the contact is up to
+    /// `CONTACT_POSE_TOLERANCE_S` newer (a robot against a solid is not moving, and the contact
+    /// and its odometry are published together but may arrive in either order).
+    fn contact_pose(&self, stamp: f64) -> Option<[f64; 3]> {
+        self.poses.at(stamp).or_else(|| {
+            let last = self.poses.last_stamp()?;
+            (stamp >= last && stamp - last <= CONTACT_POSE_TOLERANCE_S).then(|| self.poses.at_clamped(stamp))
+        })
     }
 
     /// Held depth frames whose stamps the poses now cover, fused in stamp order.
@@ -343,7 +388,8 @@ impl CostmapCore {
         let stats = self.map.integrate(&depth, &camera, &odom_from_optical, robot).map_err(FrameError::Image)?;
         self.last_integrate_ms = started.elapsed().as_secs_f64() * 1e3;
         let started = std::time::Instant::now();
-        let (grid, occupancy) = self.map.grid(robot);
+        self.contacts.forget_before(image.header.stamp.to_secs_f64());
+        let (grid, occupancy) = self.map.grid_with_contacts(robot, &self.contacts);
         self.last_grid_ms = started.elapsed().as_secs_f64() * 1e3;
         let header = Header::new(image.header.stamp, self.params.odom_frame.clone());
         Ok(CostmapOutput {
@@ -365,6 +411,9 @@ impl CostmapCore {
             KeyValue::new("invalid_depth_share", format!("{:.3}", c.invalid_pixels as f64 / pixels as f64)),
             KeyValue::new("last_integrate_ms", format!("{:.1}", self.last_integrate_ms)),
             KeyValue::new("last_grid_ms", format!("{:.1}", self.last_grid_ms)),
+            KeyValue::new("bumper_contacts", c.bumper_contacts),
+            KeyValue::new("bumper_contacts_rejected", c.bumper_rejected),
+            KeyValue::new("bumper_marks", self.contacts.len()),
         ];
         values.extend(c.rejected.key_values("frames_rejected"));
         let (level, message) = match (&self.last_error, c.frames) {
@@ -461,6 +510,49 @@ mod tests {
         assert!(out.occupancy_grid.data.contains(&-1), "unobserved cells are unknown");
         let s = c.status("/costmap_node", 0);
         assert_eq!(s.level, DiagnosticStatus::OK);
+    }
+
+    fn contact(t: f64, frame: &str, x: f64, y: f64) -> PointStamped {
+        PointStamped {
+            header: Header::new(Time::from_nanos((t * 1e9) as i64), frame),
+            point: navid_msgs::geometry_msgs::Point { x, y, z: 0.0 },
+        }
+    }
+
+    #[test]
+    fn a_bumper_contact_is_an_obstacle_the_camera_did_not_see_until_keep_s_passes() {
+        let params = CostmapParams {
+            base_from_camera: vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0],
+            bumper: BumperConfig { keep_s: 5.0, behind_m: 0.0, ..BumperConfig::default() },
+            ..Default::default()
+        };
+        let mut c = CostmapCore::new(params).unwrap();
+        c.on_camera_info(info());
+        // Robot at x = 1 facing +x; the camera sees a wall 4 m ahead, free space before it.
+        let odom_at = |c: &mut CostmapCore, t: f64| c.on_odom(&odom(t, 1.0));
+        for t in [0.0, 1.0, 2.0] {
+            odom_at(&mut c, t);
+        }
+        let cost_at = |out: &CostmapOutput, p: [f64; 2]| cost_grid_from_msg(&out.cost_grid).unwrap().sample(p).0;
+        let before = c.on_depth(&wall(Time::from_nanos(500_000_000), 4.0)).unwrap();
+        assert!(cost_at(&before, [1.4, 0.2]) < 0.05);
+        // The bumper touched something 0.4 m ahead and 0.2 m to the left (base_link).
+        assert!(c.on_bumper(&contact(1.0, "base_link", 0.4, 0.2)));
+        assert!(!c.on_bumper(&contact(1.0, "camera_optical", 0.4, 0.2)), "another frame is refused");
+        assert!(!c.on_bumper(&contact(9.0, "base_link", 0.4, 0.2)), "no pose near its stamp");
+        let after = c.on_depth(&wall(Time::from_nanos(1_500_000_000), 4.0)).unwrap();
+        assert!(cost_at(&after, [1.4, 0.2]) > 0.7, "{}", cost_at(&after, [1.4, 0.2]));
+        assert!(cost_at(&after, [1.9, -0.5]) < 0.05, "only around the contact");
+        let s = c.status("/costmap_node", 0);
+        let value = |k: &str| s.values.iter().find(|v| v.key == k).map(|v| v.value.clone());
+        assert_eq!(value("bumper_contacts").as_deref(), Some("1"));
+        assert_eq!(value("bumper_contacts_rejected").as_deref(), Some("2"));
+        // Gone keep_s after it was reported.
+        for t in [3.0, 4.0, 5.0, 6.0, 7.0] {
+            odom_at(&mut c, t);
+        }
+        let later = c.on_depth(&wall(Time::from_nanos(6_500_000_000), 4.0)).unwrap();
+        assert!(cost_at(&later, [1.4, 0.2]) < 0.05);
     }
 
     #[test]

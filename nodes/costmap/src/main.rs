@@ -1,4 +1,4 @@
-//! `costmap_node`: depth image + CameraInfo + odometry (or TF) → a local TSDF fused over time →
+//! `costmap_node`: depth image + CameraInfo + odometry (or TF) (+ bumper contacts) → a local TSDF fused over time →
 //! /costmap (nav_msgs/OccupancyGrid, for viewers) and /costmap/grid (navid_msgs/CostGrid, for the
 //! planner). Glue only: navid_costmap_node's `CostmapCore` runs on a worker thread fed by a
 //! frame queue that drops stale depth frames (counted in /diagnostics).
@@ -9,6 +9,7 @@ use std::time::Duration;
 use anyhow::anyhow;
 use navid_costmap_node::{CostmapCore, CostmapOutput, CostmapParams, FrameError};
 use navid_msgs::diagnostic_msgs::DiagnosticStatus;
+use navid_msgs::geometry_msgs::PointStamped;
 use navid_msgs::nav_msgs::{OccupancyGrid, Odometry};
 use navid_msgs::navid::CostGrid;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
@@ -25,6 +26,7 @@ fn main() -> ExitCode {
 enum Other {
     Info(Box<CameraInfo>),
     Odom(Box<Odometry>),
+    Bumper(PointStamped),
     Tf(TFMessage),
     TfStatic(TFMessage),
 }
@@ -58,6 +60,10 @@ impl FrameWorker for Worker {
             Item::Frame(depth) => vec![self.core.on_depth(&depth)],
             Item::Other(Other::Info(i)) => self.core.on_camera_info(*i).into_iter().collect(),
             Item::Other(Other::Odom(o)) => self.core.on_odom(&o),
+            Item::Other(Other::Bumper(b)) => {
+                self.core.on_bumper(&b);
+                Vec::new()
+            }
             Item::Other(Other::Tf(t)) => self.core.on_tf(&t),
             Item::Other(Other::TfStatic(t)) => {
                 self.core.on_tf_static(&t);
@@ -81,6 +87,7 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
     let depth = node.subscription::<Image>(depth_topic, &sensor_in)?;
     let infos = node.subscription::<CameraInfo>(info_topic, &sensor_in)?;
     let odom = node.subscription::<Odometry>("odom", &qos::reliable(100))?;
+    let bumper = node.subscription::<PointStamped>("bumper", &qos::reliable(100))?;
     let tf = node.subscription::<TFMessage>("/tf", &qos::reliable(100))?;
     let tf_static = node.subscription::<TFMessage>("/tf_static", &qos::latched())?;
     // Latched: a viewer that starts later still gets the current map.
@@ -117,6 +124,10 @@ async fn run(mut node: RosNode<CostmapParams>) -> anyhow::Result<()> {
             got = odom.async_take() => match got {
                 Ok((o, _)) => queue.push_other(Other::Odom(Box::new(o))),
                 Err(e) => bad_input.warn(format!("odom: {e}")),
+            },
+            got = bumper.async_take() => match got {
+                Ok((b, _)) => queue.push_other(Other::Bumper(b)),
+                Err(e) => bad_input.warn(format!("bumper: {e}")),
             },
             got = tf.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::Tf(t)) },
             got = tf_static.async_take() => if let Ok((t, _)) = got { queue.push_other(Other::TfStatic(t)) },

@@ -5,7 +5,7 @@
 use std::ops::RangeInclusive;
 use std::sync::Arc;
 
-use navid_msgs::geometry_msgs::PoseStamped;
+use navid_msgs::geometry_msgs::{PointStamped, PoseStamped};
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::rosgraph_msgs::Clock;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
@@ -250,6 +250,8 @@ pub struct Outputs {
     pub tf: TFMessage,
     pub pose: PoseStamped,
     pub collisions: UInt32,
+    /// While the robot touches a solid, where (a bumper's contact point, `base_link`).
+    pub bumper: Option<PointStamped>,
     /// Camera frame, its CameraInfo and ground-truth depth, on periods with a frame.
     pub camera: Option<(Image, CameraInfo, Option<Image>)>,
 }
@@ -442,6 +444,7 @@ impl SimCore {
         let tf = TFMessage { transforms: vec![messages::odom_transform(stamp, r.odom)] };
         let pose = messages::ground_truth(stamp, r.pose);
         let collisions = UInt32 { data: r.collisions };
+        let bumper = r.contact_point.map(|p| messages::bumper_contact(stamp, r.pose, p));
         let camera = self.frame_due().then(|| {
             let frame = self.sim.render();
             let info =
@@ -449,7 +452,7 @@ impl SimCore {
             let depth = self.publish_depth.then(|| messages::depth_image(stamp, &frame));
             (messages::rgb_image(stamp, &frame), info, depth)
         });
-        Outputs { clock: Clock { clock: stamp }, odom, tf, pose, collisions, camera }
+        Outputs { clock: Clock { clock: stamp }, odom, tf, pose, collisions, bumper, camera }
     }
 
     /// A velocity command (m/s, rad/s) received now.

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::anyhow;
-use navid_msgs::geometry_msgs::{PoseStamped, Twist, TwistStamped};
+use navid_msgs::geometry_msgs::{PointStamped, PoseStamped, Twist, TwistStamped};
 use navid_msgs::nav_msgs::Odometry;
 use navid_msgs::rosgraph_msgs::Clock;
 use navid_msgs::sensor_msgs::{CameraInfo, Image};
@@ -27,6 +27,7 @@ struct Pubs {
     tf: Publisher<TFMessage>,
     pose: Publisher<PoseStamped>,
     collisions: Publisher<UInt32>,
+    bumper: Publisher<PointStamped>,
 }
 
 fn send<T: navid_msgs::RosMessage>(p: &Publisher<T>, msg: T, what: &str) -> anyhow::Result<()> {
@@ -40,6 +41,9 @@ impl Pubs {
         send(&self.tf, out.tf, "/tf")?;
         send(&self.pose, out.pose, "/sim/pose")?;
         send(&self.collisions, out.collisions, "/sim/collisions")?;
+        if let Some(contact) = out.bumper {
+            send(&self.bumper, contact, "bumper")?;
+        }
         let framed = out.camera.is_some();
         if let Some((image, info, depth)) = out.camera {
             send(&self.info, info, "camera_info")?;
@@ -113,6 +117,7 @@ async fn run(mut node: RosNode<SimParams>) -> anyhow::Result<()> {
         tf: node.publisher::<TFMessage>("/tf", &state)?,
         pose: node.publisher::<PoseStamped>("sim/pose", &state)?,
         collisions: node.publisher::<UInt32>("sim/collisions", &qos::latched())?,
+        bumper: node.publisher::<PointStamped>("bumper", &state)?,
     };
     let tf_static = node.publisher::<TFMessage>("/tf_static", &qos::latched())?;
     send(&tf_static, core.static_transforms(), "/tf_static")?;
