@@ -233,18 +233,12 @@ impl Robot {
             self.collisions += 1;
         }
         self.in_contact = touching;
-        self.contact_point = touching
-            .then(|| {
-                scene.contact_point(
-                    self.shape.as_ref(),
-                    moved.x as f32,
-                    moved.y as f32,
-                    moved.yaw as f32,
-                    2.0 * CONTACT_MARGIN_M,
-                )
-            })
-            .flatten()
-            .map(|p| [p[0] as f64, p[1] as f64]);
+        self.contact_point = if touching {
+            let (x, y, yaw) = (moved.x as f32, moved.y as f32, moved.yaw as f32);
+            scene.contact_point(self.shape.as_ref(), x, y, yaw, 2.0 * CONTACT_MARGIN_M).map(|p| p.map(f64::from))
+        } else {
+            None
+        };
     }
 }
 

@@ -117,6 +117,11 @@ impl Piece {
     }
 }
 
+/// A footprint's placement at (x, y, yaw) in the world frame.
+fn placed(x: f32, y: f32, yaw: f32) -> Isometry<f32> {
+    Isometry::new(nalgebra::Vector2::new(x, y), yaw)
+}
+
 /// World geometry, independent of appearance (shared by every episode in a world).
 pub struct SceneGeometry {
     pub world: World,
@@ -224,19 +229,15 @@ impl SceneGeometry {
     /// Does a robot footprint at this pose overlap a solid it can hit (or leave the bounds)?
     pub fn collides(&self, footprint: &dyn Shape, x: f32, y: f32, yaw: f32) -> bool {
         let b = &self.world.bounds;
-        let aabb = footprint.compute_aabb(&Isometry::new(nalgebra::Vector2::new(x, y), yaw));
+        let aabb = footprint.compute_aabb(&placed(x, y, yaw));
         if aabb.mins.x < b.min[0] || aabb.mins.y < b.min[1] || aabb.maxs.x > b.max[0] || aabb.maxs.y > b.max[1] {
             return true;
         }
         match &self.obstacles {
             None => false,
-            Some(c) => query::intersection_test(
-                &Isometry::new(nalgebra::Vector2::new(x, y), yaw),
-                footprint,
-                &Isometry::identity(),
-                c,
-            )
-            .unwrap_or(true),
+            Some(c) => {
+                query::intersection_test(&placed(x, y, yaw), footprint, &Isometry::identity(), c).unwrap_or(true)
+            }
         }
     }
 
@@ -250,10 +251,7 @@ impl SceneGeometry {
     pub fn footprint_distance(&self, footprint: &dyn Shape, x: f32, y: f32, yaw: f32) -> f32 {
         match &self.obstacles {
             None => f32::INFINITY,
-            Some(c) => {
-                query::distance(&Isometry::new(nalgebra::Vector2::new(x, y), yaw), footprint, &Isometry::identity(), c)
-                    .unwrap_or(0.0)
-            }
+            Some(c) => query::distance(&placed(x, y, yaw), footprint, &Isometry::identity(), c).unwrap_or(0.0),
         }
     }
 
@@ -262,8 +260,7 @@ impl SceneGeometry {
     /// close, or when the footprint already overlaps a solid (no single closest point).
     pub fn contact_point(&self, footprint: &dyn Shape, x: f32, y: f32, yaw: f32, margin_m: f32) -> Option<[f32; 2]> {
         let solids = self.obstacles.as_ref()?;
-        let at = Isometry::new(nalgebra::Vector2::new(x, y), yaw);
-        match query::closest_points(&at, footprint, &Isometry::identity(), solids, margin_m) {
+        match query::closest_points(&placed(x, y, yaw), footprint, &Isometry::identity(), solids, margin_m) {
             Ok(query::ClosestPoints::WithinMargin(_, on_solid)) => Some([on_solid.x, on_solid.y]),
             _ => None,
         }

@@ -266,8 +266,13 @@ impl CostmapCore {
     /// Rejected (counted on diagnostics) in another frame or without a pose near its stamp.
     pub fn on_bumper(&mut self, contact: &PointStamped) -> bool {
         let stamp = contact.header.stamp.to_secs_f64();
-        let pose =
-            if same_frame(&contact.header.frame_id, &self.params.base_frame) { self.contact_pose(stamp) } else { None };
+        // A robot against a solid is not moving, and a contact and its odometry are published
+        // together but may arrive in either order: a slightly newer contact takes the newest pose.
+        let pose = if same_frame(&contact.header.frame_id, &self.params.base_frame) {
+            self.pose_at(stamp, CONTACT_POSE_TOLERANCE_S).ok()
+        } else {
+            None
+        };
         let taken = pose.is_some_and(|[x, y, yaw]| {
             let (s, c) = yaw.sin_cos();
             let p = &contact.point;
@@ -279,16 +284,6 @@ impl CostmapCore {
             self.counters.bumper_rejected += 1;
         }
         taken
-    }
-
-    /// The pose for a contact: interpolated, or the newest one when the contact is up to
-    /// `CONTACT_POSE_TOLERANCE_S` newer (a robot against a solid is not moving, and the contact
-    /// and its odometry are published together but may arrive in either order).
-    fn contact_pose(&self, stamp: f64) -> Option<[f64; 3]> {
-        self.poses.at(stamp).or_else(|| {
-            let last = self.poses.last_stamp()?;
-            (stamp >= last && stamp - last <= CONTACT_POSE_TOLERANCE_S).then(|| self.poses.at_clamped(stamp))
-        })
     }
 
     /// Held depth frames whose stamps the poses now cover, fused in stamp order.
@@ -310,14 +305,14 @@ impl CostmapCore {
         }
     }
 
-    fn pose_at(&self, stamp: f64) -> Result<[f64; 3], FrameError> {
+    /// The pose at `stamp`: interpolated, or the newest one when `stamp` is up to `tolerance_s`
+    /// newer than it.
+    fn pose_at(&self, stamp: f64, tolerance_s: f64) -> Result<[f64; 3], FrameError> {
         if let Some(p) = self.poses.at(stamp) {
             return Ok(p);
         }
         match self.poses.last_stamp() {
-            Some(last) if stamp >= last && stamp - last <= self.params.pose_tolerance_s => {
-                Ok(self.poses.at_clamped(stamp))
-            }
+            Some(last) if stamp >= last && stamp - last <= tolerance_s => Ok(self.poses.at_clamped(stamp)),
             Some(last) if stamp > last => Err(FrameError::WaitingForPose { stamp }),
             None => Err(FrameError::WaitingForPose { stamp }),
             Some(_) => Err(FrameError::NoPose { stamp, covered: format!("{} poses from later on", self.poses.len()) }),
@@ -367,7 +362,7 @@ impl CostmapCore {
             return Err(FrameError::Encoding(image.encoding.clone()));
         }
         // Before decoding: a frame that has to wait for odometry is decoded once, when it goes.
-        let pose = self.pose_at(image.header.stamp.to_secs_f64())?;
+        let pose = self.pose_at(image.header.stamp.to_secs_f64(), self.params.pose_tolerance_s)?;
         let depth = image.to_pixel_buffer().and_then(|b| b.to_f32()).map_err(|e| FrameError::Image(e.to_string()))?;
         let camera =
             PinholeCamera::from_k(&info.k, info.width, info.height).map_err(|e| FrameError::Camera(e.to_string()))?;
