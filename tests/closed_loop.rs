@@ -40,7 +40,7 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("topics:=[/plan, /cmd_vel, /sim/pose, /sim/collisions, /goal_reached]"),
         ],
     );
-    let stack = PlanningStack::start(domain, GOAL, "raw", &[], &[]);
+    let stack = PlanningStack::start(domain, GOAL, "raw", &[], &[], &[]);
     let mut sim = start_node(
         "sim_node",
         domain,
@@ -54,7 +54,7 @@ fn closed_loop(domain: u16, out: &Path) -> Run {
             p("lockstep_timeout_s:=5.0"),
             // depth_node and planner_node: neither may miss the first frame while loading.
             p("wait_for_image_subscribers:=2"),
-            p("duration_s:=14.0"),
+            p("duration_s:=26.0"),
         ],
     );
     let status = wait_with_timeout(&mut sim, Duration::from_secs(240), "sim_node");

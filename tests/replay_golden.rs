@@ -52,9 +52,16 @@ fn replay(domain: u16, out: &Path) -> Run {
     // The golden file was made with ONNX Runtime (tests/requirements.txt installs it); tract
     // differs by up to 1.3e-5 m, which can move a cost cell.
     // A replayed robot does not answer the commands: recoveries would react to motion (or the
-    // lack of it) that no command caused.
-    let stack =
-        PlanningStack::start(domain, GOAL, "compressed", &["backend:=onnxruntime"], &["recovery.enabled:=false"]);
+    // lack of it) that no command caused, and a start scan would wait for a turn that never
+    // comes.
+    let stack = PlanningStack::start(
+        domain,
+        GOAL,
+        "compressed",
+        &["backend:=onnxruntime"],
+        &["scan.enabled:=false"],
+        &["recovery.enabled:=false"],
+    );
     std::thread::sleep(Duration::from_millis(1500));
     let replay = ros_command(&bin("replay_node"), domain)
         .args(["--ros-args", "-p", &format!("bag:={}", root.join("bags/sim_indoor_episode.mcap").display())])

@@ -98,13 +98,14 @@ pub struct PlanningStack {
 }
 
 impl PlanningStack {
-    /// `image_transport`: `raw` or `compressed`; `depth_params`, `controller_params`: more
-    /// `depth_node` and `controller_node` parameters.
+    /// `image_transport`: `raw` or `compressed`; `depth_params`, `planner_params`,
+    /// `controller_params`: more `depth_node`, `planner_node` and `controller_node` parameters.
     pub fn start(
         domain: u16,
         goal_in_map: [f64; 2],
         image_transport: &str,
         depth_params: &[&str],
+        planner_params: &[&str],
         controller_params: &[&str],
     ) -> PlanningStack {
         let p = |s: &str| s.to_string();
@@ -112,7 +113,7 @@ impl PlanningStack {
         let mut depth: Vec<String> = vec![transport.clone(), p("image_qos:=reliable"), p("drop_frames:=false")];
         depth.extend(depth_params.iter().map(|s| s.to_string()));
         let costmap = [p("depth_qos:=reliable"), p("drop_frames:=false"), p("pose_tolerance_s:=0.0")];
-        let planner = [
+        let mut planner = vec![
             p("mode:=point_goal"),
             format!("point_goal:=[{}, {}]", goal_in_map[0], goal_in_map[1]),
             p("point_goal_frame:=map"),
@@ -121,6 +122,7 @@ impl PlanningStack {
             p("image_qos:=reliable"),
             p("drop_frames:=false"),
         ];
+        planner.extend(planner_params.iter().map(|s| s.to_string()));
         let mut controller = vec![p("answer_plans:=true"), p("cmd_vel_type:=twist_stamped")];
         controller.extend(controller_params.iter().map(|s| s.to_string()));
         let nodes = vec![

@@ -338,6 +338,12 @@ pub struct Controller {
     exhausted_since_s: Option<f64>,
 }
 
+/// A plan straight beside the robot (every waypoint at x = 0 and none at the robot, as
+/// `map_turn::turn_in_place_path` makes it): the planner asks for a turn in place.
+pub fn is_turn_request(waypoints: &[[f64; 2]]) -> bool {
+    !waypoints.is_empty() && waypoints.iter().all(|p| p[0] == 0.0 && p[1] != 0.0)
+}
+
 impl Controller {
     pub fn new(config: ControllerConfig) -> Result<Controller, ControlError> {
         config.validate()?;
@@ -451,6 +457,10 @@ impl Controller {
         if phase.is_none() {
             self.blocked_since_s = None;
             self.commanded_since_m += twist.linear.abs() * dt;
+            if self.plan.as_ref().is_some_and(|p| is_turn_request(&p.waypoints)) {
+                // Turning as the planner asks (a map turn, a start scan) is not lack of progress.
+                self.progress_anchor = self.position().map(|p| (now_s, p));
+            }
             if self.stalled(now_s) {
                 self.start_recovery(now_s, RecoveryTrigger::Stalled);
             } else if self.no_progress(now_s) {
@@ -959,6 +969,34 @@ mod tests {
         let farthest_back = track[first..].iter().map(|(pose, _)| pose[0]).fold(0.8, f64::min);
         assert!(farthest_back < 0.6, "backed away from the wall: {farthest_back}");
         assert!(yaw.abs() > 0.3, "turned: {yaw}");
+    }
+
+    /// Turning in place for 12 s (longer than `no_progress_s`): as the planner asks it (a plan
+    /// straight beside the robot) no recovery starts; a policy path that points nearly
+    /// sideways turns the robot the same way, makes no progress either, and does start one.
+    #[test]
+    fn a_turn_the_planner_asks_for_is_not_lack_of_progress() {
+        let free = CostGrid::new(0.1, [-5.0, -5.0], 100, 100, vec![0.0; 10_000], 0.0).expect("grid");
+        let turn = crate::map_turn::turn_in_place_path(1.0, 8, 0.1);
+        assert!(is_turn_request(&turn));
+        let sideways: Vec<[f64; 2]> = turn.iter().map(|p| [-0.01, p[1]]).collect();
+        assert!(!is_turn_request(&sideways) && !is_turn_request(&[]) && !is_turn_request(&[[0.0, 0.0]]));
+        for (plan, recovers) in [(turn, false), (sideways, true)] {
+            let mut c = Controller::new(ControllerConfig::default()).expect("config");
+            c.set_grid(free.clone());
+            let mut yaw = 0.0f64;
+            let mut turned = 0.0;
+            for k in 0..240 {
+                let now = k as f64 * 0.05;
+                c.set_pose(Isometry2::new(Vector2::new(0.0, 0.0), yaw));
+                c.set_plan(now, plan.clone());
+                let cmd = c.tick(now);
+                yaw += cmd.twist.angular * 0.05;
+                turned += cmd.twist.angular.abs() * 0.05;
+            }
+            assert!(turned > 4.0, "turned in place: {turned}");
+            assert_eq!(c.recovery_stats().started > 0, recovers, "{:?}", c.recovery_stats());
+        }
     }
 
     #[test]

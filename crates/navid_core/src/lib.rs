@@ -21,6 +21,7 @@ pub mod odometry_localiser;
 pub mod pose_track;
 pub mod resize;
 pub mod route;
+pub mod scan;
 pub mod selection;
 pub mod topomap;
 pub mod tsdf;

@@ -19,6 +19,7 @@ use navid_core::guidance::{CostWeights, GridInBase, GuidanceConfig};
 use navid_core::map_turn::{turn_in_place_path, TurnAlignConfig, TurnAligner};
 use navid_core::pose_track::PoseTrack;
 use navid_core::route::{RouteConfig, RouteError, RouteFollower, RouteStatus};
+use navid_core::scan::{ScanConfig, StartScan};
 use navid_core::selection::{transform_path, SelectionConfig};
 use navid_core::CostGrid;
 use navid_model::planner::{CycleInputs, CycleOutput, GoalMode, PlanError, Planner, PlannerConfig, PointGoalInput};
@@ -104,6 +105,10 @@ pub struct PlannerParams {
     /// where the map turns in place, instead of following the policy (`turn_goal.*`). With
     /// `goal_image_sync: exact` a frame also waits for the turn goal stamped at or after it.
     pub turn_goal: TurnAlignConfig,
+    /// Point goals: turn in place once before driving to a new goal (or route), toward the
+    /// goal's side first, so that the cost map holds the walls around the robot before the
+    /// grid path is chosen (`scan.*`).
+    pub scan: ScanConfig,
     /// Image goals: a visual compass reads the turn from the current view to the subgoal
     /// image's, and the policy is given a point goal along that bearing (with the goal cost)
     /// instead of the image, while the reading is sharp (`compass.*`).
@@ -152,6 +157,7 @@ impl Default for PlannerParams {
             route: RouteConfig::default(),
             grid_path: GridPathConfig::default(),
             turn_goal: TurnAlignConfig::default(),
+            scan: ScanConfig::default(),
             compass: CompassConfig::default(),
             point_subgoals: true,
             point_subgoal_lead_m: 1.5,
@@ -194,6 +200,7 @@ impl NodeParameters for PlannerParams {
         self.grid_path.validate().map_err(|e| e.within("grid_path"))?;
         self.route.validate().map_err(|e| e.within("route"))?;
         self.turn_goal.validate().map_err(|e| e.within("turn_goal"))?;
+        self.scan.validate().map_err(|e| e.within("scan"))?;
         self.compass.validate().map_err(|e| e.within("compass"))?;
         require_frame("odom_frame", &self.odom_frame)?;
         require_frame("base_frame", &self.base_frame)?;
@@ -375,6 +382,8 @@ pub struct PlannerCore {
     turn_goal_stamp: f64,
     last_turn_bearing: Option<f64>,
     pending_turn: Option<(f64, f64)>,
+    /// Point goals: the look around before driving to a new goal.
+    scan: StartScan,
     /// topomap/subgoal_path: the map's poses ahead in odom (empty: follow the image), its stamp.
     point_subgoals: Vec<[f64; 2]>,
     point_subgoals_stamp: f64,
@@ -403,6 +412,7 @@ impl PlannerCore {
         let context = ContextQueue::new(model.context_size + 1, 1.0 / rate);
         let planner = Planner::new(model, policy, params.planner_config())?;
         let turn = TurnAligner::new(params.turn_goal.clone());
+        let scan = StartScan::new(params.scan.clone());
         let mut core = PlannerCore {
             params,
             planner,
@@ -420,6 +430,7 @@ impl PlannerCore {
             turn_goal_stamp: f64::NEG_INFINITY,
             last_turn_bearing: None,
             pending_turn: None,
+            scan,
             point_subgoals: Vec::new(),
             point_subgoals_stamp: f64::NEG_INFINITY,
             tf: TfTree::default(),
@@ -538,6 +549,9 @@ impl PlannerCore {
         self.grid_path = None;
         self.goal_reached = false;
         self.previous = None;
+        if self.params.mode == GoalMode::PointGoal {
+            self.scan.arm();
+        }
     }
 
     /// A point in `frame` (odom, base_link at `stamp`, or one /tf_static relates to odom) in odom.
@@ -799,6 +813,7 @@ impl PlannerCore {
                 Some(g) if self.goal_reached || (on_last_point && g[0].hypot(g[1]) < self.params.goal_tolerance_m) => {
                     let first = !self.goal_reached;
                     self.goal_reached = true;
+                    self.scan.cancel();
                     let header = navid_msgs::std_msgs::Header::new(
                         navid_msgs::builtin_interfaces::Time::from_nanos(frame.stamp_ns),
                         self.params.base_frame.clone(),
@@ -815,7 +830,11 @@ impl PlannerCore {
                 self.apply_turn_goal(stamp);
                 self.turn.remaining(pose[2], stamp)
             }
-            GoalMode::PointGoal | GoalMode::Explore => None,
+            GoalMode::PointGoal => {
+                let bearing = goal_in_base.map_or(f64::NAN, |g| g[1].atan2(g[0]));
+                self.scan.remaining(pose[2], stamp, bearing)
+            }
+            GoalMode::Explore => None,
         };
         let grid = match (&self.grid, grid_usable) {
             (Some((_, g)), true) => Some(GridInBase { grid: g, grid_from_base: odom_from_base }),
@@ -893,7 +912,9 @@ impl PlannerCore {
             messages::add_grid_path_status(&mut status, s, approach.is_some());
         }
         if let Some(left) = turning {
-            status.values.push(KeyValue::new("turn_goal_remaining_rad", format!("{left:.3}")));
+            let key =
+                if self.params.mode == GoalMode::PointGoal { "scan_remaining_rad" } else { "turn_goal_remaining_rad" };
+            status.values.push(KeyValue::new(key, format!("{left:.3}")));
         }
         if let Some((p, last)) = map_point {
             self.counters.point_subgoal_used += 1;
@@ -927,6 +948,8 @@ impl PlannerCore {
             KeyValue::new("goal_reached", self.goal_reached),
             KeyValue::new("turn_goals", self.turn.counts().0),
             KeyValue::new("turn_goals_given_up", self.turn.counts().1),
+            KeyValue::new("scans", self.scan.counts().0),
+            KeyValue::new("scans_given_up", self.scan.counts().1),
             KeyValue::new("compass_cycles", c.compass_used),
             KeyValue::new("point_subgoal_cycles", c.point_subgoal_used),
         ];

@@ -13,9 +13,13 @@ use navid_planner_node::{FrameResult, GridSync, InputError, PlannerCore, Planner
 use navid_ros::cost_grid::cost_grid_msg;
 use navid_ros::ReceivedImage;
 
+/// The bundled model, exact grid sync, and no start scan (what follows the scan is what these
+/// tests check; `a_new_point_goal_starts_with_a_scan_toward_its_side` checks the scan).
 fn params(mode: GoalMode) -> PlannerParams {
     let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/navid_default");
-    PlannerParams { model: model.into(), mode, grid_sync: GridSync::Exact, ..Default::default() }
+    let mut p = PlannerParams { model: model.into(), mode, grid_sync: GridSync::Exact, ..Default::default() };
+    p.scan.enabled = false;
+    p
 }
 
 fn image(stamp_s: f64) -> ReceivedImage {
@@ -279,6 +283,61 @@ fn a_turn_goal_turns_the_robot_in_place_before_the_policy_drives() {
     wrong_frame.header.frame_id = "odom".into();
     let refused = core.on_turn_goal(&wrong_frame);
     assert!(matches!(refused, Err(InputError::WrongFrame { what: "turn goal", .. })), "a turn goal is in base_link");
+}
+
+/// A new point goal starts with a turn in place toward the goal's side (plans straight beside
+/// the robot, `scan_remaining_rad` on the cycle) until the robot has turned `scan.turn_rad`;
+/// then the policy drives. A goal on the other side scans the other way.
+#[test]
+fn a_new_point_goal_starts_with_a_scan_toward_its_side() {
+    let mut p = params(GoalMode::PointGoal);
+    p.scan = navid_core::scan::ScanConfig::default();
+    let mut core = PlannerCore::new(p).expect("planner");
+    let mut yaw = 0.0f64;
+    let mut run = |core: &mut PlannerCore, goal: [f64; 2], from: usize, frames: usize| {
+        let goal = PoseStamped {
+            header: Header::new(Time::from_secs_f64(10.0), "odom"),
+            pose: Pose::planar(goal[0], goal[1], 0.0),
+        };
+        core.on_goal(&goal).expect("goal");
+        let mut kinds = Vec::new();
+        for i in from..from + frames {
+            let t = 10.0 + i as f64 * 0.1;
+            let mut o = odom(t, 0.0);
+            o.pose.pose = Pose::planar(0.0, 0.0, yaw);
+            let mut results = core.on_image(&image(t));
+            results.extend(core.on_odom(&o));
+            results.extend(core.on_grid(&grid(t)).expect("grid"));
+            for r in results {
+                if let FrameResult::Plan(p) = r {
+                    let pts: Vec<[f64; 2]> =
+                        p.path.poses.iter().map(|q| [q.pose.position.x, q.pose.position.y]).collect();
+                    let side = if pts.iter().all(|w| w[0] == 0.0 && w[1] > 0.0) {
+                        1
+                    } else if pts.iter().all(|w| w[0] == 0.0 && w[1] < 0.0) {
+                        -1
+                    } else {
+                        0
+                    };
+                    assert_eq!(side != 0, status_value(&p.cycle, "scan_remaining_rad").is_some());
+                    // The robot turns 0.3 rad a frame the way the plan points.
+                    yaw += 0.3 * side as f64;
+                    kinds.push(side);
+                }
+            }
+        }
+        kinds
+    };
+    // A goal behind on the left: 1.5π at 0.3 rad a frame is 16 frames of turning.
+    let kinds = run(&mut core, [-1.0, 2.0], 0, 40);
+    let turning: Vec<i32> = kinds.iter().copied().take_while(|k| *k != 0).collect();
+    assert_eq!(turning, vec![1; 16], "{kinds:?}");
+    assert!(kinds[16..].iter().all(|k| *k == 0), "then the policy drives: {kinds:?}");
+    // A new goal on the right (the robot faces yaw 4.8, about −1.48) scans again, to the right.
+    let kinds = run(&mut core, [-1.0, -2.0], 40, 20);
+    assert!(kinds.first() == Some(&-1) && kinds.iter().all(|k| *k != 1), "{kinds:?}");
+    let status = core.status("/planner_node", 0);
+    assert_eq!(status_value(&status, "scans").as_deref(), Some("2"));
 }
 
 /// A route (a `nav_msgs/Path` on goal_path) is followed point by point: the cycle status names
