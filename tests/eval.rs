@@ -70,6 +70,25 @@ fn one_trial_runs_through_the_nodes_is_scored_and_resumes() {
     assert!(frame.height() > 700, "two runs stacked: {}x{}", frame.width(), frame.height());
     assert!(cmp.join("summary.png").is_file());
 
+    // `navid costmap score` of the run's log against the world.yaml beside it: the cost map
+    // through depth_node and costmap_node on a held-out world.
+    let scores = dir.path().join("scores.json");
+    let scored = ros_command(&bin("navid"), 0)
+        .current_dir(repo_root())
+        .args(["costmap", "score", "--json"])
+        .arg(&scores)
+        .arg(trial.join("guided.mcap"))
+        .output()
+        .unwrap();
+    assert!(scored.status.success(), "{}", log(&scored));
+    assert!(String::from_utf8_lossy(&scored.stdout).contains("| **all 1 logs** |"), "{}", log(&scored));
+    let s = &read_json(&scores)[0];
+    let share = |k: &str| s["score"][k].as_f64().unwrap();
+    assert!(s["score"]["true_obstacle_cells"].as_u64().unwrap() > 100, "{s}");
+    assert!(share("detected_share") > 0.5 && share("false_share") < 0.9, "{s}");
+    let kept = s["kept_pixels"].as_f64().unwrap() / s["depth_pixels"].as_f64().unwrap();
+    assert!(kept > 0.3 && kept <= 1.0, "{s}");
+
     let before = std::fs::read(&result_path).unwrap();
     let again = eval(&out);
     assert!(again.status.success(), "{}", log(&again));

@@ -105,7 +105,8 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     )
     .unwrap();
     let all = score_masks(&grid, &high, &observed, &map_from_odom, &geometry, None);
-    let s = score_masks(&grid, &high, &observed, &map_from_odom, &geometry, Some(&truth));
+    let seen = navid::costmap_tools::observed_on(&grid, &truth);
+    let s = score_masks(&grid, &high, &observed, &map_from_odom, &geometry, Some(&seen));
     eprintln!("estimated depth through the nodes: {s:?}; counting high cells in unseen space too: {all:?}");
     assert!(s.true_obstacle_cells > 300, "{s:?}");
     assert!(s.detected_share >= 0.9, "{s:?}");

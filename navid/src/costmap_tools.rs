@@ -160,12 +160,51 @@ pub fn replay(bag_path: &Path, opts: &ReplayOptions) -> Result<ReplayResult> {
 pub struct GeometryScore {
     /// Truly occupied cells with an observed cell within 2 cells.
     pub true_obstacle_cells: usize,
-    /// Share of those with an obstacle cell within 2 cells.
+    /// Those with an obstacle cell within 2 cells, and their share.
+    pub detected_cells: usize,
     pub detected_share: f64,
     /// Obstacle cells of the map.
     pub obstacle_cells: usize,
-    /// Share of those whose centre is truly free by more than 2 cells.
+    /// Those whose centre is truly free by more than 2 cells, and their share.
+    pub false_cells: usize,
     pub false_share: f64,
+}
+
+impl GeometryScore {
+    /// Scores pooled over several maps: the shares of the summed counts.
+    pub fn pooled<'a>(scores: impl IntoIterator<Item = &'a GeometryScore>) -> GeometryScore {
+        let (mut t, mut d, mut o, mut f) = (0, 0, 0, 0);
+        for s in scores {
+            (t, d, o, f) = (t + s.true_obstacle_cells, d + s.detected_cells, o + s.obstacle_cells, f + s.false_cells);
+        }
+        GeometryScore::from_counts(t, d, o, f)
+    }
+
+    fn from_counts(true_cells: usize, detected: usize, obstacle_cells: usize, false_cells: usize) -> GeometryScore {
+        GeometryScore {
+            true_obstacle_cells: true_cells,
+            detected_cells: detected,
+            detected_share: detected as f64 / true_cells.max(1) as f64,
+            obstacle_cells,
+            false_cells,
+            false_share: false_cells as f64 / obstacle_cells.max(1) as f64,
+        }
+    }
+}
+
+/// `other`'s observed mask on `grid`'s cells (false where `other` has no cell): what a map from
+/// ground-truth depth of the same log saw, for [`score_masks`]' `visible`.
+pub fn observed_on(grid: &CostGrid, other: &ReplayResult) -> Vec<bool> {
+    let mut mask = vec![false; grid.width * grid.height];
+    for j in 0..grid.height {
+        for i in 0..grid.width {
+            mask[j * grid.width + i] = other
+                .grid
+                .cell_of(grid.cell_center(i, j))
+                .is_some_and(|(a, b)| other.occupancy.observed[b * other.grid.width + a]);
+        }
+    }
+    mask
 }
 
 fn near(mask: &[bool], n: usize, i: usize, j: usize, r: i64) -> bool {
@@ -184,15 +223,17 @@ pub fn score(result: &ReplayResult, geometry: &SceneGeometry) -> GeometryScore {
 
 /// The score of any obstacle mask (`high`: obstacle or high-cost cells) with its observed mask,
 /// on `grid`'s cells (odom frame; `map_from_odom` places them in the world). With `visible` (a
-/// map from ground-truth depth of the same log), a high cell counts at all only where the true
-/// camera saw space: surfaces that noisy depth puts behind walls are then neither right nor wrong.
+/// mask on `grid`'s cells of where the true camera saw space: [`observed_on`] a map from
+/// ground-truth depth of the same log, or `costmap_score`'s ray cast through the world), a high
+/// cell counts at all only where it is set: surfaces that noisy depth puts behind walls are then
+/// neither right nor wrong.
 pub fn score_masks(
     grid: &CostGrid,
     high: &[bool],
     observed: &[bool],
     map_from_odom: &Isometry3<f64>,
     geometry: &SceneGeometry,
-    visible: Option<&ReplayResult>,
+    visible: Option<&[bool]>,
 ) -> GeometryScore {
     let (w, h) = (grid.width, grid.height);
     let n = w.max(h);
@@ -217,21 +258,13 @@ pub fn score_masks(
                 true_cells += 1;
                 detected += usize::from(near(high, n, i, j, 2));
             }
-            let seen_by_truth = visible.is_none_or(|v| {
-                v.grid.cell_of(grid.cell_center(i, j)).is_some_and(|(a, b)| v.occupancy.observed[b * v.grid.width + a])
-            });
-            if high[k] && seen_by_truth {
+            if high[k] && visible.is_none_or(|v| v[k]) {
                 obstacle_cells += 1;
                 false_cells += usize::from(clearance[k] > two);
             }
         }
     }
-    GeometryScore {
-        true_obstacle_cells: true_cells,
-        detected_share: detected as f64 / true_cells.max(1) as f64,
-        obstacle_cells,
-        false_share: false_cells as f64 / obstacle_cells.max(1) as f64,
-    }
+    GeometryScore::from_counts(true_cells, detected, obstacle_cells, false_cells)
 }
 
 /// The cost grid as a picture: cost from white (0) to dark red (max), unobserved in grey,

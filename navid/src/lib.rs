@@ -4,6 +4,7 @@ pub mod bag_tools;
 pub mod bench;
 pub mod bench_report;
 pub mod compare;
+pub mod costmap_score;
 pub mod costmap_tools;
 pub mod dataset;
 pub mod demo;

@@ -261,6 +261,20 @@ enum WorldCmd {
 
 #[derive(Subcommand)]
 enum CostmapCmd {
+    /// Score the cost maps that costmap_node published in recorded runs (their last /costmap)
+    /// against the worlds they drove in, where the true camera could see; per log and pooled.
+    Score {
+        /// Logs (MCAP) with /costmap, /depth/image, /camera/camera_info, /sim/pose, /tf_static,
+        /// as `navid eval` and `navid demo` record them.
+        #[arg(required = true)]
+        logs: Vec<PathBuf>,
+        /// The world of every log (default: `world.yaml` beside each log, as `navid eval` writes).
+        #[arg(long)]
+        world: Option<PathBuf>,
+        /// Write the scores as JSON too.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Integrate every depth image of a log (to --until), write the final cost grid as a PNG,
     /// and with --world score its obstacles against the true geometry.
     Replay {
@@ -804,6 +818,21 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             print!("{}", navid::model_eval::markdown(&report));
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("writing {}", path.display()))?;
+            }
+            Ok(ExitCode::SUCCESS)
+        }
+        Cmd::Costmap { which: CostmapCmd::Score { logs, world, json } } => {
+            let progress = indicatif::ProgressBar::new(logs.len() as u64);
+            let mut scores = Vec::with_capacity(logs.len());
+            for log in &logs {
+                scores.push(navid::costmap_score::score_log(log, world.as_deref())?);
+                progress.inc(1);
+            }
+            progress.finish_and_clear();
+            print!("{}", navid::costmap_score::table(&scores));
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&scores)?)
                     .with_context(|| format!("writing {}", path.display()))?;
             }
             Ok(ExitCode::SUCCESS)
