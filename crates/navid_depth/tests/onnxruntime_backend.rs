@@ -15,9 +15,7 @@ fn onnxruntime_matches_the_python_reference_on_the_bundled_model() {
         eprintln!("skipping: {why}");
         return;
     }
-    common::check_backend_matches_reference(RuntimeOptions {
-        backend: Backend::Onnxruntime,
-        threads: 2,
-        ..Default::default()
-    });
+    let runtime = RuntimeOptions { backend: Backend::Onnxruntime, threads: 2, ..Default::default() };
+    common::check_backend_matches_reference(runtime.clone());
+    common::check_dav2_reduced_matches_pytorch(runtime);
 }

@@ -16,6 +16,11 @@ fn tract_matches_onnxruntime_on_the_bundled_model() {
 }
 
 #[test]
+fn the_depth_anything_v2_architecture_runs_with_its_preprocessing() {
+    common::check_dav2_reduced_matches_pytorch(tract());
+}
+
+#[test]
 fn a_second_backend_in_the_same_process_is_refused() {
     common::check_backend_matches_reference(tract());
     let other = RuntimeOptions { backend: Backend::Onnxruntime, ..Default::default() };

@@ -494,6 +494,25 @@ mod tests {
         assert!(s.values.iter().any(|v| v.key == "scale_source" && v.value == "fixed"));
     }
 
+    /// Depth Anything V2's architecture (the reduced fixture of tools/make_dav2_onnx.py) through
+    /// depth_node's core: a 32FC1 image at the camera's size in the camera's frame, stamped like
+    /// the frame, metric scale from the floor fit or the fixed fallback, nothing outside the
+    /// model's depth range.
+    #[test]
+    fn depth_anything_v2_runs_through_the_core() {
+        let model = "crates/navid_depth/tests/fixtures/dav2_reduced";
+        let mut c = core(model, vec![0.0, 0.0, 0.5, 0.0, 0.0, 0.0]);
+        c.on_camera_info(info(160, 120));
+        let frame = c.on_image(image(PixelEncoding::Rgb8, 42)).unwrap().unwrap();
+        let d = &frame.depth;
+        assert_eq!((d.width, d.height, d.encoding.as_str()), (160, 120, "32FC1"));
+        assert_eq!(d.header.frame_id, "camera_optical_frame");
+        assert_eq!(d.header.stamp, Time::from_nanos(42));
+        assert!(matches!(frame.scale, ScaleReport::GroundFit { .. } | ScaleReport::Fixed { .. }), "{:?}", frame.scale);
+        let values = d.to_pixel_buffer().unwrap().to_f32().unwrap();
+        assert!(values.iter().all(|z| z.is_nan() || (0.0..=20.0).contains(z)), "depth outside the model's range");
+    }
+
     #[test]
     fn bad_parameters_are_refused() {
         let bad = DepthParams { base_from_camera: vec![0.0; 5], ..Default::default() };

@@ -41,3 +41,26 @@ pub fn check_backend_matches_reference(runtime: RuntimeOptions) {
     // The same input twice gives the same output (no state between frames).
     assert_eq!(model.predict(&rgb, 160, 120).unwrap(), out);
 }
+
+/// The committed Depth-Anything-V2-shaped fixture (tools/make_dav2_onnx.py --encoder reduced
+/// --camera 160x120 --size 70 --reference): the real architecture, narrow and shallow, random
+/// weights. Its input is sized by Depth Anything's rule (short side at least 70, multiples of
+/// 14: 98x70 for a 160x120 camera), normalised with ImageNet's mean and std, and its output,
+/// resized back to the camera, equals PyTorch's on the formula image.
+pub fn check_dav2_reduced_matches_pytorch(runtime: RuntimeOptions) {
+    let dir = repo_root().join("crates/navid_depth/tests/fixtures/dav2_reduced");
+    let mut model = DepthEstimator::load(&dir, &runtime).unwrap();
+    let rgb = formula_image(160, 120);
+    let (iw, ih, input) = model.prepare(&rgb, 160, 120).unwrap();
+    assert_eq!((iw, ih), (98, 70));
+    assert_eq!(input.len(), 3 * 98 * 70);
+    let out = model.predict(&rgb, 160, 120).unwrap();
+    let bytes = std::fs::read(dir.join("reference_disparity.f32")).unwrap();
+    let reference: Vec<f32> = bytes.chunks_exact(4).map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]])).collect();
+    assert_eq!(out.len(), reference.len());
+    let peak = reference.iter().fold(0f32, |m, v| m.max(v.abs()));
+    let max = out.iter().zip(&reference).map(|(a, b)| (a - b).abs()).fold(0f32, f32::max);
+    eprintln!("{}: Depth Anything V2 (reduced) differs from PyTorch by {max:.2e} (peak {peak:.2e})", model.runtime());
+    assert!(peak > 0.0, "a fixture whose output is all zero tests nothing");
+    assert!(max <= 1e-3 * peak.max(1e-3), "{}: differs by {max} (peak {peak})", model.runtime());
+}
