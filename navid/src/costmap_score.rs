@@ -13,6 +13,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context, Result};
 use nalgebra::{Isometry3, Point3};
 use navid_bag::Bag;
+use navid_core::camera::planar;
 use navid_core::pose_track::PoseTrack;
 use navid_core::CostGrid;
 use navid_msgs::cdr::from_cdr;
@@ -159,13 +160,13 @@ pub fn visible_cells(
     let step = grid.resolution_m * 0.5;
     for cam in cameras {
         for k in 0..rays {
-            let a = cam[2] + hfov_rad * (0.5 - (k as f64 + 0.5) / rays as f64);
-            let dir = [a.cos() as f32, a.sin() as f32];
-            let hit = geometry.cast_ray([cam[0] as f32, cam[1] as f32], dir, range_m).unwrap_or(range_m);
+            let (sin, cos) = (cam[2] + hfov_rad * (0.5 - (k as f64 + 0.5) / rays as f64)).sin_cos();
+            let hit =
+                geometry.cast_ray([cam[0] as f32, cam[1] as f32], [cos as f32, sin as f32], range_m).unwrap_or(range_m);
             let reach = (f64::from(hit) + 2.0 * grid.resolution_m).min(f64::from(range_m));
             let mut d = 0.0;
             while d <= reach {
-                let p = odom_from_map * Point3::new(cam[0] + d * a.cos(), cam[1] + d * a.sin(), 0.0);
+                let p = odom_from_map * Point3::new(cam[0] + d * cos, cam[1] + d * sin, 0.0);
                 if let Some((i, j)) = grid.cell_of([p.x, p.y]) {
                     mask[j * grid.width + i] = true;
                 }
@@ -195,13 +196,14 @@ pub fn score_log(log: &Path, world: Option<&Path>) -> Result<LogScore> {
     }
     let hfov = 2.0 * (f64::from(info.width) / (2.0 * fx)).atan();
     let true_poses = PoseTrack::new(rec.true_poses);
-    let offset = base_from_camera.translation.vector;
+    let camera_in_base = Point3::from(base_from_camera.translation.vector);
     let cameras: Vec<[f64; 3]> = rec
         .depth_stamps
         .iter()
         .filter_map(|t| true_poses.at(*t))
         .map(|[x, y, yaw]| {
-            [x + offset.x * yaw.cos() - offset.y * yaw.sin(), y + offset.x * yaw.sin() + offset.y * yaw.cos(), yaw]
+            let c = planar(x, y, yaw) * camera_in_base;
+            [c.x, c.y, yaw]
         })
         .collect();
     let m = &rec.last_map;
