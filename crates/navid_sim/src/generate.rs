@@ -56,6 +56,9 @@ fn round2(v: f32) -> f32 {
     (v * 100.0).round() / 100.0
 }
 
+/// The narrowest indoor room: a door (at most 1.6 m) with 0.6 m of wall on each side.
+const MIN_ROOM_WIDTH_M: f32 = 3.0;
+
 fn indoor(seed: u64, name: &str) -> World {
     let mut rng = rng_for(WorldKind::Indoor, seed);
     let width = round2(rng.random_range(30.0..44.0));
@@ -101,6 +104,11 @@ fn indoor(seed: u64, name: &str) -> World {
         while *xs.last().unwrap_or(&0.0) < width - 9.0 {
             let last = *xs.last().unwrap_or(&0.0);
             xs.push(round2(last + rng.random_range(4.5..8.5)));
+        }
+        // The last step can end a few decimetres short of the far wall; a room that narrow has
+        // no place for its door, so it joins the room before it.
+        if xs.len() > 1 && width - xs[xs.len() - 1] < MIN_ROOM_WIDTH_M {
+            xs.pop();
         }
         xs.push(width);
         let (y_wall, y_far) = if side == 0 { (y_lo, 0.0) } else { (y_hi, depth) };
@@ -416,6 +424,18 @@ mod tests {
                 assert_eq!(w, generate(kind, seed, "g"));
             }
             assert_ne!(generate(kind, 1, "g"), generate(kind, 2, "g"));
+        }
+    }
+
+    #[test]
+    fn every_seed_gives_a_world_whose_rooms_have_room_for_a_door() {
+        // Indoor seed 112 once ended its last room 0.5 m short of the far wall and panicked
+        // drawing a door position from an empty range.
+        for kind in [WorldKind::Indoor, WorldKind::Outdoor] {
+            for seed in 0..300 {
+                let w = generate(kind, seed, "g");
+                w.validate().unwrap_or_else(|e| panic!("{kind:?} seed {seed}: {e}"));
+            }
         }
     }
 
