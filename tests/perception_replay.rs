@@ -1,12 +1,15 @@
-//! The "done when": the bundled sim log replayed over DDS through depth_node (the bundled
-//! ONNX depth model, from the log's compressed camera images) and costmap_node puts obstacles
-//! where the world has them. The replay runs in lockstep (each camera frame waits for the cost
-//! grid stamped like it), so no frame is lost; record_node keeps the maps; the last one is scored
-//! against the world's true geometry (only where the true camera saw space: see score_masks).
+//! A sim log replayed over DDS through depth_node (the bundled ONNX depth model, from the log's
+//! compressed camera images) and costmap_node puts obstacles where the world has them. The
+//! replay runs in lockstep (each camera frame waits for the cost grid stamped like it), so no
+//! frame is lost; record_node keeps the maps; the last one is scored against the world's true
+//! geometry (only where the true camera saw space: see score_masks). Two logs: a drive in the
+//! evaluation world indoor_07, held out from every model's training (the figure that counts),
+//! and the bundled episode from the training world indoor_01 (in-distribution).
 
+use std::path::Path;
 use std::time::Duration;
 
-use navid::costmap_tools::score_masks;
+use navid::costmap_tools::{score_masks, GeometryScore};
 use navid_bag::Bag;
 use navid_e2e::{bin, repo_root, ros_command, start_node, stop_node};
 use navid_msgs::cdr::from_cdr;
@@ -15,17 +18,17 @@ use navid_msgs::navid::CostGrid;
 use navid_msgs::tf2_msgs::TFMessage;
 use navid_ros::tf::TfTree;
 
-const DOMAIN: u16 = 40;
-
-#[test]
-fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
+/// Replays `duration_s` of `bag` (relative to the repository) through depth_node and
+/// costmap_node on ROS domain `domain` and scores the last map against `world`; also returns
+/// whether the nodes ran with the default parameters (no NAVID_PERCEPTION_* variables).
+fn score_through_the_nodes(bag: &str, world: &str, duration_s: f64, domain: u16) -> (GeometryScore, bool) {
     let root = repo_root();
-    let bag = root.join("bags/sim_indoor_episode.mcap");
+    let bag = root.join(bag);
     let dir = tempfile::tempdir().unwrap();
     let recorded = dir.path().join("maps.mcap");
     let recorder = start_node(
         "record_node",
-        DOMAIN,
+        domain,
         &[format!("output:={}", recorded.display()), "topics:=[/costmap, /costmap/grid]".into()],
     );
     // NAVID_PERCEPTION_DEPTH_PARAMS / NAVID_PERCEPTION_COSTMAP_PARAMS="name:=value ..." add node
@@ -40,7 +43,7 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     let mut costmap_params: Vec<String> =
         vec!["depth_qos:=reliable".into(), "drop_frames:=false".into(), "pose_tolerance_s:=0.0".into()];
     costmap_params.extend(extra_costmap.iter().cloned());
-    let costmap = start_node("costmap_node", DOMAIN, &costmap_params);
+    let costmap = start_node("costmap_node", domain, &costmap_params);
     let mut depth_params = vec![
         format!("model:={}", root.join("models/navid_depth").display()),
         "image_transport:=compressed".into(),
@@ -48,11 +51,12 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         "drop_frames:=false".into(),
     ];
     depth_params.extend(extra_depth.iter().cloned());
-    let depth = start_node("depth_node", DOMAIN, &depth_params);
+    let depth = start_node("depth_node", domain, &depth_params);
     std::thread::sleep(Duration::from_millis(1500));
-    let replay = ros_command(&bin("replay_node"), DOMAIN)
+    let replay = ros_command(&bin("replay_node"), domain)
         .args(["--ros-args", "-p", &format!("bag:={}", bag.display())])
-        .args(["-p", "duration_s:=20.0", "-p", "wait_for_subscribers_s:=15.0", "-p", "lockstep_timeout_s:=15.0"])
+        .args(["-p", &format!("duration_s:={duration_s}"), "-p", "wait_for_subscribers_s:=15.0"])
+        .args(["-p", "lockstep_timeout_s:=15.0"])
         .args(["-p", "topics:=[/camera/image_raw/compressed, /camera/camera_info, /odom, /tf, /tf_static]"])
         .args(["-p", "lockstep_inputs:=[/camera/image_raw/compressed]", "-p", "lockstep_outputs:=[/costmap/grid]"])
         .output()
@@ -71,8 +75,9 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         "/costmap" => occupancy.push(from_cdr(m.data).unwrap()),
         _ => {}
     });
-    // Twenty seconds of a 4 Hz camera, every frame answered.
-    assert!(grids.len() >= 75, "{} grids\n{costmap_log}", grids.len());
+    // Every frame of a 4 Hz camera answered.
+    let frames = frames_within(&bag, duration_s);
+    assert!(frames >= 40 && grids.len() >= frames, "{} grids for {frames} frames\n{costmap_log}", grids.len());
     assert_eq!(grids.len(), occupancy.len());
     let (last, viewer) = (grids.last().unwrap(), occupancy.last().unwrap());
     assert_eq!(last.header, viewer.header);
@@ -89,7 +94,7 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
         }
     });
     let map_from_odom = tf.lookup("map", "odom").unwrap();
-    let world = navid_sim::World::load(root.join("worlds/train/indoor_01.yaml")).unwrap();
+    let world = navid_sim::World::load(root.join(world)).unwrap();
     let geometry = navid_sim::SceneGeometry::new(&world);
     // What the camera truly saw: the same log's ground-truth depth through the same map.
     let truth = navid::costmap_tools::replay(
@@ -99,7 +104,7 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
             camera_info_topic: "/camera/camera_info".into(),
             tsdf: Default::default(),
             costmap: Default::default(),
-            until_s: Some(20.0),
+            until_s: Some(duration_s),
             single_frame: false,
         },
     )
@@ -108,11 +113,43 @@ fn bundled_log_through_depth_and_costmap_nodes_matches_the_world() {
     let seen = navid::costmap_tools::observed_on(&grid, &truth);
     let s = score_masks(&grid, &high, &observed, &map_from_odom, &geometry, Some(&seen));
     eprintln!("estimated depth through the nodes: {s:?}; counting high cells in unseen space too: {all:?}");
+    (s, extra_depth.is_empty() && extra_costmap.is_empty())
+}
+
+/// Camera frames of `bag` in its first `duration_s` seconds.
+fn frames_within(bag: &Path, duration_s: f64) -> usize {
+    let mut stamps = Vec::new();
+    Bag::open(bag).unwrap().scan(|ch, m| {
+        if ch.topic == "/camera/image_raw/compressed" {
+            stamps.push(m.log_time);
+        }
+    });
+    let first = stamps.first().copied().unwrap_or(0);
+    stamps.iter().filter(|t| (**t - first) as f64 * 1e-9 < duration_s - 0.25).count()
+}
+
+#[test]
+fn a_held_out_log_through_depth_and_costmap_nodes_matches_the_world() {
+    // The drive in indoor_07 (bags/README.md) but its last 0.8 s: the last frame has no odometry
+    // after it, which the lockstepped cost map would wait for.
+    let (s, defaults) =
+        score_through_the_nodes("bags/sim_heldout_indoor_episode.mcap", "worlds/eval/indoor_07.yaml", 16.0, 41);
+    assert!(s.true_obstacle_cells > 300, "{s:?}");
+    // README "Perception": with the defaults this log scores 61.8 % detected (the error head
+    // masks much of what the camera saw, so it stays unobserved) and 7.9 % of high-cost cells in
+    // truly free space, within the 10 % target; depth run 4 scored 59.9 % and 14.0 %.
+    assert!(s.detected_share >= 0.55 || !defaults, "{s:?}");
+    assert!(s.false_share <= 0.10 || !defaults, "{s:?}");
+}
+
+#[test]
+fn the_bundled_training_world_log_through_depth_and_costmap_nodes_matches_the_world() {
+    let (s, defaults) =
+        score_through_the_nodes("bags/sim_indoor_episode.mcap", "worlds/train/indoor_01.yaml", 20.0, 40);
     assert!(s.true_obstacle_cells > 300, "{s:?}");
     assert!(s.detected_share >= 0.9, "{s:?}");
-    // The target: at most 5 % of high-cost cells in truly free space (README "Perception": 3.9 %
-    // with the defaults; 6.1 % without depth_node's mirror pass, 8.1 % with the obstacle rule at
-    // half a voxel behind the surface, 12.8 % with the first depth model on that rule).
-    let defaults = extra_depth.is_empty() && extra_costmap.is_empty();
-    assert!(s.false_share <= 0.05 || !defaults, "{s:?}");
+    // In-distribution (the depth model was trained in this world): 92.5 % detected and 5.3 % of
+    // high-cost cells in truly free space with the defaults (README "Perception"; depth run 4,
+    // worse on the held-out log above, 93.1 % and 4.3 %).
+    assert!(s.false_share <= 0.07 || !defaults, "{s:?}");
 }

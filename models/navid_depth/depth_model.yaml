@@ -14,24 +14,25 @@ output:
   uncertainty: {name: uncertainty, kind: log_abs_error}
 training:
   command: 'python -m navid_training.depth --data /tmp/dataset1000 /tmp/views_train
-    --out /tmp/navid_depth_v4 --cache /tmp/navid_depth_cache --every 4 --steps 2500
-    --lr 2e-4 --warmup 100 --grad-weight 0.5 --uncertainty --init-onnx /tmp/m_v3/model.onnx
-    --init-note ''models/navid_depth of commit d1f13d7: git show d1f13d7:models/navid_depth/model.onnx
-    > /tmp/m_v3/model.onnx'' --seed 2 --val-every 500'
-  data: [/tmp/dataset1000, /tmp/views_train]
-  frames: {train: 44587, validation: 2326}
-  steps: 2500
+    /tmp/extra_drives /tmp/extra_views --out /tmp/navid_depth_v5 --cache /tmp/navid_depth_cache
+    --every 4 --steps 3000 --lr 2e-4 --warmup 100 --grad-weight 0.5 --uncertainty
+    --init-onnx /tmp/m_v4/model.onnx --init-note ''models/navid_depth
+    of commit 8f49ea8: git show 8f49ea8:models/navid_depth/model.onnx > /tmp/m_v4/model.onnx''
+    --seed 3 --val-every 500'
+  data: [/tmp/dataset1000, /tmp/views_train, /tmp/extra_drives, /tmp/extra_views]
+  frames: {train: 69659, validation: 3458}
+  steps: 3000
   every: 4
   batch: 16
-  seed: 2
+  seed: 3
   lr: 0.0002
-  train_time_s: 824.0
+  train_time_s: 1179.2
   grad_weight: 0.5
   uncertainty: true
   error_weight: 0.5
-  init_onnx: /tmp/m_v3/model.onnx
-  init_note: 'models/navid_depth of commit d1f13d7: git show d1f13d7:models/navid_depth/model.onnx
-    > /tmp/m_v3/model.onnx'
-  validation: {step: 2500, train_log_l1: 0.05992301026731729, abs_rel: 0.08000357911419008,
-    delta_1_25: 0.9166236296505625, pixels: 36844252, kept_share: 0.42695699182602487,
-    kept_abs_rel: 0.015805108723009886, train_time_s: 824.0}
+  init_onnx: /tmp/m_v4/model.onnx
+  init_note: 'models/navid_depth of commit 8f49ea8: git show 8f49ea8:models/navid_depth/model.onnx
+    > /tmp/m_v4/model.onnx'
+  validation: {step: 3000, train_log_l1: 0.05794607446715236, abs_rel: 0.0750301996538113,
+    delta_1_25: 0.9197776582930735, pixels: 55912317, kept_share: 0.42963388549968334,
+    kept_abs_rel: 0.014660077234843184, train_time_s: 1179.2}

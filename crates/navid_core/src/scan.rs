@@ -3,8 +3,12 @@
 //! open: indoors, a goal behind a wall then leads the robot along the wall toward whichever
 //! end is unobserved, and each metre it drives shows more wall and moves the path on, into the
 //! wrong room (the failures of basic point goals in the evaluation world indoor_08). Turning in
-//! place once at the start, toward the goal's side first, shows the walls around the robot and
-//! the openings in them before the path is chosen (Nav2's Spin behaviour, run as a start-up scan).
+//! place once at the start shows the walls around the robot and the openings in them before the
+//! path is chosen (Nav2's Spin behaviour, run as a start-up scan).
+//!
+//! The scan turns away from the goal and ends facing it: 2π − |bearing|, between π (goal
+//! behind) and 2π (goal ahead). A fixed turn toward the goal's side ends wherever it ends, and
+//! the robot then turns back to the goal: 3π in all for a goal ahead, 2π for one behind.
 
 use serde::{Deserialize, Serialize};
 
@@ -17,7 +21,11 @@ use crate::control::wrap_angle;
 pub struct ScanConfig {
     /// Off: the robot drives off toward a new point goal at once.
     pub enabled: bool,
-    /// How far to turn (rad): 3π/2 with a 90° camera sees all around.
+    /// Turn away from the goal and end facing it (2π − |bearing|). Off: turn `turn_rad`
+    /// toward the goal's side, wherever that ends.
+    pub end_facing_goal: bool,
+    /// How far to turn when `end_facing_goal` is off (rad): 3π/2 with a 90° camera sees all
+    /// around. 0 turns the scan off in either mode.
     pub turn_rad: f64,
     /// A scan not done after this long (stamps) is given up.
     pub timeout_s: f64,
@@ -25,7 +33,7 @@ pub struct ScanConfig {
 
 impl Default for ScanConfig {
     fn default() -> Self {
-        ScanConfig { enabled: true, turn_rad: 1.5 * std::f64::consts::PI, timeout_s: 20.0 }
+        ScanConfig { enabled: true, end_facing_goal: true, turn_rad: 1.5 * std::f64::consts::PI, timeout_s: 20.0 }
     }
 }
 
@@ -41,10 +49,11 @@ enum State {
     Idle,
     /// Asked for; starts at the next planning cycle, which knows the goal's side.
     Armed,
-    /// Under way: +1 left or −1 right, the yaw last seen (odom), the angle turned so far in
-    /// that direction, and the stamp it started at.
+    /// Under way: +1 left or −1 right, the whole turn (rad), the yaw last seen (odom), the
+    /// angle turned so far in that direction, and the stamp it started at.
     Turning {
         direction: f64,
+        total: f64,
         last_yaw: f64,
         turned: f64,
         since: f64,
@@ -88,16 +97,22 @@ impl StartScan {
         match &mut self.state {
             State::Idle => None,
             State::Armed => {
-                let direction = if goal_bearing.is_nan() || goal_bearing >= 0.0 { 1.0 } else { -1.0 };
-                self.state = State::Turning { direction, last_yaw: yaw, turned: 0.0, since: stamp_s };
+                let goal_side = if goal_bearing.is_nan() || goal_bearing >= 0.0 { 1.0 } else { -1.0 };
+                let (direction, total) = if self.config.end_facing_goal && goal_bearing.is_finite() {
+                    let bearing = wrap_angle(goal_bearing);
+                    (-goal_side, 2.0 * std::f64::consts::PI - bearing.abs())
+                } else {
+                    (goal_side, self.config.turn_rad)
+                };
+                self.state = State::Turning { direction, total, last_yaw: yaw, turned: 0.0, since: stamp_s };
                 self.scans += 1;
-                Some(direction * self.config.turn_rad)
+                Some(direction * total)
             }
-            State::Turning { direction, last_yaw, turned, since } => {
+            State::Turning { direction, total, last_yaw, turned, since } => {
                 // Yaw steps between cycles are far below π, so the wrapped difference is the turn.
                 *turned += *direction * wrap_angle(yaw - *last_yaw);
                 *last_yaw = yaw;
-                let (direction, left, since) = (*direction, self.config.turn_rad - *turned, *since);
+                let (direction, left, since) = (*direction, *total - *turned, *since);
                 if stamp_s - since > self.config.timeout_s {
                     self.state = State::Idle;
                     self.given_up += 1;
@@ -141,8 +156,27 @@ mod tests {
     }
 
     #[test]
-    fn a_scan_turns_three_quarters_toward_the_goals_side_then_ends() {
-        let mut scan = StartScan::new(ScanConfig::default());
+    fn a_scan_turns_away_from_the_goal_and_ends_facing_it() {
+        for (yaw0, bearing) in [(3.0, -0.5), (0.0, 2.0), (-1.0, 0.0), (0.5, PI)] {
+            let mut scan = StartScan::new(ScanConfig::default());
+            scan.arm();
+            // 0.04 rad a 0.1 s cycle: the longest scan, 2π, is done in 15.7 s, within the timeout.
+            let rate = 0.04;
+            let asked = run(&mut scan, yaw0, rate, bearing);
+            let away = if bearing >= 0.0 { -1.0 } else { 1.0 };
+            assert!(asked.iter().all(|l| l.signum() == away), "away from a goal at {bearing}: {asked:?}");
+            let total = 2.0 * PI - bearing.abs();
+            assert!((asked[0].abs() - total).abs() < 1e-12, "{} against {total}", asked[0]);
+            // The robot turned `asked.len()` steps of `rate`: it ends facing the goal.
+            let end = yaw0 + away * rate * asked.len() as f64;
+            let goal = yaw0 + bearing;
+            assert!(wrap_angle(end - goal).abs() <= rate + 1e-9, "ends at {end}, goal at {goal}");
+        }
+    }
+
+    #[test]
+    fn a_fixed_scan_turns_three_quarters_toward_the_goals_side_then_ends() {
+        let mut scan = StartScan::new(ScanConfig { end_facing_goal: false, ..Default::default() });
         assert_eq!(scan.remaining(0.0, 0.0, 1.0), None, "nothing until armed");
         scan.arm();
         // Starting at 3 rad, so the turn wraps past ±π on the way.
@@ -161,6 +195,7 @@ mod tests {
     #[test]
     fn a_robot_that_cannot_turn_gives_the_scan_up() {
         let mut scan = StartScan::new(ScanConfig { timeout_s: 5.05, ..Default::default() });
+        // The goal straight ahead: a 2π turn, which a robot that stands still never finishes.
         scan.arm();
         let asked = run(&mut scan, 0.0, 0.0, 1.0);
         assert_eq!(asked.len(), 51, "cycles 0 to 5.0 s ask, 5.1 s gives up");

@@ -285,16 +285,17 @@ fn a_turn_goal_turns_the_robot_in_place_before_the_policy_drives() {
     assert!(matches!(refused, Err(InputError::WrongFrame { what: "turn goal", .. })), "a turn goal is in base_link");
 }
 
-/// A new point goal starts with a turn in place toward the goal's side (plans straight beside
-/// the robot, `scan_remaining_rad` on the cycle) until the robot has turned `scan.turn_rad`;
-/// then the policy drives. A goal on the other side scans the other way.
+/// A new point goal starts with a turn in place away from the goal (plans straight beside the
+/// robot, `scan_remaining_rad` on the cycle) until the robot faces the goal again, 2π − |bearing|
+/// later; then the policy drives. A goal on the other side scans the other way.
 #[test]
-fn a_new_point_goal_starts_with_a_scan_toward_its_side() {
+fn a_new_point_goal_starts_with_a_scan_that_ends_facing_it() {
     let mut p = params(GoalMode::PointGoal);
     p.scan = navid_core::scan::ScanConfig::default();
     let mut core = PlannerCore::new(p).expect("planner");
-    let mut yaw = 0.0f64;
-    let mut run = |core: &mut PlannerCore, goal: [f64; 2], from: usize, frames: usize| {
+    // A Cell, so the test can read the yaw between runs of the closure that turns it.
+    let yaw = std::cell::Cell::new(0.0f64);
+    let run = |core: &mut PlannerCore, goal: [f64; 2], from: usize, frames: usize| {
         let goal = PoseStamped {
             header: Header::new(Time::from_secs_f64(10.0), "odom"),
             pose: Pose::planar(goal[0], goal[1], 0.0),
@@ -304,7 +305,7 @@ fn a_new_point_goal_starts_with_a_scan_toward_its_side() {
         for i in from..from + frames {
             let t = 10.0 + i as f64 * 0.1;
             let mut o = odom(t, 0.0);
-            o.pose.pose = Pose::planar(0.0, 0.0, yaw);
+            o.pose.pose = Pose::planar(0.0, 0.0, yaw.get());
             let mut results = core.on_image(&image(t));
             results.extend(core.on_odom(&o));
             results.extend(core.on_grid(&grid(t)).expect("grid"));
@@ -321,19 +322,27 @@ fn a_new_point_goal_starts_with_a_scan_toward_its_side() {
                     };
                     assert_eq!(side != 0, status_value(&p.cycle, "scan_remaining_rad").is_some());
                     // The robot turns 0.3 rad a frame the way the plan points.
-                    yaw += 0.3 * side as f64;
+                    yaw.set(yaw.get() + 0.3 * side as f64);
                     kinds.push(side);
                 }
             }
         }
         kinds
     };
-    // A goal behind on the left: 1.5π at 0.3 rad a frame is 16 frames of turning.
+    // A goal behind on the left, at bearing 2.03 rad: the scan turns right 2π − 2.03 = 4.25 rad,
+    // at 0.3 rad a frame 15 frames of turning, and ends within a frame's turn of the goal.
+    let bearing = 2.0f64.atan2(-1.0);
     let kinds = run(&mut core, [-1.0, 2.0], 0, 40);
     let turning: Vec<i32> = kinds.iter().copied().take_while(|k| *k != 0).collect();
-    assert_eq!(turning, vec![1; 16], "{kinds:?}");
-    assert!(kinds[16..].iter().all(|k| *k == 0), "then the policy drives: {kinds:?}");
-    // A new goal on the right (the robot faces yaw 4.8, about −1.48) scans again, to the right.
+    assert_eq!(turning, vec![-1; 15], "{kinds:?}");
+    assert!(kinds[15..].iter().all(|k| *k == 0), "then the policy drives: {kinds:?}");
+    assert!(
+        navid_core::control::wrap_angle(yaw.get() - bearing).abs() < 0.3,
+        "faces yaw {}, the goal {bearing}",
+        yaw.get()
+    );
+    // A new goal (the robot faces yaw −4.5, about 1.78) at bearing −3.82, that is 2.47 on the
+    // left: the scan turns right again, away from it.
     let kinds = run(&mut core, [-1.0, -2.0], 40, 20);
     assert!(kinds.first() == Some(&-1) && kinds.iter().all(|k| *k != 1), "{kinds:?}");
     let status = core.status("/planner_node", 0);
