@@ -135,9 +135,9 @@ fn a_held_out_log_through_depth_and_costmap_nodes_matches_the_world() {
     let (s, defaults) =
         score_through_the_nodes("bags/sim_heldout_indoor_episode.mcap", "worlds/eval/indoor_07.yaml", 16.0, 41);
     assert!(s.true_obstacle_cells > 300, "{s:?}");
-    // README "Perception": with the defaults this log scores 61.8 % detected (the error head
-    // masks much of what the camera saw, so it stays unobserved) and 7.9 % of high-cost cells in
-    // truly free space, within the 10 % target; depth run 4 scored 59.9 % and 14.0 %.
+    // README "Perception": with the defaults this log scores 61.8 % detected and 7.9 % of
+    // high-cost cells in truly free space, within the 10 % target; depth run 4 scored 59.9 %
+    // and 14.0 %.
     assert!(s.detected_share >= 0.55 || !defaults, "{s:?}");
     assert!(s.false_share <= 0.10 || !defaults, "{s:?}");
 }
