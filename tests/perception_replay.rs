@@ -6,7 +6,6 @@
 //! evaluation world indoor_07, held out from every model's training (the figure that counts),
 //! and the bundled episode from the training world indoor_01 (in-distribution).
 
-use std::path::Path;
 use std::time::Duration;
 
 use navid::costmap_tools::{score_masks, GeometryScore};
@@ -75,8 +74,17 @@ fn score_through_the_nodes(bag: &str, world: &str, duration_s: f64, domain: u16)
         "/costmap" => occupancy.push(from_cdr(m.data).unwrap()),
         _ => {}
     });
+    // The log's static TF and its camera frames in the replayed span, in one pass.
+    let mut tf = TfTree::default();
+    let mut camera_stamps = Vec::new();
+    Bag::open(&bag).unwrap().scan(|ch, m| match ch.topic.as_str() {
+        "/tf_static" => tf.add(&from_cdr::<TFMessage>(m.data).unwrap().transforms),
+        "/camera/image_raw/compressed" => camera_stamps.push(m.log_time),
+        _ => {}
+    });
+    let first = camera_stamps.first().copied().unwrap_or(0);
+    let frames = camera_stamps.iter().filter(|t| (**t - first) as f64 * 1e-9 < duration_s - 0.25).count();
     // Every frame of a 4 Hz camera answered.
-    let frames = frames_within(&bag, duration_s);
     assert!(frames >= 40 && grids.len() >= frames, "{} grids for {frames} frames\n{costmap_log}", grids.len());
     assert_eq!(grids.len(), occupancy.len());
     let (last, viewer) = (grids.last().unwrap(), occupancy.last().unwrap());
@@ -87,12 +95,6 @@ fn score_through_the_nodes(bag: &str, world: &str, duration_s: f64, domain: u16)
     let high: Vec<bool> = viewer.data.iter().map(|v| *v >= 75).collect();
     let observed: Vec<bool> = viewer.data.iter().map(|v| *v >= 0).collect();
 
-    let mut tf = TfTree::default();
-    Bag::open(&bag).unwrap().scan(|ch, m| {
-        if ch.topic == "/tf_static" {
-            tf.add(&from_cdr::<TFMessage>(m.data).unwrap().transforms);
-        }
-    });
     let map_from_odom = tf.lookup("map", "odom").unwrap();
     let world = navid_sim::World::load(root.join(world)).unwrap();
     let geometry = navid_sim::SceneGeometry::new(&world);
@@ -114,18 +116,6 @@ fn score_through_the_nodes(bag: &str, world: &str, duration_s: f64, domain: u16)
     let s = score_masks(&grid, &high, &observed, &map_from_odom, &geometry, Some(&seen));
     eprintln!("estimated depth through the nodes: {s:?}; counting high cells in unseen space too: {all:?}");
     (s, extra_depth.is_empty() && extra_costmap.is_empty())
-}
-
-/// Camera frames of `bag` in its first `duration_s` seconds.
-fn frames_within(bag: &Path, duration_s: f64) -> usize {
-    let mut stamps = Vec::new();
-    Bag::open(bag).unwrap().scan(|ch, m| {
-        if ch.topic == "/camera/image_raw/compressed" {
-            stamps.push(m.log_time);
-        }
-    });
-    let first = stamps.first().copied().unwrap_or(0);
-    stamps.iter().filter(|t| (**t - first) as f64 * 1e-9 < duration_s - 0.25).count()
 }
 
 #[test]

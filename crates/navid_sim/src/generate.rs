@@ -417,25 +417,15 @@ mod tests {
 
     #[test]
     fn generated_worlds_validate_and_are_seeded() {
+        // 300 seeds of each kind: indoor seed 112 once ended its last room 0.5 m short of the far
+        // wall and panicked drawing a door position from an empty range.
         for kind in [WorldKind::Indoor, WorldKind::Outdoor] {
-            for seed in 0..12 {
+            for seed in 0..300 {
                 let w = generate(kind, seed, "g");
                 w.validate().unwrap_or_else(|e| panic!("{kind:?} seed {seed}: {e}"));
                 assert_eq!(w, generate(kind, seed, "g"));
             }
             assert_ne!(generate(kind, 1, "g"), generate(kind, 2, "g"));
-        }
-    }
-
-    #[test]
-    fn every_seed_gives_a_world_whose_rooms_have_room_for_a_door() {
-        // Indoor seed 112 once ended its last room 0.5 m short of the far wall and panicked
-        // drawing a door position from an empty range.
-        for kind in [WorldKind::Indoor, WorldKind::Outdoor] {
-            for seed in 0..300 {
-                let w = generate(kind, seed, "g");
-                w.validate().unwrap_or_else(|e| panic!("{kind:?} seed {seed}: {e}"));
-            }
         }
     }
 
